@@ -1,0 +1,1 @@
+"""Parameter presets of autobalancer, one TOML file each (installed as package data)."""

@@ -1,0 +1,335 @@
+"""The ``autobalancer`` command line.
+
+``autobalancer COMMAND [--preset NAME] [--set KEY=VALUE ...] [--json] [--out PATH]``
+
+Results are printed as text, or with ``--json`` as exactly one JSON object on stdout in SI
+units (rad, rad/s, m, s). Bad input exits with status 2 and one line on stderr.
+Heavy modules are imported inside the commands, so ``--help`` starts fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+from collections.abc import Callable, Sequence
+from pathlib import Path
+from typing import Any, NoReturn
+
+from autobalancer.errors import AutobalancerError, ParameterError
+
+__all__ = ["main"]
+
+FRICTION_PRESET = "cd-drive"
+
+
+class _Parser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line on stderr and exit status 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message}\n")
+
+
+def _friction_params(args: argparse.Namespace):
+    from autobalancer.friction.params import FrictionParams
+    from autobalancer.presets import load
+
+    preset = load(args.preset or FRICTION_PRESET)
+    if not isinstance(preset.params, FrictionParams):
+        raise ParameterError(
+            f"command '{args.command}' needs a friction preset; '{preset.name}' is a "
+            f"{preset.model} preset"
+        )
+    return preset.params.with_assignments(args.set or [])
+
+
+def _write_csv(path: str, header: Sequence[str], columns: Sequence[Any]) -> None:
+    import numpy as np
+
+    data = np.column_stack([np.asarray(c, dtype=float).ravel() for c in columns])
+    target = Path(path)
+    try:
+        np.savetxt(target, data, delimiter=",", header=",".join(header), comments="", fmt="%.10g")
+    except OSError as exc:
+        raise AutobalancerError(f"cannot write {target}: {exc.strerror or exc}") from None
+
+
+def cmd_presets(args: argparse.Namespace) -> dict:
+    from autobalancer.presets import available, load
+
+    return {
+        "presets": [
+            {"name": n, "model": load(n).model, "title": load(n).title} for n in available()
+        ]
+    }
+
+
+def cmd_friction_set(args: argparse.Namespace) -> dict:
+    import numpy as np
+    from autobalancer.friction.equilibrium_set import covering_friction, equilibrium_set_map
+
+    params = _friction_params(args)
+    result = equilibrium_set_map(params, args.grid)
+    out = result.summary()
+    out["covering_mu"] = covering_friction(params, min(args.grid, 512))
+    if args.out:
+        b1, b2 = np.meshgrid(result.beta1, result.beta2, indexing="ij")
+        _write_csv(
+            args.out,
+            ["beta1", "beta2", "in_set", "amplitude"],
+            [b1, b2, result.in_set.astype(int), result.amplitude],
+        )
+        out["csv"] = args.out
+    return out
+
+
+def cmd_friction_equilibria(args: argparse.Namespace) -> dict:
+    from autobalancer.errors import ConvergenceError
+    from autobalancer.friction.equilibrium_set import damped_eigenfrequency
+    from autobalancer.friction.viscous import critical_speed, viscous_equilibria
+
+    params = _friction_params(args)
+    equilibria = viscous_equilibria(params)
+    try:
+        w_crit: float | None = critical_speed(params)
+    except ConvergenceError:
+        w_crit = None
+    return {
+        "omega": params.omega,
+        "omega_d": damped_eigenfrequency(params),
+        "critical_speed": w_crit,
+        "equilibria": [e.to_dict() for e in equilibria],
+    }
+
+
+def cmd_friction_sim(args: argparse.Namespace) -> dict:
+    import numpy as np
+    from autobalancer.friction.equilibrium_set import in_equilibrium_set
+    from autobalancer.friction.simulation import random_initial_conditions, simulate
+
+    params = _friction_params(args)
+    if args.runs < 1:
+        raise ParameterError(f"--runs must be >= 1 (got {args.runs})")
+    q0, v0 = random_initial_conditions(params, args.runs, args.seed)
+    workers = args.workers if args.workers else min(2, os.cpu_count() or 1)
+    result = simulate(params, q0, v0, t_end=args.t_end, dt=args.dt, workers=workers)
+    settled = result.settled
+    inside = in_equilibrium_set(params, result.beta[settled])
+    out = {
+        "omega": params.omega,
+        "mu": list(params.mu),
+        "t_end": args.t_end,
+        "dt": args.dt,
+        "seed": args.seed,
+        "amplitude_without_abb": result.amplitude_without_abb,
+        "fraction_settled": float(np.mean(settled)),
+        "fraction_settled_in_set": float(np.mean(inside)) if inside.size else None,
+        "fraction_settled_worse_than_without": (
+            float(np.mean(result.amplitude[settled] > result.amplitude_without_abb))
+            if settled.any()
+            else None
+        ),
+        "runs": result.runs(),
+    }
+    if args.out:
+        _write_csv(
+            args.out,
+            [*(f"beta{i + 1}" for i in range(params.balls)), "amplitude", "settled"],
+            [*result.beta.T, result.amplitude, settled.astype(int)],
+        )
+        out["csv"] = args.out
+    return out
+
+
+def cmd_friction_startup(args: argparse.Namespace) -> dict:
+    from autobalancer.friction.startup import compare_startup
+
+    params = _friction_params(args)
+    workers = args.workers if args.workers else min(2, os.cpu_count() or 1)
+    result = compare_startup(
+        params, runs=args.runs, seed=args.seed, omega_final=args.omega_final, workers=workers
+    )
+    return result.summary()
+
+
+def cmd_friction_identify(args: argparse.Namespace) -> dict:
+    from autobalancer.friction.identification import friction_from_slip
+
+    params = _friction_params(args)
+    mu = friction_from_slip(
+        args.omega_dot_slip,
+        args.omega_slip,
+        mass=params.ball_mass[0],
+        race_radius=params.race_radius,
+        diameter=params.ball_diameter[0],
+        inertia=params.ball_inertia[0],
+    )
+    return {"mu": mu, "omega_dot_slip": args.omega_dot_slip, "omega_slip": args.omega_slip}
+
+
+def cmd_serve(args: argparse.Namespace) -> dict | None:
+    from autobalancer.app.server import serve
+
+    serve(port=args.port, address=args.address, show=False)
+    return None
+
+
+def _common(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--preset", help="preset name (see `autobalancer presets`)")
+    parser.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="override a preset parameter; lists are comma-separated (repeatable)",
+    )
+    parser.add_argument("--json", action="store_true", help="print one JSON object (SI units)")
+    parser.add_argument("--out", metavar="PATH", help="also write the data behind the result (CSV)")
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 1, got {value}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, got {text!r}")
+    return value
+
+
+def _finite_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text!r}")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(
+        prog="autobalancer",
+        description="Automatic ball balancers on rotors: equilibria, stability, stick-slip.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+    commands: dict[str, tuple[Callable, str]] = {
+        "presets": (cmd_presets, "list the parameter presets"),
+        "friction-set": (cmd_friction_set, "equilibrium set of the dry-friction balancer"),
+        "friction-equilibria": (cmd_friction_equilibria, "viscous balancer: equilibria, stability"),
+        "friction-sim": (cmd_friction_sim, "stick-slip runs from random initial conditions"),
+        "friction-startup": (cmd_friction_startup, "direct against staged start-up"),
+        "friction-identify": (cmd_friction_identify, "friction coefficient from a slip test"),
+        "serve": (cmd_serve, "start the dashboard"),
+    }
+    parsers = {}
+    for name, (func, help_text) in commands.items():
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        p.set_defaults(func=func)
+        if name != "serve":
+            _common(p)
+        parsers[name] = p
+    parsers["friction-set"].add_argument(
+        "--grid", type=_positive_int, default=256, help="points per angle"
+    )
+    for name in ("friction-sim", "friction-startup"):
+        p = parsers[name]
+        p.add_argument("--runs", type=_positive_int, default=100, help="number of runs")
+        p.add_argument("--seed", type=int, default=0, help="random seed (reproducible)")
+        p.add_argument(
+            "--workers", type=_positive_int, default=None, help="processes (default: up to 2)"
+        )
+    parsers["friction-startup"].set_defaults(runs=16)
+    parsers["friction-startup"].add_argument(
+        "--omega-final", type=_positive_float, default=None, help="operating speed, rad/s"
+    )
+    sim = parsers["friction-sim"]
+    sim.add_argument(
+        "--t-end", type=_positive_float, default=10.0, help="simulated time per run, s"
+    )
+    sim.add_argument("--dt", type=_positive_float, default=5e-4, help="time step, s")
+    ident = parsers["friction-identify"]
+    ident.add_argument(
+        "--omega-dot-slip", type=_finite_float, required=True, help="rad/s^2 at slip"
+    )
+    ident.add_argument("--omega-slip", type=_positive_float, required=True, help="rad/s at slip")
+    serve = parsers["serve"]
+    serve.add_argument("--port", type=_positive_int, default=5006)
+    serve.add_argument("--address", default="127.0.0.1")
+    return parser
+
+
+def _jsonable(value: Any) -> Any:
+    """Plain Python values for json.dumps; non-finite floats become null."""
+    import numpy as np
+
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value
+
+
+def _print_text(result: dict, indent: str = "") -> None:
+    for key, value in result.items():
+        if isinstance(value, list) and value and isinstance(value[0], dict):
+            print(f"{indent}{key}: {len(value)}")
+            for item in value[:20]:
+                print(f"{indent}  - " + ", ".join(f"{k}={_fmt(v)}" for k, v in item.items()))
+            if len(value) > 20:
+                print(f"{indent}  ... ({len(value) - 20} more; use --json)")
+        elif isinstance(value, dict):
+            print(f"{indent}{key}:")
+            _print_text(value, indent + "  ")
+        else:
+            print(f"{indent}{key}: {_fmt(value)}")
+
+
+def _fmt(value: Any) -> str:
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    if isinstance(value, list):
+        return "[" + ", ".join(_fmt(v) for v in value) + "]"
+    return str(value)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line; returns the exit status."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        result = args.func(args)
+    except AutobalancerError as exc:
+        print(f"autobalancer: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+    if result is None:
+        return 0
+    if args.json:
+        print(json.dumps(_jsonable(result), allow_nan=False))
+    else:
+        _print_text(_jsonable(result))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

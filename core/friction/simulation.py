@@ -1,0 +1,283 @@
+r"""Stick-slip simulation of the ball balancer with Coulomb friction (paper 001, Eqs. 2-5).
+
+The differential inclusion
+
+.. math:: M(q) q'' = f(q, q', t) + L F_T, \qquad F_{T,i} \in -\mu_i |N_i| \mathrm{Sign}(\beta_i')
+
+is integrated with the Moreau-Jean scheme of :mod:`autobalancer.nonsmooth`: a ball that
+sticks has exactly zero relative velocity, a slipping ball feels exactly
+:math:`\mu_i|N_i|`. The normal force :math:`N_i` depends on the table acceleration; the
+stepper uses the acceleration of the previous step (an O(h) consistent explicit choice).
+
+Many runs advance together as one batch; a run is retired when it has settled (all balls
+sticking for ``hold`` seconds and the table within ``rtol`` of the whirl those ball angles
+produce). Runs are split over worker processes when asked to.
+"""
+
+from __future__ import annotations
+
+import math
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+
+import numpy as np
+from autobalancer.errors import ParameterError
+from autobalancer.friction.equilibrium_set import amplitude_without_balancer, whirl
+from autobalancer.friction.model import BalancerModel
+from autobalancer.friction.params import FrictionParams
+from autobalancer.nonsmooth import moreau_jean_step
+from autobalancer.profiles import SpeedProfile
+from numpy.typing import NDArray
+
+__all__ = [
+    "SECTION5_RANGES",
+    "StickSlipResult",
+    "Trajectory",
+    "random_initial_conditions",
+    "simulate",
+]
+
+#: Half-widths of the uniform initial-condition box of paper 001, Sec. 5 (SI units);
+#: ball angles are drawn from [0, 2π).
+SECTION5_RANGES = {"position": 5.75e-4, "velocity": 0.0209, "ball_speed": 182.0}
+
+
+class _FrictionSystem:
+    """The balancer as a :class:`~autobalancer.nonsmooth.FrictionalSystem`."""
+
+    def __init__(self, model: BalancerModel, profile: SpeedProfile, viscous: bool) -> None:
+        self.model = model
+        self.profile = profile
+        self.viscous = viscous
+        self.ndof = model.ndof
+        self.frictional = np.arange(2, model.ndof)
+        self._bound_factor = model.params.race_radius * np.asarray(model.params.mu)
+
+    def implicit_update(self, q, v, t, h, theta):
+        w, dw = self.profile.omega(t), self.profile.domega(t)
+        return self.model.implicit_update(q, v, w, dw, h, theta, viscous=self.viscous)
+
+    def friction_bound(self, q, v, a, t):
+        w, dw = self.profile.omega(t), self.profile.domega(t)
+        return self._bound_factor * np.abs(self.model.normal_forces(q, v, a, w, dw))
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """Recorded time response of one run: ``t`` (s), ``q``, ``v`` (SI), ``omega`` (rad/s),
+    ``stick`` (bool per ball)."""
+
+    t: NDArray
+    q: NDArray
+    v: NDArray
+    omega: NDArray
+    stick: NDArray
+
+    @property
+    def amplitude(self) -> NDArray:
+        """Whirl radius |ρ| of the balancer centre, m."""
+        return np.hypot(self.q[:, 0], self.q[:, 1])
+
+
+@dataclass(frozen=True)
+class StickSlipResult:
+    """Where the balls of every run came to rest.
+
+    ``beta`` (runs, n) final ball angles wrapped to [0, 2π); ``amplitude`` (runs,) the whirl
+    amplitude of the equilibrium at those angles (m); ``settled`` (runs,) bool;
+    ``settle_time`` (runs,) s (NaN when not settled); ``q``, ``v`` final states.
+    """
+
+    beta: NDArray
+    amplitude: NDArray
+    settled: NDArray
+    settle_time: NDArray
+    q: NDArray
+    v: NDArray
+    amplitude_without_abb: float
+    t_end: float
+    dt: float
+    trajectory: Trajectory | None = field(default=None)
+
+    def runs(self) -> list[dict]:
+        """One JSON-ready object per run."""
+        out = []
+        for k in range(self.beta.shape[0]):
+            row = {f"beta{i + 1}": float(b) for i, b in enumerate(self.beta[k])}
+            row["amplitude"] = float(self.amplitude[k])
+            row["settled"] = bool(self.settled[k])
+            row["settle_time"] = (
+                None if math.isnan(self.settle_time[k]) else float(self.settle_time[k])
+            )
+            out.append(row)
+        return out
+
+
+def random_initial_conditions(
+    params: FrictionParams, runs: int, seed: int, ranges: dict[str, float] | None = None
+) -> tuple[NDArray, NDArray]:
+    """Uniform random initial states ``(q0, v0)`` from the box of paper 001, Sec. 5.
+
+    Reproducible: the same ``seed`` gives the same states.
+    """
+    if runs < 1:
+        raise ParameterError(f"runs must be >= 1 (got {runs})")
+    r = SECTION5_RANGES | (ranges or {})
+    rng = np.random.default_rng(seed)
+    n = params.balls
+    q0 = np.empty((runs, 2 + n))
+    v0 = np.empty((runs, 2 + n))
+    q0[:, :2] = rng.uniform(-r["position"], r["position"], (runs, 2))
+    q0[:, 2:] = rng.uniform(0.0, 2 * np.pi, (runs, n))
+    v0[:, :2] = rng.uniform(-r["velocity"], r["velocity"], (runs, 2))
+    v0[:, 2:] = rng.uniform(-r["ball_speed"], r["ball_speed"], (runs, n))
+    return q0, v0
+
+
+def simulate(
+    params: FrictionParams,
+    q0: NDArray,
+    v0: NDArray,
+    *,
+    t_end: float = 10.0,
+    dt: float = 2e-4,
+    profile: SpeedProfile | None = None,
+    viscous: bool = False,
+    hold: float = 0.2,
+    rtol: float = 0.02,
+    record: int | None = None,
+    record_every: int = 10,
+    workers: int = 1,
+) -> StickSlipResult:
+    """Integrate every run from ``(q0[k], v0[k])`` until it settles or ``t_end`` (s).
+
+    ``profile`` gives Ω(t) (default: constant ``params.omega``); the settle test needs the
+    profile to have ended. ``record`` is the index of a run whose time response is kept
+    (every ``record_every`` steps). ``workers`` > 1 splits the runs over processes.
+    """
+    q0 = np.atleast_2d(np.asarray(q0, dtype=float))
+    v0 = np.atleast_2d(np.asarray(v0, dtype=float))
+    if q0.shape != v0.shape or q0.shape[1] != 2 + params.balls:
+        raise ParameterError(
+            f"initial states must have shape (runs, {2 + params.balls}), "
+            f"got {q0.shape} and {v0.shape}"
+        )
+    if not (np.all(np.isfinite(q0)) and np.all(np.isfinite(v0))):
+        raise ParameterError("initial states must be finite")
+    for name, value in (("t_end", t_end), ("dt", dt), ("hold", hold), ("rtol", rtol)):
+        if not (math.isfinite(value) and value > 0):
+            raise ParameterError(f"{name} must be > 0 (got {value!r})")
+    if dt > t_end:
+        raise ParameterError(f"dt ({dt:g} s) must not exceed t_end ({t_end:g} s)")
+    profile = profile or SpeedProfile.constant(params.omega)
+    options = dict(t_end=t_end, dt=dt, profile=profile, viscous=viscous, hold=hold, rtol=rtol)
+    runs = q0.shape[0]
+    if workers > 1 and runs >= 2 * workers and record is None:
+        chunks = np.array_split(np.arange(runs), workers)
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            futures = [pool.submit(_integrate, params, q0[c], v0[c], **options) for c in chunks]
+            parts = [f.result() for f in futures]
+        q, v, settled, settle_time = (
+            np.concatenate(x) for x in zip(*[p[:4] for p in parts], strict=True)
+        )
+        trajectory = None
+    else:
+        q, v, settled, settle_time, trajectory = _integrate(
+            params, q0, v0, record=record, record_every=record_every, **options
+        )
+    final = params.replace(omega=max(profile.omega(t_end), 1e-9))
+    beta = np.mod(q[:, 2:], 2 * np.pi)
+    return StickSlipResult(
+        beta=beta,
+        amplitude=np.abs(whirl(final, beta)),
+        settled=settled,
+        settle_time=settle_time,
+        q=q,
+        v=v,
+        amplitude_without_abb=amplitude_without_balancer(final),
+        t_end=t_end,
+        dt=dt,
+        trajectory=trajectory,
+    )
+
+
+def _integrate(
+    params: FrictionParams,
+    q0: NDArray,
+    v0: NDArray,
+    *,
+    t_end: float,
+    dt: float,
+    profile: SpeedProfile,
+    viscous: bool,
+    hold: float,
+    rtol: float,
+    record: int | None = None,
+    record_every: int = 10,
+):
+    model = BalancerModel(params)
+    system = _FrictionSystem(model, profile, viscous)
+    runs = q0.shape[0]
+    q_out, v_out = q0.copy(), v0.copy()
+    settled = np.zeros(runs, dtype=bool)
+    settle_time = np.full(runs, np.nan)
+    # State of the runs still integrating, aligned with their original indices `active`.
+    active = np.arange(runs)
+    q, v = q0.copy(), v0.copy()
+    a = np.zeros_like(q)
+    since = np.full(runs, np.nan)  # time since when all balls of a run have stuck
+    a_ref = amplitude_without_balancer(params.replace(omega=max(profile.speeds)))
+    rows: list[tuple] = []
+
+    def keep_row(t, j):
+        rows.append((t, q[j].copy(), v[j].copy(), profile.omega(t), v[j, 2:] == 0.0))
+
+    steps = math.ceil(t_end / dt - 1e-9)
+    check_every = max(1, round(0.01 / dt))  # test for settling every 10 ms
+    t = 0.0
+    for k in range(steps):
+        t = k * dt
+        h = min(dt, t_end - t)
+        j = _position(active, record)
+        if j is not None and k % record_every == 0:
+            keep_row(t, j)
+        step = moreau_jean_step(system, q, v, a, t, h)
+        q, v, a = step.q, step.v, step.a
+        t = t + h
+        all_stick = np.all(step.stick, axis=1)
+        since = np.where(all_stick, np.where(np.isnan(since), t, since), np.nan)
+        if t < profile.end or (k % check_every and k != steps - 1):
+            continue
+        w = max(profile.omega(t), 1e-9)
+        z = whirl(params.replace(omega=w), q[:, 2:])
+        offset = np.hypot(q[:, 0] - z.real, q[:, 1] - z.imag) + np.hypot(v[:, 0], v[:, 1]) / w
+        done = (t - since >= hold - 1e-12) & (offset <= rtol * (np.abs(z) + a_ref))
+        if np.any(done):
+            j = _position(active, record)
+            if j is not None and done[j]:
+                keep_row(t, j)
+            idx = active[done]
+            settled[idx] = True
+            settle_time[idx] = since[done]
+            q_out[idx], v_out[idx] = q[done], v[done]
+            keep = ~done
+            active, q, v, a, since = active[keep], q[keep], v[keep], a[keep], since[keep]
+            if active.size == 0:
+                break
+    q_out[active], v_out[active] = q, v
+    j = _position(active, record)
+    if j is not None:
+        keep_row(t, j)
+    trajectory = None
+    if rows:
+        t_arr, q_arr, v_arr, w_arr, s_arr = (np.asarray(x) for x in zip(*rows, strict=True))
+        trajectory = Trajectory(t_arr, q_arr, v_arr, w_arr, s_arr)
+    return q_out, v_out, settled, settle_time, trajectory
+
+
+def _position(active: NDArray, run: int | None) -> int | None:
+    """Position of original run index ``run`` among the active runs (None if retired)."""
+    if run is None:
+        return None
+    hits = np.nonzero(active == run)[0]
+    return int(hits[0]) if hits.size else None

@@ -1,0 +1,94 @@
+"""Start-up strategies (paper 001, Sec. 7): a direct run-up against a staged one.
+
+Paper 001 proposes to run up to a speed just above resonance, where the equilibrium set
+is small and lies around the balancing positions, let the balls settle there, and then
+run up slowly to the operating speed so that dry friction holds the balls where they
+settled. :func:`compare_startup` simulates both strategies from the same random ball
+positions (table and balls at rest, rotor at rest) and reports where the balls end up.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from autobalancer.errors import ParameterError
+from autobalancer.friction.equilibrium_set import damped_eigenfrequency
+from autobalancer.friction.params import FrictionParams
+from autobalancer.friction.simulation import StickSlipResult, simulate
+from autobalancer.profiles import SpeedProfile
+
+__all__ = ["StartupComparison", "compare_startup"]
+
+
+@dataclass(frozen=True)
+class StartupComparison:
+    """Outcome of both strategies; ``direct`` and ``staged`` hold every run."""
+
+    direct_profile: SpeedProfile
+    staged_profile: SpeedProfile
+    direct: StickSlipResult
+    staged: StickSlipResult
+
+    def summary(self) -> dict:
+        out = {}
+        for name, result in (("direct", self.direct), ("staged", self.staged)):
+            a = result.amplitude
+            out[name] = {
+                "median_amplitude": float(np.median(a)),
+                "mean_amplitude": float(np.mean(a)),
+                "max_amplitude": float(np.max(a)),
+                "fraction_worse_than_without": float(np.mean(a > result.amplitude_without_abb)),
+                "fraction_settled": float(np.mean(result.settled)),
+            }
+        out["amplitude_without_abb"] = self.direct.amplitude_without_abb
+        out["omega_final"] = self.direct_profile.speeds[-1]
+        out["omega_settle"] = self.staged_profile.speeds[1]
+        return out
+
+
+def compare_startup(
+    params: FrictionParams,
+    *,
+    runs: int = 16,
+    seed: int = 0,
+    omega_final: float | None = None,
+    omega_settle: float | None = None,
+    spin_up: float = 1.0,
+    dwell: float = 4.0,
+    final_ramp: float = 5.0,
+    settle_after: float = 3.0,
+    dt: float = 2.5e-4,
+    workers: int = 1,
+) -> StartupComparison:
+    """Simulate a direct and a staged start-up from the same random ball angles.
+
+    Direct: 0 to ``omega_final`` (default ``params.omega``) in ``spin_up`` s. Staged: 0 to
+    ``omega_settle`` (default 1.1 ω_d) in ``spin_up`` s, held ``dwell`` s, then to
+    ``omega_final`` in ``final_ramp`` s. Both then run ``settle_after`` s at the final speed.
+    """
+    w_final = params.omega if omega_final is None else float(omega_final)
+    w_settle = 1.1 * damped_eigenfrequency(params) if omega_settle is None else float(omega_settle)
+    if not w_final > 0 or not w_settle > 0:
+        raise ParameterError("start-up speeds must be > 0 rad/s")
+    direct = SpeedProfile.ramp(0.0, w_final, spin_up)
+    staged = SpeedProfile.staged(
+        w_settle, w_final, spin_up=spin_up, dwell=dwell, final_ramp=final_ramp
+    )
+    rng = np.random.default_rng(seed)
+    q0 = np.zeros((runs, 2 + params.balls))
+    q0[:, 2:] = rng.uniform(0.0, 2 * np.pi, (runs, params.balls))
+    v0 = np.zeros_like(q0)
+    results = [
+        simulate(
+            params,
+            q0,
+            v0,
+            t_end=profile.end + settle_after,
+            dt=dt,
+            profile=profile,
+            workers=workers,
+        )
+        for profile in (direct, staged)
+    ]
+    return StartupComparison(direct, staged, *results)
