@@ -160,7 +160,9 @@ class ParameterSet:
         for name, spec in specs.items():
             if isinstance(spec.per, str) and spec.per in overrides and name not in overrides:
                 items = values[name]
-                if items and all(v == items[0] for v in items):
+                if _is_zero(overrides[spec.per]):
+                    values[name] = []
+                elif items and all(v == items[0] for v in items):
                     values[name] = items[0]
         values.update(overrides)
         return type(self).from_mapping(values)
@@ -203,6 +205,13 @@ class ParameterSet:
         for name, value in self.to_dict().items():
             lines.append(f"{name} = {_toml_value(value)}  # {specs[name].unit}".rstrip(" #"))
         return "\n".join(lines) + "\n"
+
+
+def _is_zero(value: Any) -> bool:
+    try:
+        return float(value) == 0.0
+    except (TypeError, ValueError):
+        return False
 
 
 def _toml_string(text: str) -> str:

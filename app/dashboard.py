@@ -1,0 +1,236 @@
+"""The dashboard page: the equilibrium set of the dry-friction balancer, live.
+
+:func:`create_app` builds one page (a Panel template) per call; the server calls it once
+per browser session. The page holds sliders for the drive speed Ω, the Coulomb
+coefficient μ and the ball damping c of the viscous variant, the (β1, β2) map of
+:func:`autobalancer.app.figures.equilibrium_set_figure` and its scalar results. The map
+recomputes when a slider is released or a value is typed (``value_throttled``); results are
+cached on the (hashable) parameter set. An invalid value shows an alert and keeps the last
+valid map.
+"""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+import panel as pn
+import param
+from panel.template.base import BaseTemplate
+
+from autobalancer.errors import AutobalancerError, ParameterError
+from autobalancer.friction.equilibrium_set import EquilibriumSetMap, equilibrium_set_map
+from autobalancer.friction.params import FrictionParams
+from autobalancer.friction.viscous import ViscousEquilibrium, viscous_equilibria
+from autobalancer.presets import load
+
+from .figures import UM_PER_M, equilibrium_set_figure
+
+__all__ = [
+    "DEFAULT_GRID",
+    "DEFAULT_PRESET",
+    "HOW_TO_READ",
+    "Dashboard",
+    "cached_equilibria",
+    "cached_map",
+    "create_app",
+]
+
+#: Preset the page starts from.
+DEFAULT_PRESET = "cd-drive"
+
+#: Grid points per axis of the (β1, β2) map.
+DEFAULT_GRID = 256
+
+#: How to read the map, shown next to it.
+HOW_TO_READ = """\
+**How to read the map.** Each point is a pair of ball angles β₁, β₂, counted from the \
+unbalance in the direction of rotation. Coloured points are positions where dry friction \
+can hold both balls at rest, coloured by the whirl amplitude the rotor then has; at blank \
+points at least one ball must slide. The dashed white line is the amplitude of the same \
+rotor without balls, so coloured points with a larger amplitude than that line are rest \
+positions where the balancer makes the vibration worse. Filled stars and open circles \
+mark the stable and the unstable equilibria of the same balancer with viscous instead \
+of dry ball resistance.
+"""
+
+
+@lru_cache(maxsize=32)
+def cached_map(params: FrictionParams, grid: int = DEFAULT_GRID) -> EquilibriumSetMap:
+    """:func:`equilibrium_set_map`, cached on the parameter set and the grid."""
+    return equilibrium_set_map(params, grid=grid)
+
+
+@lru_cache(maxsize=128)
+def cached_equilibria(params: FrictionParams) -> tuple[ViscousEquilibrium, ...]:
+    """:func:`viscous_equilibria`, cached on the parameter set."""
+    return tuple(viscous_equilibria(params))
+
+
+def _set_throttled(widget: pn.widgets.Widget, value: float) -> None:
+    """Set ``value`` and ``value_throttled`` together, as a released slider does."""
+    with param.edit_constant(widget):
+        widget.param.update(value=value, value_throttled=value)
+
+
+class Dashboard:
+    """Widgets, map and results of one session, wired together.
+
+    Attributes
+    ----------
+    omega, mu, ball_damping : pn.widgets.EditableFloatSlider
+        Inputs; the map follows their ``value_throttled``. Typed values may leave the
+        slider range (an invalid one shows :attr:`alert`).
+    plot : pn.pane.HoloViews
+        The (β1, β2) map.
+    summary : pn.pane.Markdown
+        Fractions of the plane, amplitude without balancer, ω_d, equilibria count.
+    alert : pn.pane.Alert
+        Visible only while the inputs are invalid.
+    params, result, equilibria
+        The last valid parameter set and its results.
+    """
+
+    def __init__(self, preset: str = DEFAULT_PRESET, grid: int = DEFAULT_GRID) -> None:
+        base = load(preset).params
+        if not isinstance(base, FrictionParams) or base.balls != 2:
+            raise ParameterError(
+                f"the dashboard needs a two-ball friction preset (got '{preset}')"
+            )
+        self.base: FrictionParams = base
+        self.grid = grid
+        self.params: FrictionParams = base
+        self.result: EquilibriumSetMap | None = None
+        self.equilibria: tuple[ViscousEquilibrium, ...] = ()
+
+        self.omega = pn.widgets.EditableFloatSlider(
+            name="Ω, drive speed (rad/s)",
+            start=min(100.0, base.omega),
+            end=max(800.0, base.omega),
+            step=0.1,
+            value=base.omega,
+            format="0.0",
+            sizing_mode="stretch_width",
+        )
+        self.mu = pn.widgets.EditableFloatSlider(
+            name="μ, Coulomb coefficient (both balls)",
+            start=0.0,
+            end=max(0.01, base.mu[0]),
+            step=1e-5,
+            value=base.mu[0],
+            format="0.00000",
+            sizing_mode="stretch_width",
+        )
+        self.ball_damping = pn.widgets.EditableFloatSlider(
+            name="c, ball damping of the viscous variant (N m s)",
+            start=0.0,
+            end=max(1e-4, base.ball_damping[0]),
+            step=1e-7,
+            value=base.ball_damping[0],
+            format="0.0000000",
+            sizing_mode="stretch_width",
+        )
+        self.reset = pn.widgets.Button(name="Reset to preset", button_type="default")
+        self.reset.on_click(lambda _event: self.reset_inputs())
+
+        self.alert = pn.pane.Alert("", alert_type="danger", visible=False)
+        self.plot = pn.pane.HoloViews(None, linked_axes=False)
+        self.summary = pn.pane.Markdown("", sizing_mode="stretch_width")
+        self.help = pn.pane.Markdown(HOW_TO_READ, sizing_mode="stretch_width")
+
+        pn.bind(
+            self.update,
+            omega=self.omega.param.value_throttled,
+            mu=self.mu.param.value_throttled,
+            ball_damping=self.ball_damping.param.value_throttled,
+            watch=True,
+        )
+        self.update(self.omega.value, self.mu.value, self.ball_damping.value)
+
+    def update(self, omega: float | None, mu: float | None, ball_damping: float | None) -> bool:
+        """Recompute the page for these inputs; False (and the alert shown) if invalid."""
+        try:
+            params = self.base.replace(omega=omega, mu=mu, ball_damping=ball_damping)
+            result = cached_map(params, self.grid)
+            equilibria = cached_equilibria(params)
+        except AutobalancerError as exc:
+            kept = "" if self.result is None else " The map still shows the last valid values."
+            self.alert.object = f"**Invalid input:** {exc}.{kept}"
+            self.alert.visible = True
+            return False
+        self.params, self.result, self.equilibria = params, result, equilibria
+        self.plot.object = equilibrium_set_figure(result, equilibria)
+        self.summary.object = summary_markdown(params, result, equilibria)
+        self.alert.visible = False
+        self.alert.object = ""
+        return True
+
+    def reset_inputs(self) -> None:
+        """Put every input back to the preset value (recomputes the map)."""
+        _set_throttled(self.omega, self.base.omega)
+        _set_throttled(self.mu, self.base.mu[0])
+        _set_throttled(self.ball_damping, self.base.ball_damping[0])
+
+    def template(self) -> pn.template.FastListTemplate:
+        """The page: inputs in the sidebar; alert, map, results and help in the main area."""
+        sidebar = [
+            pn.pane.Markdown(
+                "Two-ball balancer with dry friction. Drag a slider and release it, or type "
+                "a value and press Enter, to recompute the map.",
+                sizing_mode="stretch_width",
+            ),
+            self.omega,
+            self.mu,
+            self.ball_damping,
+            self.reset,
+        ]
+        main = [
+            self.alert,
+            pn.Row(
+                self.plot,
+                pn.Column(self.summary, self.help, sizing_mode="stretch_width", min_width=280),
+                sizing_mode="stretch_width",
+            ),
+        ]
+        return pn.template.FastListTemplate(
+            title="autobalancer",
+            sidebar=sidebar,
+            main=main,
+            sidebar_width=340,
+        )
+
+
+def summary_markdown(
+    params: FrictionParams,
+    result: EquilibriumSetMap,
+    equilibria: tuple[ViscousEquilibrium, ...],
+) -> str:
+    """The scalar results as a Markdown table (percentages, µm, rad/s)."""
+    stable = sum(1 for e in equilibria if e.stable)
+    unstable = len(equilibria) - stable
+    ratio = result.omega / result.omega_d if result.omega_d > 0 else float("nan")
+    damping = ", ".join(f"{c:.3g}" for c in sorted(set(params.ball_damping)))
+    rows = [
+        ("in the equilibrium set", f"{100 * result.fraction_in_set:.1f} % of the plane"),
+        (
+            "in the set and worse than without balancer",
+            f"{100 * result.fraction_worse_than_without:.1f} % of the plane",
+        ),
+        ("amplitude without balancer a₀", f"{result.amplitude_without_abb * UM_PER_M:.3g} µm"),
+        ("damped eigenfrequency ω_d", f"{result.omega_d:.4g} rad/s (Ω/ω_d = {ratio:.3g})"),
+        (
+            "viscous equilibria",
+            f"{stable} stable, {unstable} unstable (c = {damping} N m s)",
+        ),
+    ]
+    lines = ["| result | value |", "|:--|--:|"]
+    lines += [f"| {name} | {value} |" for name, value in rows]
+    return "\n".join(lines)
+
+
+def create_app(preset: str = DEFAULT_PRESET, grid: int = DEFAULT_GRID) -> BaseTemplate:
+    """Build the dashboard page for one session (a :class:`pn.template.FastListTemplate`).
+
+    A Panel template is servable but not a :class:`pn.viewable.Viewable`; hence the
+    return type :class:`panel.template.base.BaseTemplate`.
+    """
+    return Dashboard(preset, grid).template()

@@ -1,0 +1,290 @@
+"""Tests of the dashboard (autobalancer.app): figures, wiring, errors and a real server."""
+
+from __future__ import annotations
+
+import socket
+import subprocess
+import sys
+import time
+import urllib.error
+import urllib.request
+from pathlib import Path
+
+import holoviews as hv
+import numpy as np
+import param
+import pytest
+from bokeh.core.validation import check_integrity
+from bokeh.document import Document
+from bokeh.models import ColorBar, Image, MultiLine, Scatter
+
+from autobalancer.app import figures
+from autobalancer.app.dashboard import (
+    HOW_TO_READ,
+    Dashboard,
+    cached_equilibria,
+    cached_map,
+    create_app,
+)
+from autobalancer.friction.equilibrium_set import equilibrium_set_map
+from autobalancer.friction.viscous import viscous_equilibria
+from autobalancer.presets import load
+
+GRID = 64  # small maps keep the unit tests fast
+
+
+@pytest.fixture(scope="module")
+def params():
+    """The CD-drive preset (paper 001, Table 1)."""
+    return load("cd-drive").params
+
+
+@pytest.fixture
+def dash() -> Dashboard:
+    """A fresh dashboard on a coarse grid."""
+    return Dashboard(grid=GRID)
+
+
+def release(widget, value) -> None:
+    """What the browser does when a slider is released or a typed value is entered."""
+    with param.edit_constant(widget):
+        widget.param.update(value=value, value_throttled=value)
+
+
+def image_of(overlay: hv.Overlay) -> hv.Image:
+    """The amplitude image of an equilibrium-set figure."""
+    (image,) = [el for el in overlay if isinstance(el, hv.Image)]
+    return image
+
+
+def render(overlay: hv.Overlay):
+    """The Bokeh figure of a HoloViews object."""
+    return hv.render(overlay, backend="bokeh")
+
+
+# -- package ---------------------------------------------------------------------------------
+
+
+def test_package_import_is_light():
+    code = (
+        "import sys, autobalancer.app; "
+        "print(sorted(m for m in ('panel', 'holoviews', 'bokeh') if m in sys.modules))"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
+
+
+def test_main_help(capsys):
+    from autobalancer.app.__main__ import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(["--help"])
+    assert exc.value.code == 0
+    out = capsys.readouterr().out
+    assert "--port" in out and "--address" in out
+
+
+# -- figures ---------------------------------------------------------------------------------
+
+
+def test_figure_axes_title_and_colour_bar(params):
+    result = equilibrium_set_map(params, grid=GRID)
+    fig = render(figures.equilibrium_set_figure(result, viscous_equilibria(params)))
+    assert fig.xaxis[0].axis_label == "β₁, ball 1 from the unbalance (deg)"
+    assert fig.yaxis[0].axis_label == "β₂, ball 2 from the unbalance (deg)"
+    assert "Ω = 216.4 rad/s" in fig.title.text and "μ = 0.00275" in fig.title.text
+    (bar,) = [r for r in fig.right + fig.center if isinstance(r, ColorBar)]
+    assert bar.title == "whirl amplitude a (µm)"
+    assert check_integrity(list(fig.references())).warning == []
+
+
+def test_figure_masks_points_outside_the_set_and_uses_degrees_and_micrometres(params):
+    result = equilibrium_set_map(params, grid=GRID)
+    image = image_of(figures.equilibrium_set_figure(result))
+    z = image.dimension_values(2, flat=False)  # rows: beta2, columns: beta1
+    assert z.shape == (GRID, GRID)
+    np.testing.assert_array_equal(np.isnan(z), ~result.in_set.T)
+    np.testing.assert_allclose(z[result.in_set.T], 1e6 * result.amplitude.T[result.in_set.T])
+    x = image.dimension_values(0, expanded=False)
+    np.testing.assert_allclose(x, np.degrees(result.beta1))
+    # The point (beta1[i], beta2[j]) of the map sits at x = beta1[i], y = beta2[j].
+    i, j = 5, 40
+    expected = 1e6 * result.amplitude[i, j] if result.in_set[i, j] else np.nan
+    value = image[np.degrees(result.beta1[i]), np.degrees(result.beta2[j])]
+    np.testing.assert_allclose(value, expected)
+
+
+def test_figure_contour_is_at_the_amplitude_without_balancer(params):
+    result = equilibrium_set_map(params, grid=128)
+    line = figures.no_balancer_contour(result)
+    level = 1e6 * result.amplitude_without_abb
+    assert len(line.split()) >= 1
+    np.testing.assert_allclose(line.dimension_values(2), level)
+    assert "a₀" in line.label
+    fig = render(figures.equilibrium_set_figure(result))
+    lines = [r for r in fig.renderers if isinstance(r.glyph, MultiLine)]
+    assert len(lines) == 1 and lines[0].glyph.line_dash == [6]
+
+
+def test_figure_markers_stable_stars_unstable_open_circles(params):
+    equilibria = viscous_equilibria(params)
+    result = equilibrium_set_map(params, grid=GRID)
+    fig = render(figures.equilibrium_set_figure(result, equilibria))
+    scatter = {r.glyph.marker: r for r in fig.renderers if isinstance(r.glyph, Scatter)}
+    assert set(scatter) == {"star", "circle"}
+    n_stable = sum(e.stable for e in equilibria)
+    assert len(scatter["star"].data_source.data["beta1"]) == n_stable == 2
+    assert len(scatter["circle"].data_source.data["beta1"]) == len(equilibria) - n_stable
+    assert scatter["star"].glyph.fill_alpha == 1.0
+    assert scatter["circle"].glyph.fill_alpha == 0.0
+    beta = np.concatenate([scatter[k].data_source.data["beta1"] for k in ("star", "circle")])
+    assert np.all((beta >= 0) & (beta < 360))
+    # Without equilibria there are no markers.
+    fig = render(figures.equilibrium_set_figure(result))
+    assert not [r for r in fig.renderers if isinstance(r.glyph, Scatter)]
+    assert len([r for r in fig.renderers if isinstance(r.glyph, Image)]) == 1
+
+
+def test_format_mu():
+    assert figures.format_mu((0.003, 0.003)) == "0.003"
+    assert figures.format_mu((0.001, 0.002)) == "(0.001, 0.002)"
+
+
+# -- dashboard -------------------------------------------------------------------------------
+
+
+def test_create_app_builds_a_document():
+    app = create_app(grid=GRID)
+    assert app.title == "autobalancer"
+    doc = Document()
+    app.server_doc(doc)
+    assert doc.title == "autobalancer"
+    assert check_integrity(list(doc.models)).warning == []
+
+
+def test_dashboard_starts_from_the_preset(dash, params):
+    assert dash.omega.value == params.omega
+    assert dash.mu.value == params.mu[0]
+    assert dash.ball_damping.value == params.ball_damping[0]
+    assert dash.params == params
+    assert not dash.alert.visible
+    text = dash.summary.object
+    assert f"{100 * dash.result.fraction_in_set:.1f} %" in text
+    assert f"{100 * dash.result.fraction_worse_than_without:.1f} %" in text
+    assert f"{1e6 * dash.result.amplitude_without_abb:.3g} µm" in text
+    assert f"{dash.result.omega_d:.4g} rad/s" in text
+    assert "How to read the map" in HOW_TO_READ and dash.help.object == HOW_TO_READ
+
+
+def test_releasing_a_slider_changes_the_map(dash):
+    before = image_of(dash.plot.object).dimension_values(2)
+    summary = dash.summary.object
+    release(dash.omega, 400.0)
+    assert dash.params.omega == 400.0
+    after = image_of(dash.plot.object).dimension_values(2)
+    assert not np.array_equal(before, after, equal_nan=True)
+    assert "Ω = 400 rad/s" in render(dash.plot.object).title.text
+    assert dash.summary.object != summary
+
+    fraction = dash.result.fraction_in_set
+    release(dash.mu, 0.0005)
+    assert dash.params.mu == (0.0005, 0.0005)
+    assert dash.result.fraction_in_set < fraction
+
+
+def test_dragging_without_release_does_not_recompute(dash, params):
+    result = dash.result
+    dash.omega.value = 500.0  # the handle moves, value_throttled does not
+    assert dash.result is result and dash.params.omega == params.omega
+
+
+def test_ball_damping_changes_the_viscous_equilibria(dash):
+    assert sum(e.stable for e in dash.equilibria) == 2
+    release(dash.ball_damping, 0.0)
+    assert dash.params.ball_damping == (0.0, 0.0)
+    assert not any(e.stable for e in dash.equilibria)
+    points = [el for el in dash.plot.object if isinstance(el, hv.Points)]
+    assert [len(p) for p in points] == [0, len(dash.equilibria)]
+
+
+def test_invalid_value_shows_alert_and_a_valid_one_clears_it(dash, params):
+    plot, result = dash.plot.object, dash.result
+    release(dash.omega, -5.0)
+    assert dash.alert.visible
+    assert "omega" in dash.alert.object and "> 0" in dash.alert.object
+    assert dash.plot.object is plot and dash.result is result  # last valid map kept
+
+    release(dash.omega, 300.0)
+    assert not dash.alert.visible
+    assert dash.params.omega == 300.0 and dash.plot.object is not plot
+
+
+def test_empty_or_out_of_range_inputs_are_reported(dash):
+    release(dash.mu, None)  # an emptied input box
+    assert dash.alert.visible and "mu" in dash.alert.object
+    release(dash.mu, 2.0)
+    assert dash.alert.visible and "<= 1" in dash.alert.object
+    assert dash.update(omega=250.0, mu=0.002, ball_damping=-1.0) is False
+    assert "ball_damping" in dash.alert.object
+    release(dash.mu, 0.002)
+    assert not dash.alert.visible
+
+
+def test_reset_restores_the_preset(dash, params):
+    release(dash.omega, 650.0)
+    release(dash.mu, -1.0)
+    dash.reset_inputs()
+    assert dash.params == params and not dash.alert.visible
+    assert dash.omega.value == params.omega
+
+
+def test_results_are_cached(params):
+    assert cached_map(params, GRID) is cached_map(params, GRID)
+    assert cached_equilibria(params) is cached_equilibria(params)
+    other = params.replace(omega=333.0)
+    assert cached_map(other, GRID) is not cached_map(params, GRID)
+
+
+# -- real server -----------------------------------------------------------------------------
+
+
+def _free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def test_server_serves_the_page(tmp_path: Path):
+    port = _free_port()
+    log = tmp_path / "server.log"
+    with log.open("w") as out:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "autobalancer.app", "--port", str(port)],
+            stdout=out,
+            stderr=subprocess.STDOUT,
+        )
+    try:
+        deadline = time.monotonic() + 30.0
+        status, html = None, ""
+        while time.monotonic() < deadline:
+            if proc.poll() is not None:
+                pytest.fail(f"server exited with {proc.returncode}:\n{log.read_text()}")
+            try:
+                with urllib.request.urlopen(f"http://127.0.0.1:{port}/", timeout=10) as resp:
+                    status, html = resp.status, resp.read().decode("utf-8")
+                break
+            except (urllib.error.URLError, ConnectionError, TimeoutError):
+                time.sleep(0.2)
+        else:
+            pytest.fail(f"server did not answer within 30 s:\n{log.read_text()}")
+        assert status == 200
+        assert "<title>autobalancer</title>" in html
+        assert "Bokeh" in html or "bokeh" in html
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+    assert "Traceback" not in log.read_text()
