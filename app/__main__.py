@@ -1,4 +1,4 @@
-"""``python -m autobalancer.app``: serve the dashboard (see :func:`autobalancer.app.server.serve`)."""
+"""``python -m autobalancer.app``: serve the dashboard (:func:`autobalancer.app.server.serve`)."""
 
 from __future__ import annotations
 

@@ -15,13 +15,12 @@ from functools import lru_cache
 
 import panel as pn
 import param
-from panel.template.base import BaseTemplate
-
 from autobalancer.errors import AutobalancerError, ParameterError
 from autobalancer.friction.equilibrium_set import EquilibriumSetMap, equilibrium_set_map
 from autobalancer.friction.params import FrictionParams
 from autobalancer.friction.viscous import ViscousEquilibrium, viscous_equilibria
 from autobalancer.presets import load
+from panel.template.base import BaseTemplate
 
 from .figures import UM_PER_M, equilibrium_set_figure
 
@@ -33,6 +32,7 @@ __all__ = [
     "cached_equilibria",
     "cached_map",
     "create_app",
+    "summary_markdown",
 ]
 
 #: Preset the page starts from.
@@ -66,6 +66,11 @@ def cached_equilibria(params: FrictionParams) -> tuple[ViscousEquilibrium, ...]:
     return tuple(viscous_equilibria(params))
 
 
+def _label(text: str) -> dict[str, str]:
+    """Widget caption keyword: ``label`` (Panel >= 1.9 deprecates ``name``), else ``name``."""
+    return {"label": text} if "label" in pn.widgets.FloatSlider.param else {"name": text}
+
+
 def _set_throttled(widget: pn.widgets.Widget, value: float) -> None:
     """Set ``value`` and ``value_throttled`` together, as a released slider does."""
     with param.edit_constant(widget):
@@ -93,9 +98,7 @@ class Dashboard:
     def __init__(self, preset: str = DEFAULT_PRESET, grid: int = DEFAULT_GRID) -> None:
         base = load(preset).params
         if not isinstance(base, FrictionParams) or base.balls != 2:
-            raise ParameterError(
-                f"the dashboard needs a two-ball friction preset (got '{preset}')"
-            )
+            raise ParameterError(f"the dashboard needs a two-ball friction preset (got '{preset}')")
         self.base: FrictionParams = base
         self.grid = grid
         self.params: FrictionParams = base
@@ -103,7 +106,7 @@ class Dashboard:
         self.equilibria: tuple[ViscousEquilibrium, ...] = ()
 
         self.omega = pn.widgets.EditableFloatSlider(
-            name="Ω, drive speed (rad/s)",
+            **_label("Ω, drive speed (rad/s)"),
             start=min(100.0, base.omega),
             end=max(800.0, base.omega),
             step=0.1,
@@ -112,7 +115,7 @@ class Dashboard:
             sizing_mode="stretch_width",
         )
         self.mu = pn.widgets.EditableFloatSlider(
-            name="μ, Coulomb coefficient (both balls)",
+            **_label("μ, Coulomb coefficient (both balls)"),
             start=0.0,
             end=max(0.01, base.mu[0]),
             step=1e-5,
@@ -121,7 +124,7 @@ class Dashboard:
             sizing_mode="stretch_width",
         )
         self.ball_damping = pn.widgets.EditableFloatSlider(
-            name="c, ball damping of the viscous variant (N m s)",
+            **_label("c, ball damping of the viscous variant (N m s)"),
             start=0.0,
             end=max(1e-4, base.ball_damping[0]),
             step=1e-7,
@@ -129,7 +132,7 @@ class Dashboard:
             format="0.0000000",
             sizing_mode="stretch_width",
         )
-        self.reset = pn.widgets.Button(name="Reset to preset", button_type="default")
+        self.reset = pn.widgets.Button(**_label("Reset to preset"))
         self.reset.on_click(lambda _event: self.reset_inputs())
 
         self.alert = pn.pane.Alert("", alert_type="danger", visible=False)

@@ -14,12 +14,11 @@ import math
 from collections.abc import Iterable, Sequence
 
 import holoviews as hv
-import holoviews.plotting.bokeh  # noqa: F401  (registers the Bokeh backend the styles target)
+import holoviews.plotting.bokeh  # registers the Bokeh backend that the styles target
 import numpy as np
-from holoviews.operation import contours
-
 from autobalancer.friction.equilibrium_set import EquilibriumSetMap
 from autobalancer.friction.viscous import ViscousEquilibrium
+from holoviews.operation import contours
 
 __all__ = [
     "AMPLITUDE",
@@ -52,14 +51,22 @@ def format_mu(mu: Sequence[float]) -> str:
 
 
 def _amplitude_image(result: EquilibriumSetMap, masked: bool) -> hv.Image:
-    """Whirl amplitude (µm) on the (β1, β2) grid; NaN outside the set when ``masked``."""
+    """Whirl amplitude (µm) on the (β1, β2) grid; NaN outside the set when ``masked``.
+
+    The masked image carries its colour range on the amplitude dimension: the amplitudes in
+    the set, or of the whole plane when the set is empty (an all-NaN image has no range).
+    """
     x = np.degrees(result.beta1)
     y = np.degrees(result.beta2)
     # hv.Image wants rows = y = beta2, columns = x = beta1; in_set is indexed [beta1, beta2].
     z = result.amplitude.T * UM_PER_M
+    vdim = AMPLITUDE
     if masked:
-        z = np.where(result.in_set.T, z, np.nan)
-    return hv.Image((x, y, z), kdims=[BETA1, BETA2], vdims=[AMPLITUDE])
+        inside = result.in_set.T
+        shown = z[inside] if inside.any() else z
+        vdim = AMPLITUDE.clone(range=(float(shown.min()), float(shown.max())))
+        z = np.where(inside, z, np.nan)
+    return hv.Image((x, y, z), kdims=[BETA1, BETA2], vdims=[vdim])
 
 
 def no_balancer_contour(result: EquilibriumSetMap) -> hv.Contours:
@@ -74,9 +81,7 @@ def no_balancer_contour(result: EquilibriumSetMap) -> hv.Contours:
     return lines.relabel(label)
 
 
-def equilibria_points(
-    equilibria: Iterable[ViscousEquilibrium], stable: bool
-) -> hv.Points:
+def equilibria_points(equilibria: Iterable[ViscousEquilibrium], stable: bool) -> hv.Points:
     """Ball angles (deg) of the stable or the unstable viscous equilibria, as points."""
     rows = [
         (
@@ -145,9 +150,7 @@ def equilibrium_set_figure(
                 backend="bokeh",
             )
         )
-    title = (
-        f"Equilibrium set at Ω = {result.omega:.4g} rad/s, μ = {format_mu(result.mu)}"
-    )
+    title = f"Equilibrium set at Ω = {result.omega:.4g} rad/s, μ = {format_mu(result.mu)}"
     return hv.Overlay(layers).opts(
         title=title,
         legend_position="bottom",

@@ -114,14 +114,15 @@ def cmd_friction_sim(args: argparse.Namespace) -> dict:
         raise ParameterError(f"--runs must be >= 1 (got {args.runs})")
     q0, v0 = random_initial_conditions(params, args.runs, args.seed)
     workers = args.workers if args.workers else min(2, os.cpu_count() or 1)
-    result = simulate(params, q0, v0, t_end=args.t_end, dt=args.dt, workers=workers)
+    options = {"dt": args.dt} if args.dt is not None else {}
+    result = simulate(params, q0, v0, t_end=args.t_end, workers=workers, **options)
     settled = result.settled
     inside = in_equilibrium_set(params, result.beta[settled])
     out = {
         "omega": params.omega,
         "mu": list(params.mu),
         "t_end": args.t_end,
-        "dt": args.dt,
+        "dt": result.dt,
         "seed": args.seed,
         "amplitude_without_abb": result.amplitude_without_abb,
         "fraction_settled": float(np.mean(settled)),
@@ -259,7 +260,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument(
         "--t-end", type=_positive_float, default=10.0, help="simulated time per run, s"
     )
-    sim.add_argument("--dt", type=_positive_float, default=5e-4, help="time step, s")
+    sim.add_argument("--dt", type=_positive_float, default=None, help="time step, s (5e-4)")
     ident = parsers["friction-identify"]
     ident.add_argument(
         "--omega-dot-slip", type=_finite_float, required=True, help="rad/s^2 at slip"

@@ -1,7 +1,6 @@
 """Shared fixtures."""
 
 import pytest
-
 from autobalancer.friction.params import FrictionParams
 from autobalancer.presets import load
 

@@ -8,16 +8,13 @@ import sys
 import time
 import urllib.error
 import urllib.request
+import warnings
 from pathlib import Path
 
 import holoviews as hv
 import numpy as np
 import param
 import pytest
-from bokeh.core.validation import check_integrity
-from bokeh.document import Document
-from bokeh.models import ColorBar, Image, MultiLine, Scatter
-
 from autobalancer.app import figures
 from autobalancer.app.dashboard import (
     HOW_TO_READ,
@@ -29,6 +26,11 @@ from autobalancer.app.dashboard import (
 from autobalancer.friction.equilibrium_set import equilibrium_set_map
 from autobalancer.friction.viscous import viscous_equilibria
 from autobalancer.presets import load
+from bokeh.client import pull_session
+from bokeh.core.validation import check_integrity
+from bokeh.document import Document
+from bokeh.models import ColorBar, Image, MultiLine, Scatter
+from bokeh.plotting import figure
 
 GRID = 64  # small maps keep the unit tests fast
 
@@ -123,7 +125,7 @@ def test_figure_contour_is_at_the_amplitude_without_balancer(params):
     assert "a₀" in line.label
     fig = render(figures.equilibrium_set_figure(result))
     lines = [r for r in fig.renderers if isinstance(r.glyph, MultiLine)]
-    assert len(lines) == 1 and lines[0].glyph.line_dash == [6]
+    assert len(lines) == 1 and lines[0].glyph.line_dash == "dashed"
 
 
 def test_figure_markers_stable_stars_unstable_open_circles(params):
@@ -143,6 +145,16 @@ def test_figure_markers_stable_stars_unstable_open_circles(params):
     fig = render(figures.equilibrium_set_figure(result))
     assert not [r for r in fig.renderers if isinstance(r.glyph, Scatter)]
     assert len([r for r in fig.renderers if isinstance(r.glyph, Image)]) == 1
+
+
+def test_figure_of_an_empty_set_renders_without_warnings(params):
+    result = equilibrium_set_map(params.replace(mu=0.0), grid=GRID)
+    assert result.fraction_in_set == 0.0
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        fig = render(figures.equilibrium_set_figure(result))
+    (mapper,) = {r.glyph.color_mapper for r in fig.renderers if isinstance(r.glyph, Image)}
+    assert np.isfinite([mapper.low, mapper.high]).all() and mapper.low < mapper.high
 
 
 def test_format_mu():
@@ -280,6 +292,12 @@ def test_server_serves_the_page(tmp_path: Path):
         assert status == 200
         assert "<title>autobalancer</title>" in html
         assert "Bokeh" in html or "bokeh" in html
+        # A Bokeh client session (over the WebSocket) receives the rendered map.
+        with pull_session(url=f"http://127.0.0.1:{port}/") as session:
+            doc = session.document
+            assert doc.title == "autobalancer"
+            titles = [m.title.text for m in doc.models if isinstance(m, figure)]
+            assert titles == ["Equilibrium set at Ω = 216.4 rad/s, μ = 0.00275"]
     finally:
         proc.terminate()
         try:

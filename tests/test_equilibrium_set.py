@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-
 from autobalancer.friction.equilibrium_set import (
     amplitude_without_balancer,
     covering_friction,
@@ -29,7 +28,13 @@ def test_no_balancer_amplitude_is_the_jeffcott_rotor(cd_drive):
     zeta = p.support_damping / (2 * np.sqrt(p.support_stiffness * M))
     for w in (50.0, 181.0, 216.4, 900.0):
         r = w / wn
-        a = r**2 * p.unbalance_mass * p.unbalance_eccentricity / M / np.hypot(1 - r**2, 2 * zeta * r)
+        a = (
+            r**2
+            * p.unbalance_mass
+            * p.unbalance_eccentricity
+            / M
+            / np.hypot(1 - r**2, 2 * zeta * r)
+        )
         assert amplitude_without_balancer(p, w) == pytest.approx(a, rel=1e-12)
 
 

@@ -2,19 +2,20 @@
 
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
-
 from autobalancer.friction.equilibrium_set import whirl
 from autobalancer.friction.model import BalancerModel
 from autobalancer.friction.params import FrictionParams
 from autobalancer.nonsmooth import dense_implicit_update
+from scipy.integrate import solve_ivp
 
 
 def _states(params, count, seed):
     rng = np.random.default_rng(seed)
     n = params.balls
     q = np.concatenate([rng.uniform(-3e-4, 3e-4, (count, 2)), rng.uniform(0, 7, (count, n))], 1)
-    v = np.concatenate([rng.uniform(-0.02, 0.02, (count, 2)), rng.uniform(-200, 200, (count, n))], 1)
+    v = np.concatenate(
+        [rng.uniform(-0.02, 0.02, (count, 2)), rng.uniform(-200, 200, (count, n))], 1
+    )
     return q, v
 
 
@@ -63,7 +64,7 @@ def test_velocity_jacobian_of_forces_is_exact():
     params = FrictionParams(balls=2)
     model = BalancerModel(params)
     q, v = _states(params, 4, 7)
-    f, dfdv = model.forces(q, v, 216.4, 35.0, viscous=True)
+    _, dfdv = model.forces(q, v, 216.4, 35.0, viscous=True)
     h = 1e-6
     for j in range(model.ndof):
         dv = np.zeros_like(v)

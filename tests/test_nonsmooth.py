@@ -5,7 +5,6 @@ import math
 
 import numpy as np
 import pytest
-
 from autobalancer.nonsmooth import _solve_friction_impulse, dense_implicit_update, moreau_jean_step
 
 
@@ -32,7 +31,7 @@ def _run(system, x0, h, t_end):
     v = np.zeros_like(q)
     a = np.zeros_like(q)
     ts, xs, vs, sticks = [], [], [], []
-    for k in range(int(round(t_end / h))):
+    for k in range(round(t_end / h)):
         step = moreau_jean_step(system, q, v, a, k * h, h)
         q, v, a = step.q, step.v, step.a
         ts.append((k + 1) * h)
@@ -73,7 +72,7 @@ def test_errors_shrink_with_the_step():
     turning, t_stop = _closed_form(m, k, F, x0)
     errors = []
     for h in (4e-3, 2e-3, 1e-3, 5e-4):
-        t, x, v, stick = _run(CoulombOscillator(m, k, F), x0, h, t_stop + 0.5)
+        _, x, _, _ = _run(CoulombOscillator(m, k, F), x0, h, t_stop + 0.5)
         errors.append(abs(x[-1] - turning[-1]))
     errors = np.array(errors)
     assert errors[-1] < errors[0] / 3  # at least first order overall
@@ -106,7 +105,9 @@ def test_impulse_solver_matches_enumeration_of_all_modes(nf):
         solutions = []
         for mode in itertools.product((0, 1, -1), repeat=nf):
             G = np.array([W[b, i] if mode[i] == 0 else np.eye(nf)[i] for i in range(nf)])
-            r = np.array([-v_free[b, i] if mode[i] == 0 else -mode[i] * bound[b, i] for i in range(nf)])
+            r = np.array(
+                [-v_free[b, i] if mode[i] == 0 else -mode[i] * bound[b, i] for i in range(nf)]
+            )
             p = np.linalg.solve(G, r)
             vel = v_free[b] + W[b] @ p
             ok = all(

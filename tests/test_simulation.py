@@ -2,7 +2,6 @@
 
 import numpy as np
 import pytest
-
 from autobalancer.errors import ParameterError
 from autobalancer.friction.equilibrium_set import in_equilibrium_set, whirl
 from autobalancer.friction.identification import SlipExperiment, friction_from_slip
@@ -92,13 +91,21 @@ def test_speed_profiles():
 
 def test_ramp_is_followed_and_startup_strategies_compare(cd_drive):
     comparison = compare_startup(
-        cd_drive, runs=4, seed=1, omega_final=300.0, spin_up=0.5, dwell=1.0, final_ramp=1.0,
+        cd_drive,
+        runs=4,
+        seed=1,
+        omega_final=300.0,
+        spin_up=0.5,
+        dwell=1.0,
+        final_ramp=1.0,
         settle_after=0.5,
     )
     summary = comparison.summary()
     assert summary["omega_final"] == 300.0
     for name in ("direct", "staged"):
-        assert 0 < summary[name]["median_amplitude"] < 1e-3
+        assert 0 <= summary[name]["fraction_settled"] <= 1
+        median = summary[name]["median_amplitude"]
+        assert median is None or 0 < median < 1e-3
     assert comparison.staged_profile.end == 2.5
 
 

@@ -2,12 +2,11 @@
 
 import numpy as np
 import pytest
-from scipy.integrate import solve_ivp
-from scipy.optimize import fsolve
-
 from autobalancer.friction.equilibrium_set import damped_eigenfrequency, whirl
 from autobalancer.friction.model import BalancerModel
 from autobalancer.friction.viscous import critical_speed, jacobian, viscous_equilibria
+from scipy.integrate import solve_ivp
+from scipy.optimize import fsolve
 
 
 def _ball_forces(params, beta):
@@ -66,8 +65,15 @@ def test_balanced_equilibrium_stable_only_above_critical_speed(cd_drive):
     w_c = critical_speed(cd_drive)
     w_d = damped_eigenfrequency(cd_drive)
     assert w_d < w_c < 1.05 * w_d  # just above resonance (Sec. 4)
-    for omega, stable in ((0.8 * w_c, False), (0.99 * w_c, False), (1.01 * w_c, True), (3 * w_c, True)):
-        balanced = [e for e in viscous_equilibria(cd_drive.replace(omega=omega)) if e.kind == "balanced"]
+    for omega, stable in (
+        (0.8 * w_c, False),
+        (0.99 * w_c, False),
+        (1.01 * w_c, True),
+        (3 * w_c, True),
+    ):
+        balanced = [
+            e for e in viscous_equilibria(cd_drive.replace(omega=omega)) if e.kind == "balanced"
+        ]
         assert balanced and all(e.stable == stable for e in balanced)
 
 
@@ -77,7 +83,6 @@ def test_below_resonance_balls_join_the_unbalance(cd_drive):
     assert len(stable) == 1 and stable[0].kind == "unbalanced"
     beta = np.angle(np.exp(1j * np.array(stable[0].beta)))
     assert np.all(np.abs(beta) < np.radians(15))
-
 
 
 def test_no_stable_equilibrium_just_below_the_critical_speed(cd_drive):

@@ -140,7 +140,7 @@ def simulate(
     v0: NDArray,
     *,
     t_end: float = 10.0,
-    dt: float = 2e-4,
+    dt: float = 5e-4,
     profile: SpeedProfile | None = None,
     viscous: bool = False,
     hold: float = 0.2,

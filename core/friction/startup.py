@@ -23,7 +23,11 @@ __all__ = ["StartupComparison", "compare_startup"]
 
 @dataclass(frozen=True)
 class StartupComparison:
-    """Outcome of both strategies; ``direct`` and ``staged`` hold every run."""
+    """Outcome of both strategies; ``direct`` and ``staged`` hold every run.
+
+    The summary's amplitude statistics cover the settled runs only: a run whose balls still
+    roll has no resting whirl.
+    """
 
     direct_profile: SpeedProfile
     staged_profile: SpeedProfile
@@ -33,13 +37,13 @@ class StartupComparison:
     def summary(self) -> dict:
         out = {}
         for name, result in (("direct", self.direct), ("staged", self.staged)):
-            a = result.amplitude
+            a = result.amplitude[result.settled]  # a ball still rolling has no resting whirl
+            worse = a > result.amplitude_without_abb
             out[name] = {
-                "median_amplitude": float(np.median(a)),
-                "mean_amplitude": float(np.mean(a)),
-                "max_amplitude": float(np.max(a)),
-                "fraction_worse_than_without": float(np.mean(a > result.amplitude_without_abb)),
                 "fraction_settled": float(np.mean(result.settled)),
+                "median_amplitude": float(np.median(a)) if a.size else None,
+                "max_amplitude": float(np.max(a)) if a.size else None,
+                "fraction_settled_worse_than_without": float(np.mean(worse)) if a.size else None,
             }
         out["amplitude_without_abb"] = self.direct.amplitude_without_abb
         out["omega_final"] = self.direct_profile.speeds[-1]

@@ -1,0 +1,129 @@
+"""The command line: contracts of the JSON output, CSV files and one-line errors."""
+
+import csv
+import json
+import math
+import subprocess
+import sys
+
+import pytest
+from autobalancer.cli import main
+
+
+def run_json(capsys, *argv):
+    assert main([*argv, "--json"]) == 0
+    out = capsys.readouterr().out
+    assert out.count("\n") == 1  # exactly one JSON object
+    return json.loads(out)
+
+
+def run_process(*argv):
+    return subprocess.run(
+        [sys.executable, "-m", "autobalancer.cli", *argv],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+
+
+def test_presets(capsys):
+    names = {p["name"] for p in run_json(capsys, "presets")["presets"]}
+    assert {"cd-drive", "flexible-shaft"} <= names
+
+
+def test_friction_set_contract_and_csv(capsys, tmp_path):
+    target = tmp_path / "set.csv"
+    out = run_json(capsys, "friction-set", "--grid", "32", "--out", str(target))
+    for key in (
+        "omega_d",
+        "amplitude_without_abb",
+        "fraction_in_set",
+        "fraction_worse_than_without",
+    ):
+        assert isinstance(out[key], float)
+    assert out["omega_d"] == pytest.approx(181.5, abs=0.1)
+    with target.open() as fh:
+        rows = list(csv.DictReader(fh))
+    assert list(rows[0]) == ["beta1", "beta2", "in_set", "amplitude"]
+    assert len(rows) == 32 * 32
+    in_set = sum(int(r["in_set"]) for r in rows) / len(rows)
+    assert in_set == pytest.approx(out["fraction_in_set"])
+    assert all(0 <= float(r["beta1"]) < 2 * math.pi for r in rows)
+
+
+def test_set_overrides_reach_the_model(capsys):
+    full = run_json(capsys, "friction-set", "--grid", "64", "--set", "mu=3.5e-3")
+    assert full["fraction_in_set"] == 1.0
+    near = run_json(capsys, "friction-set", "--grid", "64", "--set", "omega=181")
+    assert near["fraction_in_set"] < 0.2
+
+
+def test_friction_equilibria_contract(capsys):
+    out = run_json(capsys, "friction-equilibria")
+    kinds = [e["kind"] for e in out["equilibria"]]
+    assert kinds.count("balanced") == 2 and "unbalanced" in kinds
+    for e in out["equilibria"]:
+        assert {"beta1", "beta2", "amplitude", "stable", "max_real_eigenvalue"} <= set(e)
+        assert isinstance(e["stable"], bool)
+        assert e["stable"] == (e["max_real_eigenvalue"] < 0)
+    assert 181.5 < out["critical_speed"] < 190
+
+
+def test_friction_sim_contract_and_reproducibility(capsys, tmp_path):
+    argv = ("friction-sim", "--runs", "4", "--seed", "7", "--t-end", "1.0", "--workers", "1")
+    a = run_json(capsys, *argv, "--out", str(tmp_path / "runs.csv"))
+    b = run_json(capsys, *argv)
+    assert a["runs"] == b["runs"] and len(a["runs"]) == 4
+    for run in a["runs"]:
+        assert {"beta1", "beta2", "amplitude", "settled"} <= set(run)
+        assert 0 <= run["beta1"] < 2 * math.pi and 0 <= run["beta2"] < 2 * math.pi
+        assert isinstance(run["settled"], bool)
+    assert (tmp_path / "runs.csv").read_text().startswith("beta1,beta2,amplitude,settled")
+
+
+def test_friction_identify(capsys):
+    out = run_json(
+        capsys, "friction-identify", "--omega-dot-slip", "28.89", "--omega-slip", "30.2087"
+    )
+    assert out["mu"] == pytest.approx(0.03, rel=1e-3)
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ("friction-set", "--set", "mu=-1"),
+        ("friction-set", "--set", "table_mass=0"),
+        ("friction-set", "--set", "omega=nan"),
+        ("friction-set", "--set", "unknown=1"),
+        ("friction-set", "--set", "ball_diameter=0.05"),
+        ("friction-set", "--preset", "nope"),
+        ("friction-set", "--preset", "flexible-shaft"),
+        ("friction-set", "--grid", "zero"),
+        ("friction-sim", "--runs", "0"),
+        ("friction-sim", "--runs", "2", "--t-end", "0.01", "--out", "/nonexistent/dir/x.csv"),
+        ("no-such-command",),
+    ],
+)
+def test_bad_input_is_one_line_and_nonzero(argv):
+    proc = run_process(*argv)
+    assert proc.returncode != 0
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1, proc.stderr
+    assert "Traceback" not in proc.stderr and "error" in lines[0]
+    assert proc.stdout == ""
+
+
+def test_help_is_fast_and_lists_commands():
+    proc = run_process("--help")
+    assert proc.returncode == 0
+    for name in ("friction-set", "friction-equilibria", "friction-sim", "presets", "serve"):
+        assert name in proc.stdout
+
+
+def test_cli_does_not_import_the_dashboard():
+    code = (
+        "import sys; from autobalancer.cli import main; main(['presets']); "
+        "heavy = {'panel', 'bokeh', 'holoviews', 'scipy'} & set(sys.modules); "
+        "assert not heavy, heavy"
+    )
+    assert subprocess.run([sys.executable, "-c", code], capture_output=True).returncode == 0
