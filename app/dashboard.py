@@ -15,12 +15,13 @@ from functools import lru_cache
 
 import panel as pn
 import param
+from panel.template.base import BaseTemplate
+
 from autobalancer.errors import AutobalancerError, ParameterError
 from autobalancer.friction.equilibrium_set import EquilibriumSetMap, equilibrium_set_map
 from autobalancer.friction.params import FrictionParams
 from autobalancer.friction.viscous import ViscousEquilibrium, viscous_equilibria
 from autobalancer.presets import load
-from panel.template.base import BaseTemplate
 
 from .figures import UM_PER_M, equilibrium_set_figure
 

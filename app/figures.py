@@ -16,9 +16,10 @@ from collections.abc import Iterable, Sequence
 import holoviews as hv
 import holoviews.plotting.bokeh  # registers the Bokeh backend that the styles target
 import numpy as np
+from holoviews.operation import contours
+
 from autobalancer.friction.equilibrium_set import EquilibriumSetMap
 from autobalancer.friction.viscous import ViscousEquilibrium
-from holoviews.operation import contours
 
 __all__ = [
     "AMPLITUDE",

@@ -13,6 +13,7 @@ import os
 import time
 
 import numpy as np
+
 from autobalancer.friction.equilibrium_set import equilibrium_set_map, in_equilibrium_set, whirl
 from autobalancer.friction.model import BalancerModel
 from autobalancer.friction.simulation import _FrictionSystem, random_initial_conditions, simulate

@@ -68,6 +68,7 @@ def cmd_presets(args: argparse.Namespace) -> dict:
 
 def cmd_friction_set(args: argparse.Namespace) -> dict:
     import numpy as np
+
     from autobalancer.friction.equilibrium_set import covering_friction, equilibrium_set_map
 
     params = _friction_params(args)
@@ -106,6 +107,7 @@ def cmd_friction_equilibria(args: argparse.Namespace) -> dict:
 
 def cmd_friction_sim(args: argparse.Namespace) -> dict:
     import numpy as np
+
     from autobalancer.friction.equilibrium_set import in_equilibrium_set
     from autobalancer.friction.simulation import random_initial_conditions, simulate
 

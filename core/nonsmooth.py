@@ -35,8 +35,9 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
-from autobalancer.errors import ConvergenceError
 from numpy.typing import NDArray
+
+from autobalancer.errors import ConvergenceError
 
 __all__ = ["FrictionalSystem", "StepResult", "dense_implicit_update", "moreau_jean_step"]
 

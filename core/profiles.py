@@ -6,6 +6,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+
 from autobalancer.errors import ParameterError
 
 __all__ = ["SpeedProfile"]

@@ -1,6 +1,7 @@
 """Shared fixtures."""
 
 import pytest
+
 from autobalancer.friction.params import FrictionParams
 from autobalancer.presets import load
 

@@ -15,6 +15,12 @@ import holoviews as hv
 import numpy as np
 import param
 import pytest
+from bokeh.client import pull_session
+from bokeh.core.validation import check_integrity
+from bokeh.document import Document
+from bokeh.models import ColorBar, Image, MultiLine, Scatter
+from bokeh.plotting import figure
+
 from autobalancer.app import figures
 from autobalancer.app.dashboard import (
     HOW_TO_READ,
@@ -26,11 +32,6 @@ from autobalancer.app.dashboard import (
 from autobalancer.friction.equilibrium_set import equilibrium_set_map
 from autobalancer.friction.viscous import viscous_equilibria
 from autobalancer.presets import load
-from bokeh.client import pull_session
-from bokeh.core.validation import check_integrity
-from bokeh.document import Document
-from bokeh.models import ColorBar, Image, MultiLine, Scatter
-from bokeh.plotting import figure
 
 GRID = 64  # small maps keep the unit tests fast
 

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+
 from autobalancer.friction.equilibrium_set import (
     amplitude_without_balancer,
     covering_friction,

@@ -2,11 +2,12 @@
 
 import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
+
 from autobalancer.friction.equilibrium_set import whirl
 from autobalancer.friction.model import BalancerModel
 from autobalancer.friction.params import FrictionParams
 from autobalancer.nonsmooth import dense_implicit_update
-from scipy.integrate import solve_ivp
 
 
 def _states(params, count, seed):

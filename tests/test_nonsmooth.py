@@ -5,6 +5,7 @@ import math
 
 import numpy as np
 import pytest
+
 from autobalancer.nonsmooth import _solve_friction_impulse, dense_implicit_update, moreau_jean_step
 
 

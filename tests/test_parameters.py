@@ -3,6 +3,7 @@
 import math
 
 import pytest
+
 from autobalancer.errors import ParameterError, PresetError
 from autobalancer.friction.params import FrictionParams
 from autobalancer.presets import available, load, parse

@@ -2,6 +2,7 @@
 
 import numpy as np
 import pytest
+
 from autobalancer.errors import ParameterError
 from autobalancer.friction.equilibrium_set import in_equilibrium_set, whirl
 from autobalancer.friction.identification import SlipExperiment, friction_from_slip

@@ -2,11 +2,12 @@
 
 import numpy as np
 import pytest
+from scipy.integrate import solve_ivp
+from scipy.optimize import fsolve
+
 from autobalancer.friction.equilibrium_set import damped_eigenfrequency, whirl
 from autobalancer.friction.model import BalancerModel
 from autobalancer.friction.viscous import critical_speed, jacobian, viscous_equilibria
-from scipy.integrate import solve_ivp
-from scipy.optimize import fsolve
 
 
 def _ball_forces(params, beta):

@@ -24,9 +24,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
+
 from autobalancer.errors import ParameterError
 from autobalancer.friction.params import FrictionParams
-from numpy.typing import NDArray
 
 __all__ = [
     "EquilibriumSetMap",

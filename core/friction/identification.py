@@ -20,9 +20,10 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
+
 from autobalancer.errors import ConvergenceError, ParameterError
 from autobalancer.nonsmooth import dense_implicit_update, moreau_jean_step
-from numpy.typing import NDArray
 
 __all__ = ["SlipExperiment", "friction_from_slip"]
 

@@ -42,8 +42,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from autobalancer.friction.params import FrictionParams
 from numpy.typing import NDArray
+
+from autobalancer.friction.params import FrictionParams
 
 __all__ = ["BalancerModel"]
 

@@ -21,13 +21,14 @@ from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import NDArray
+
 from autobalancer.errors import ParameterError
 from autobalancer.friction.equilibrium_set import amplitude_without_balancer, whirl
 from autobalancer.friction.model import BalancerModel
 from autobalancer.friction.params import FrictionParams
 from autobalancer.nonsmooth import moreau_jean_step
 from autobalancer.profiles import SpeedProfile
-from numpy.typing import NDArray
 
 __all__ = [
     "SECTION5_RANGES",

@@ -12,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
 from autobalancer.errors import ParameterError
 from autobalancer.friction.equilibrium_set import damped_eigenfrequency
 from autobalancer.friction.params import FrictionParams

@@ -26,12 +26,13 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
+from scipy.optimize import brentq
+
 from autobalancer.errors import ConvergenceError
 from autobalancer.friction.equilibrium_set import receptance, whirl
 from autobalancer.friction.model import BalancerModel
 from autobalancer.friction.params import FrictionParams
-from numpy.typing import NDArray
-from scipy.optimize import brentq
 
 __all__ = [
     "ViscousEquilibrium",
