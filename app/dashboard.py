@@ -188,12 +188,15 @@ class Dashboard:
             self.reset,
         ]
         main = [
-            self.alert,
-            pn.Row(
-                self.plot,
-                pn.Column(self.summary, self.help, sizing_mode="stretch_width", min_width=280),
+            pn.Column(
+                self.alert,
+                pn.Row(
+                    self.plot,
+                    pn.Column(self.summary, self.help, sizing_mode="stretch_width", min_width=280),
+                    sizing_mode="stretch_width",
+                ),
                 sizing_mode="stretch_width",
-            ),
+            )
         ]
         return pn.template.FastListTemplate(
             title="autobalancer",

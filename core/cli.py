@@ -86,6 +86,35 @@ def cmd_friction_set(args: argparse.Namespace) -> dict:
     return out
 
 
+def cmd_friction_sweep(args: argparse.Namespace) -> dict:
+    import numpy as np
+
+    from autobalancer.friction.equilibrium_set import set_fraction_sweep
+
+    params = _friction_params(args)
+    if (args.omega is None) == (args.mu is None):
+        raise ParameterError(
+            "give exactly one of --omega START:STOP:COUNT or --mu START:STOP:COUNT"
+        )
+    name = "omega" if args.omega is not None else "mu"
+    start, stop, count = getattr(args, name)
+    values = np.linspace(start, stop, count)
+    sweep = set_fraction_sweep(params, grid=args.grid, **{name: values})
+    out = {
+        name: sweep["value"],
+        "fraction_in_set": sweep["fraction_in_set"],
+        "fraction_worse_than_without": sweep["fraction_worse_than_without"],
+    }
+    if args.out:
+        _write_csv(
+            args.out,
+            [name, "fraction_in_set", "fraction_worse_than_without"],
+            [sweep["value"], sweep["fraction_in_set"], sweep["fraction_worse_than_without"]],
+        )
+        out["csv"] = args.out
+    return out
+
+
 def cmd_friction_equilibria(args: argparse.Namespace) -> dict:
     from autobalancer.errors import ConvergenceError
     from autobalancer.friction.equilibrium_set import damped_eigenfrequency
@@ -211,6 +240,22 @@ def _positive_float(text: str) -> float:
     return value
 
 
+def _range(text: str) -> tuple[float, float, int]:
+    """START:STOP:COUNT with finite START, STOP and COUNT >= 1."""
+    parts = text.split(":")
+    if len(parts) != 3:
+        raise argparse.ArgumentTypeError(f"expected START:STOP:COUNT, got {text!r}")
+    try:
+        start, stop, count = float(parts[0]), float(parts[1]), int(parts[2])
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected START:STOP:COUNT, got {text!r}") from None
+    if not (math.isfinite(start) and math.isfinite(stop)) or not 1 <= count <= 10000:
+        raise argparse.ArgumentTypeError(
+            f"expected finite START, STOP and 1 <= COUNT <= 10000, got {text!r}"
+        )
+    return start, stop, count
+
+
 def _finite_float(text: str) -> float:
     try:
         value = float(text)
@@ -231,6 +276,7 @@ def build_parser() -> argparse.ArgumentParser:
     commands: dict[str, tuple[Callable, str]] = {
         "presets": (cmd_presets, "list the parameter presets"),
         "friction-set": (cmd_friction_set, "equilibrium set of the dry-friction balancer"),
+        "friction-sweep": (cmd_friction_sweep, "set fractions against Ω or μ (Figs. 11, 12)"),
         "friction-equilibria": (cmd_friction_equilibria, "viscous balancer: equilibria, stability"),
         "friction-sim": (cmd_friction_sim, "stick-slip runs from random initial conditions"),
         "friction-startup": (cmd_friction_startup, "direct against staged start-up"),
@@ -244,8 +290,14 @@ def build_parser() -> argparse.ArgumentParser:
         if name != "serve":
             _common(p)
         parsers[name] = p
-    parsers["friction-set"].add_argument(
-        "--grid", type=_positive_int, default=256, help="points per angle"
+    for name in ("friction-set", "friction-sweep"):
+        parsers[name].add_argument(
+            "--grid", type=_positive_int, default=256, help="points per angle"
+        )
+    sweep = parsers["friction-sweep"]
+    sweep.add_argument("--omega", type=_range, metavar="START:STOP:COUNT", help="speeds, rad/s")
+    sweep.add_argument(
+        "--mu", type=_range, metavar="START:STOP:COUNT", help="friction coefficients"
     )
     for name in ("friction-sim", "friction-startup"):
         p = parsers[name]

@@ -59,6 +59,14 @@ def test_set_overrides_reach_the_model(capsys):
     assert near["fraction_in_set"] < 0.2
 
 
+def test_friction_sweep(capsys, tmp_path):
+    out = run_json(capsys, "friction-sweep", "--omega", "150:250:5", "--grid", "64")
+    assert out["omega"] == [150.0, 175.0, 200.0, 225.0, 250.0]
+    assert min(out["fraction_in_set"]) == out["fraction_in_set"][1]  # 175 rad/s: near resonance
+    out = run_json(capsys, "friction-sweep", "--mu", "0:0.004:3", "--grid", "64")
+    assert out["fraction_in_set"][0] == 0.0 and out["fraction_in_set"][-1] == 1.0
+
+
 def test_friction_equilibria_contract(capsys):
     out = run_json(capsys, "friction-equilibria")
     kinds = [e["kind"] for e in out["equilibria"]]
@@ -101,6 +109,9 @@ def test_friction_identify(capsys):
         ("friction-set", "--preset", "flexible-shaft"),
         ("friction-set", "--grid", "zero"),
         ("friction-sim", "--runs", "0"),
+        ("friction-sweep", "--omega", "1:2"),
+        ("friction-sweep", "--omega", "1:2:3", "--mu", "0:1:2"),
+        ("friction-sweep", "--omega", "-5:10:3"),
         ("friction-sim", "--runs", "2", "--t-end", "0.01", "--out", "/nonexistent/dir/x.csv"),
         ("no-such-command",),
     ],

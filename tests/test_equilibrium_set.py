@@ -77,6 +77,12 @@ def test_fig11_whole_plane_at_mu_3_5e_3(cd_drive):
     assert partial.fraction_worse_than_without > 0.2  # Figs. 9-10: much of it is worse
 
 
+def test_fig16_identified_friction_covers_the_plane(cd_drive):
+    """Sec. 6.2: with μ anywhere in the 95 % interval [0.024, 0.035] the set is everything."""
+    for mu in (0.024, 0.03, 0.035):
+        assert equilibrium_set_map(cd_drive.replace(mu=mu), 256).fraction_in_set == 1.0
+
+
 def test_fig11_set_grows_with_friction_and_shrinks_to_viscous_equilibria(cd_drive):
     sweep = set_fraction_sweep(cd_drive, mu=np.array([1e-4, 5e-4, 1e-3, 2e-3, 2.75e-3, 3.5e-3]))
     assert np.all(np.diff(sweep["fraction_in_set"]) > 0)
