@@ -174,7 +174,7 @@ class Dashboard:
         _set_throttled(self.mu, self.base.mu[0])
         _set_throttled(self.ball_damping, self.base.ball_damping[0])
 
-    def template(self) -> pn.template.FastListTemplate:
+    def template(self) -> pn.template.BootstrapTemplate:
         """The page: inputs in the sidebar; alert, map, results and help in the main area."""
         sidebar = [
             pn.pane.Markdown(
@@ -198,7 +198,7 @@ class Dashboard:
                 sizing_mode="stretch_width",
             )
         ]
-        return pn.template.FastListTemplate(
+        return pn.template.BootstrapTemplate(
             title="autobalancer",
             sidebar=sidebar,
             main=main,
@@ -235,7 +235,7 @@ def summary_markdown(
 
 
 def create_app(preset: str = DEFAULT_PRESET, grid: int = DEFAULT_GRID) -> BaseTemplate:
-    """Build the dashboard page for one session (a :class:`pn.template.FastListTemplate`).
+    """Build the dashboard page for one session (a :class:`pn.template.BootstrapTemplate`).
 
     A Panel template is servable but not a :class:`pn.viewable.Viewable`; hence the
     return type :class:`panel.template.base.BaseTemplate`.
