@@ -23,6 +23,7 @@ from autobalancer.errors import AutobalancerError, ParameterError
 __all__ = ["main"]
 
 FRICTION_PRESET = "cd-drive"
+SHAFT_PRESET = "flexible-shaft"
 
 
 class _Parser(argparse.ArgumentParser):
@@ -40,6 +41,19 @@ def _friction_params(args: argparse.Namespace):
     if not isinstance(preset.params, FrictionParams):
         raise ParameterError(
             f"command '{args.command}' needs a friction preset; '{preset.name}' is a "
+            f"{preset.model} preset"
+        )
+    return preset.params.with_assignments(args.set or [])
+
+
+def _shaft_params(args: argparse.Namespace):
+    from autobalancer.presets import load
+    from autobalancer.shaft.params import ShaftParams
+
+    preset = load(args.preset or SHAFT_PRESET)
+    if not isinstance(preset.params, ShaftParams):
+        raise ParameterError(
+            f"command '{args.command}' needs a flexible-shaft preset; '{preset.name}' is a "
             f"{preset.model} preset"
         )
     return preset.params.with_assignments(args.set or [])
@@ -63,6 +77,17 @@ def cmd_presets(args: argparse.Namespace) -> dict:
         "presets": [
             {"name": n, "model": load(n).model, "title": load(n).title} for n in available()
         ]
+    }
+
+
+def cmd_frequencies(args: argparse.Namespace) -> dict:
+    from autobalancer.shaft.frequencies import natural_frequencies
+
+    params = _shaft_params(args)
+    return {
+        "omega": params.omega,
+        "natural_frequencies": natural_frequencies(params),
+        "natural_frequencies_with_balls": natural_frequencies(params, balls=True),
     }
 
 
@@ -275,6 +300,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
     commands: dict[str, tuple[Callable, str]] = {
         "presets": (cmd_presets, "list the parameter presets"),
+        "frequencies": (cmd_frequencies, "flexible shaft: natural frequencies at rest"),
         "friction-set": (cmd_friction_set, "equilibrium set of the dry-friction balancer"),
         "friction-sweep": (cmd_friction_sweep, "set fractions against Ω or μ (Figs. 11, 12)"),
         "friction-equilibria": (cmd_friction_equilibria, "viscous balancer: equilibria, stability"),

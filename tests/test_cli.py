@@ -139,3 +139,11 @@ def test_cli_does_not_import_the_dashboard():
         "assert not heavy, heavy"
     )
     assert subprocess.run([sys.executable, "-c", code], capture_output=True).returncode == 0
+
+
+def test_frequencies_contract(capsys):
+    out = run_json(capsys, "frequencies")
+    w = out["natural_frequencies"]
+    assert w == sorted(w) and 45 < w[0] < 60
+    moved = run_json(capsys, "frequencies", "--set", "balancer_z=0.2,1.8")
+    assert moved["natural_frequencies"] != w
