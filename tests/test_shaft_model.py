@@ -1,0 +1,143 @@
+"""Nonlinear flexible-shaft equations, checked against what they were not built from."""
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+from scipy.linalg import eigh
+
+from autobalancer.presets import load
+from autobalancer.shaft.frequencies import natural_frequencies
+from autobalancer.shaft.model import ShaftModel
+
+
+@pytest.fixture(scope="module")
+def shaft():
+    return load("flexible-shaft").params
+
+
+def _undamped(params):
+    zeros2, zeros_n = (0.0, 0.0), 0.0
+    return params.replace(
+        support_damping=zeros2,
+        ball_damping=zeros_n,
+        balancer_translational_damping=zeros_n,
+        balancer_rotational_damping=zeros_n,
+    )
+
+
+def _state(model, seed, scale=1e-3):
+    rng = np.random.default_rng(seed)
+    q = rng.normal(size=(1, model.ndof)) * scale
+    qd = rng.normal(size=(1, model.ndof)) * scale * 20
+    if model.n_balls:
+        q[:, model.ball_slice()] = rng.uniform(0, 2 * np.pi, (1, model.n_balls))
+        qd[:, model.ball_slice()] = rng.normal(size=(1, model.n_balls)) * 5
+    return q, qd
+
+
+def kinetic_energy(model, q, qd):
+    """T from the absolute velocity of every point mass and the absolute angular velocity of
+    every disk, both by complex-step differentiation of positions and rotation matrices."""
+    h = 1e-30
+    w = model.params.omega
+    qc = q + 1j * h * qd
+    T = np.zeros(q.shape[0])
+    for pt, r, rc in zip(model.points, model.positions(q), model.positions(qc), strict=True):
+        rd = rc.imag / h
+        v = rd + w * np.stack([-r[:, 1].real, r[:, 0].real, np.zeros(q.shape[0])], -1)
+        T += 0.5 * pt.mass * np.sum(v**2, -1)
+    z_hat = np.array([[0, -1, 0], [1, 0, 0], [0, 0, 0]]) * w
+    for disk, R, Rc in zip(
+        model.disks, model.disk_rotations(q), model.disk_rotations(qc), strict=True
+    ):
+        R = R.real
+        Rd = Rc.imag / h
+        skew = np.swapaxes(R, 1, 2) @ (z_hat @ R + Rd)
+        Om = np.stack([skew[:, 2, 1], skew[:, 0, 2], skew[:, 1, 0]], -1)
+        T += 0.5 * (disk.diametral * (Om[:, 0] ** 2 + Om[:, 1] ** 2) + disk.polar * Om[:, 2] ** 2)
+    return T
+
+
+def lagrange_residual(model, q, qd, qdd):
+    """d/dt(dT/dq') - dT/dq + dV/dq by central differences of T and V (no damping)."""
+    d = model.ndof
+    eye = np.eye(d)
+    hq, hv = 1e-6, 1e-2
+
+    def T(a, b):
+        return kinetic_energy(model, a[None], b[None])[0]
+
+    def dT_dv(a, b):
+        return np.array([(T(a, b + hv * e) - T(a, b - hv * e)) / (2 * hv) for e in eye])
+
+    q0, v0 = q[0], qd[0]
+    M = np.array([(dT_dv(q0, v0 + hv * e) - dT_dv(q0, v0 - hv * e)) / (2 * hv) for e in eye])
+    mixed = np.array([(dT_dv(q0 + hq * e, v0) - dT_dv(q0 - hq * e, v0)) / (2 * hq) for e in eye]).T
+    dT_dq = np.array([(T(q0 + hq * e, v0) - T(q0 - hq * e, v0)) / (2 * hq) for e in eye])
+    V = lambda a: model.potential_energy(a[None])[0]  # noqa: E731
+    dV_dq = np.array([(V(q0 + hq * e) - V(q0 - hq * e)) / (2 * hq) for e in eye])
+    return M @ qdd[0] + mixed @ v0 - dT_dq + dV_dq, M
+
+
+@pytest.mark.parametrize(
+    "overrides",
+    [
+        {},
+        {
+            "balancers": 1,
+            "balancer_z": 0.7,
+            "unbalances": 2,
+            "unbalance_z": (0.7, 1.6),
+            "unbalance_angle": (0.0, 1.0),
+            "balls_per_balancer": 3,
+        },
+        {"balancer_z": (1.0, 1.0), "balancer_eccentricity": 0.01},
+    ],
+)
+def test_equations_are_lagrange_of_the_kinematic_energy(shaft, overrides):
+    model = ShaftModel(_undamped(shaft.replace(**overrides)))
+    q, qd = _state(model, 3)
+    qdd = np.random.default_rng(4).normal(size=q.shape)
+    R = model.residual(q, qd, qdd)[0]
+    R_ref, M_ref = lagrange_residual(model, q, qd, qdd)
+    np.testing.assert_allclose(
+        model.mass_matrix(q)[0], M_ref, rtol=1e-6, atol=1e-8 * np.abs(M_ref).max()
+    )
+    np.testing.assert_allclose(R, R_ref, rtol=1e-5, atol=1e-6 * np.abs(R_ref).max())
+
+
+def test_jacobi_integral_is_conserved_without_damping(shaft):
+    model = ShaftModel(_undamped(shaft))
+    q, qd = _state(model, 5, scale=2e-3)
+
+    def rhs(t, s):
+        d = model.ndof
+        return np.concatenate([s[d:], model.acceleration(s[None, :d], s[None, d:])[0]])
+
+    sol = solve_ivp(
+        rhs, (0, 0.05), np.concatenate([q[0], qd[0]]), method="DOP853", rtol=1e-11, atol=1e-13
+    )
+    d = model.ndof
+
+    def jacobi(s):
+        qq, vv = s[None, :d], s[None, d:]
+        T = kinetic_energy(model, qq, vv)[0]
+        T_minus = kinetic_energy(model, qq, -vv)[0]
+        T0 = kinetic_energy(model, qq, np.zeros_like(vv))[0]
+        return 0.5 * (T + T_minus) - 2 * T0 + model.potential_energy(qq)[0]
+
+    h = np.array([jacobi(sol.y[:, k]) for k in range(sol.y.shape[1])])
+    assert np.ptp(h) < 1e-7 * np.abs(h).max()
+
+
+def test_linearisation_at_rest_gives_the_natural_frequencies(shaft):
+    params = shaft.replace(omega=1e-9)
+    model = ShaftModel(params, balls=False)
+    q = np.zeros((1, model.ndof))
+    h = 1e-30
+    K = np.array(
+        [model.static_residual(q + 1j * h * e[None]).imag[0] / h for e in np.eye(model.ndof)]
+    ).T
+    M = model.mass_matrix(q)[0]
+    w = np.sqrt(np.clip(eigh(K, M, eigvals_only=True), 0, None))
+    np.testing.assert_allclose(w, natural_frequencies(params), rtol=1e-8)
