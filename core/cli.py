@@ -227,9 +227,17 @@ def cmd_friction_identify(args: argparse.Namespace) -> dict:
 
 
 def cmd_serve(args: argparse.Namespace) -> dict | None:
+    """Serve the dashboard until stopped; options left unset come from AUTOBALANCER_* variables."""
     from autobalancer.app.server import serve
 
-    serve(port=args.port, address=args.address, show=False)
+    serve(
+        port=args.port,
+        address=args.address,
+        show=False,
+        allow_websocket_origin=args.allow_websocket_origin,
+        num_procs=args.num_procs,
+        num_threads=args.num_threads,
+    )
     return None
 
 
@@ -347,8 +355,36 @@ def build_parser() -> argparse.ArgumentParser:
     )
     ident.add_argument("--omega-slip", type=_positive_float, required=True, help="rad/s at slip")
     serve = parsers["serve"]
-    serve.add_argument("--port", type=_positive_int, default=5006)
-    serve.add_argument("--address", default="127.0.0.1")
+    serve.add_argument(
+        "--port", type=_positive_int, default=None, help="TCP port ($AUTOBALANCER_PORT or 5006)"
+    )
+    serve.add_argument(
+        "--address",
+        default=None,
+        help="address to listen on ($AUTOBALANCER_ADDRESS or 127.0.0.1; 0.0.0.0: all)",
+    )
+    serve.add_argument(
+        "--allow-websocket-origin",
+        action="append",
+        default=None,
+        metavar="HOST[:PORT]",
+        help="host the page is opened from; comma-separated, repeatable "
+        "($AUTOBALANCER_ALLOW_WEBSOCKET_ORIGIN or ADDRESS:PORT and localhost:PORT)",
+    )
+    serve.add_argument(
+        "--num-procs",
+        type=int,
+        metavar="N",
+        default=None,
+        help="server processes, 0: one per CPU ($AUTOBALANCER_NUM_PROCS or 1)",
+    )
+    serve.add_argument(
+        "--num-threads",
+        type=int,
+        metavar="N",
+        default=None,
+        help="threads for browser events ($AUTOBALANCER_NUM_THREADS or none)",
+    )
     return parser
 
 

@@ -37,7 +37,8 @@ Equations (Kane's form of Lagrange's equations, Eq. 32)
 .. math::
 
     R(q, \dot q, \ddot q) = \sum_p m_p \Big(\frac{\partial r_p}{\partial q}\Big)^T a_p
-    + \sum_{disks} \Big(\frac{\partial\Omega}{\partial\dot q}\Big)^T (J\dot\Omega + \Omega\times J\Omega)
+    + \sum_{disks} \Big(\frac{\partial\Omega}{\partial\dot q}\Big)^T
+      (J\dot\Omega + \Omega\times J\Omega)
     + K q + \frac{\partial F}{\partial\dot q} = 0,
 
 with the shaft-and-support stiffness K in both planes and the Rayleigh function F of
