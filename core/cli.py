@@ -91,6 +91,43 @@ def cmd_frequencies(args: argparse.Namespace) -> dict:
     }
 
 
+def cmd_equilibria(args: argparse.Namespace) -> dict:
+    from autobalancer.shaft.equilibria import capacity_exceeded, equilibria
+
+    params = _shaft_params(args)
+    found = equilibria(params, balls=not args.no_balls)
+    return {
+        "omega": params.omega,
+        "balls": not args.no_balls,
+        "capacity_exceeded": (not args.no_balls) and capacity_exceeded(params),
+        "equilibria": [e.to_dict() for e in found],
+    }
+
+
+def cmd_stability(args: argparse.Namespace) -> dict:
+    import numpy as np
+
+    from autobalancer.shaft.equilibria import stability_sweep
+
+    params = _shaft_params(args)
+    start, stop, count = args.omega
+    if start <= 0 or stop <= 0:
+        raise ParameterError(f"--omega speeds must be > 0 rad/s (got {start:g}:{stop:g})")
+    out = stability_sweep(params, np.linspace(start, stop, count))
+    if args.out:
+        _write_csv(
+            args.out,
+            ["omega", "max_real_eigenvalue", "stable"],
+            [
+                out["omega"],
+                [np.nan if v is None else v for v in out["max_real_eigenvalue"]],
+                np.asarray(out["stable"], dtype=int),
+            ],
+        )
+        out["csv"] = args.out
+    return out
+
+
 def cmd_friction_set(args: argparse.Namespace) -> dict:
     import numpy as np
 
@@ -309,6 +346,8 @@ def build_parser() -> argparse.ArgumentParser:
     commands: dict[str, tuple[Callable, str]] = {
         "presets": (cmd_presets, "list the parameter presets"),
         "frequencies": (cmd_frequencies, "flexible shaft: natural frequencies at rest"),
+        "equilibria": (cmd_equilibria, "flexible shaft: equilibria and their stability"),
+        "stability": (cmd_stability, "flexible shaft: max Re(eigenvalue) against speed"),
         "friction-set": (cmd_friction_set, "equilibrium set of the dry-friction balancer"),
         "friction-sweep": (cmd_friction_sweep, "set fractions against Ω or μ (Figs. 11, 12)"),
         "friction-equilibria": (cmd_friction_equilibria, "viscous balancer: equilibria, stability"),
@@ -324,6 +363,10 @@ def build_parser() -> argparse.ArgumentParser:
         if name != "serve":
             _common(p)
         parsers[name] = p
+    parsers["equilibria"].add_argument("--no-balls", action="store_true", help="without balls")
+    parsers["stability"].add_argument(
+        "--omega", type=_range, metavar="START:STOP:COUNT", required=True, help="speeds, rad/s"
+    )
     for name in ("friction-set", "friction-sweep"):
         parsers[name].add_argument(
             "--grid", type=_positive_int, default=256, help="points per angle"

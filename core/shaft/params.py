@@ -34,7 +34,7 @@ class ShaftParams(ParameterSet):
         5.0e4, "N/m", "K_i: stiffness of each support", gt=0, per=2
     )
     support_damping: tuple[float, ...] = param(
-        0.03, "N s/m", "C_i: damping of each support", ge=0, per=2
+        30.0, "N s/m", "C_i: damping of each support", ge=0, per=2
     )
     balancers: int = param(2, "", "n: number of ball balancers", ge=0, le=16, integer=True)
     balancer_z: tuple[float, ...] = param(

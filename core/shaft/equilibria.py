@@ -1,0 +1,444 @@
+r"""Equilibria of the flexible shaft in the rotating frame, linearisation and stability.
+
+An equilibrium is a state at rest in the frame turning with the shaft:
+:math:`R(q^*, 0, 0) = 0` (:meth:`ShaftModel.static_residual`). It is found by Newton's
+method with the exact Jacobian (complex-step differentiation of the residual) and a
+backtracking line search, from many starts: for every balancer the balls are spread
+symmetrically about a direction, over a grid of directions and spreads, and the
+deflections are first solved for those ball angles. Solutions are merged when equal up to
+the order of identical balls in a balancer.
+
+Linearised about an equilibrium, :math:`M\,\Delta\ddot q + C\,\Delta\dot q + K\,\Delta q = 0`
+with :math:`K = \partial R/\partial q`, :math:`C = \partial R/\partial\dot q` and the mass
+matrix :math:`M(q^*)`; the eigenvalues of the first-order form decide stability. Zero
+eigenvalues belong to continua of equilibria (more balls than needed to balance): they
+count as neutral, not unstable.
+
+*Kinds.* An equilibrium is **balanced** when the balls work against the unbalance: in
+every balancer they are spread (the resultant :math:`R_j = \sum_l e^{i\varphi_{jl}}` of the
+ball directions is neither :math:`p` long, all balls together, nor below :math:`0.05p`, balls
+cancelling each other) and point away from the total unbalance
+(:math:`\mathrm{Re}(R_j \bar U) < 0`, :math:`U = \sum_t m_t l_t e^{i\gamma_t}`), or when the
+whirl vanishes altogether (perfect balancing, possible when the unbalances lie in the
+balancer planes). This is the family that the balanced state of the Jeffcott balancer
+becomes; the others, with balls collinear with the whirl, are **unbalanced**. When the
+unbalance exceeds what all balls together can cancel (:math:`|U| > \sum_j p\,m_j\rho_j`),
+no equilibrium is balanced and :func:`capacity_exceeded` says so.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.linalg import eig
+
+from autobalancer.errors import ConvergenceError
+from autobalancer.shaft.model import ShaftModel
+from autobalancer.shaft.params import ShaftParams
+
+__all__ = [
+    "ShaftEquilibrium",
+    "capacity_exceeded",
+    "equilibria",
+    "jacobians",
+    "linear_eigenvalues",
+    "newton",
+]
+
+_STEP = 1e-30  # complex-step size: exact derivatives, no truncation error
+
+
+def stiffness_jacobian(model: ShaftModel, q: NDArray) -> NDArray:
+    """K = dR/dq at rest, exact, for a batch of states q (B, ndof): shape (B, ndof, ndof)."""
+    B, d = q.shape
+    perturbed = (q[:, None, :] + 1j * _STEP * np.eye(d)[None]).reshape(B * d, d)
+    zero = np.zeros((B * d, d))
+    cols = model.residual(perturbed, zero, zero).imag.reshape(B, d, d) / _STEP
+    return np.swapaxes(cols, 1, 2)
+
+
+def jacobians(model: ShaftModel, q: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+    """K = dR/dq, C = dR/dq' at rest at ``q`` (shape (ndof,)), and M(q); exact."""
+    d = model.ndof
+    K = stiffness_jacobian(model, q[None])[0]
+    base = np.broadcast_to(q, (d, d))
+    zero = np.zeros((d, d))
+    C = (model.residual(base, 1j * _STEP * np.eye(d), zero).imag / _STEP).T
+    M = model.mass_matrix(q[None])[0]
+    return K, C, M
+
+
+def linear_eigenvalues(model: ShaftModel, q: NDArray) -> NDArray:
+    """Eigenvalues (1/s) of the linearisation about a state at rest ``q``."""
+    K, C, M = jacobians(model, q)
+    d = model.ndof
+    A = np.zeros((2 * d, 2 * d))
+    B = np.eye(2 * d)
+    A[:d, d:] = np.eye(d)
+    A[d:, :d] = -K
+    A[d:, d:] = -C
+    B[d:, d:] = M
+    return eig(A, B, right=False)
+
+
+def _scale(model: ShaftModel) -> float:
+    """A force scale (N) for convergence tests: the centrifugal force of all unbalances."""
+    p = model.params
+    force = sum(m * ecc for m, ecc in zip(p.unbalance_mass, p.unbalance_eccentricity, strict=True))
+    force += sum(p.balancer_mass[j] * p.balancer_eccentricity[j] for j in range(p.balancers))
+    return max(force, 1e-6) * p.omega**2
+
+
+def newton(
+    model: ShaftModel,
+    q0: NDArray,
+    *,
+    free: NDArray | None = None,
+    tol: float = 1e-11,
+    iters: int = 40,
+) -> tuple[NDArray, NDArray, NDArray]:
+    """Newton's method with backtracking on R(q, 0, 0) = 0, for a batch of starts.
+
+    ``q0`` has shape (B, ndof); ``free`` masks the coordinates that may change (default:
+    all). Returns the states, the largest residual of each relative to the unbalance force
+    scale, and whether each converged.
+    """
+    q = np.array(q0, dtype=float, ndmin=2)
+    mask = np.ones(q.shape[1], dtype=bool) if free is None else np.asarray(free)
+    scale = _scale(model)
+
+    def norm(r):
+        return np.max(np.abs(r[:, mask]), axis=1) / scale
+
+    r = model.static_residual(q)
+    current = norm(r)
+    failed = np.zeros(q.shape[0], dtype=bool)
+    for _ in range(iters):
+        active = (current >= tol) & ~failed & np.isfinite(current)
+        if not active.any():
+            break
+        idx = np.nonzero(active)[0]
+        K = stiffness_jacobian(model, q[idx])[:, mask][:, :, mask]
+        try:
+            step = np.linalg.solve(K, -r[idx][:, mask][..., None])[..., 0]
+        except np.linalg.LinAlgError:
+            step = np.stack([_lstsq(k, -rr[mask]) for k, rr in zip(K, r[idx], strict=True)])
+        t = np.ones(idx.size)
+        pending = np.ones(idx.size, dtype=bool)
+        while pending.any():
+            trial = q[idx].copy()
+            trial[:, mask] += t[:, None] * step
+            sub = np.nonzero(pending)[0]
+            r_trial = model.static_residual(trial[sub])
+            n_trial = norm(r_trial)
+            better = n_trial < (1 - 1e-4 * t[sub]) * current[idx[sub]]
+            done = sub[better]
+            q[idx[done]] = trial[done]
+            r[idx[done]] = r_trial[better]
+            current[idx[done]] = n_trial[better]
+            pending[done] = False
+            t[sub[~better]] *= 0.5
+            give_up = pending & (t < 1e-6)
+            failed[idx[give_up]] = True
+            pending &= ~give_up
+    return q, current, current < tol
+
+
+def _lstsq(A: NDArray, b: NDArray) -> NDArray:
+    return np.linalg.lstsq(A, b, rcond=None)[0]
+
+
+@dataclass(frozen=True)
+class ShaftEquilibrium:
+    """One equilibrium: state ``q`` (SI), eigenvalues (1/s), residual (relative), kind."""
+
+    kind: str
+    q: NDArray
+    eigenvalues: NDArray
+    residual: float
+    amplitudes: dict[str, float]
+    ball_angles: list[list[float]]
+
+    @property
+    def max_real_eigenvalue(self) -> float:
+        return float(np.max(self.eigenvalues.real))
+
+    @property
+    def stable(self) -> bool:
+        return self.max_real_eigenvalue < _neutral_tolerance(self.eigenvalues)
+
+    @property
+    def target_function_mm2(self) -> float:
+        """rs1² + rb1² + rim1² in mm² (paper 000's target function; missing terms are 0)."""
+        a = self.amplitudes
+        return 1e6 * sum(a.get(k, 0.0) ** 2 for k in ("rs1", "rb1", "rim1"))
+
+    def to_dict(self) -> dict:
+        return {
+            "kind": self.kind,
+            "stable": self.stable,
+            "max_real_eigenvalue": self.max_real_eigenvalue,
+            "amplitudes": self.amplitudes,
+            "ball_angles": self.ball_angles,
+            "target_function_mm2": self.target_function_mm2,
+            "residual": self.residual,
+        }
+
+
+def _neutral_tolerance(eigenvalues: NDArray) -> float:
+    """Real parts below this count as zero (continua of equilibria, round-off)."""
+    return 1e-9 * max(1.0, float(np.max(np.abs(eigenvalues))))
+
+
+def station_amplitudes(model: ShaftModel, q: NDArray) -> dict[str, float]:
+    """Whirl radius (m) of every station: rs1, rs2, rb1.., rim1.."""
+    lay = model.layout
+    out = {}
+    for name, nodes in (
+        ("rs", lay.support_node),
+        ("rb", lay.balancer_node),
+        ("rim", lay.unbalance_node),
+    ):
+        for i, k in enumerate(nodes):
+            x, y = model.deflection(q[None], k)[0]
+            out[f"{name}{i + 1}"] = math.hypot(x, y)
+    return out
+
+
+def ball_angles(model: ShaftModel, q: NDArray) -> list[list[float]]:
+    """Ball angles per balancer, rad, wrapped to (-π, π], from the first unbalance direction."""
+    p = model.params
+    if not model.n_balls:
+        return []
+    ref = p.unbalance_angle[0] if p.unbalances else 0.0
+    phi = q[model.ball_slice()] - ref
+    wrapped = np.angle(np.exp(1j * phi))
+    per = p.balls_per_balancer
+    return [wrapped[j * per : (j + 1) * per].tolist() for j in range(p.balancers)]
+
+
+def capacity_exceeded(params: ShaftParams) -> bool:
+    """True when all balls together cannot cancel the total static unbalance."""
+    total = abs(_total_unbalance(params))
+    capacity = sum(
+        params.balls_per_balancer * params.ball_mass[j] * params.race_radius[j]
+        for j in range(params.balancers)
+    )
+    return total > capacity * (1 + 1e-12)
+
+
+def _starts(
+    model: ShaftModel, directions: int = 4, spreads: tuple[float, ...] = (0.0, 0.6, 1.2, 1.9, 2.6)
+):
+    """Ball-angle starts: every balancer's balls spread about a direction."""
+    p = model.params
+    per = p.balls_per_balancer
+    offsets = np.linspace(-1, 1, per) if per > 1 else np.zeros(1)
+    choices = [(2 * np.pi * k / directions, s) for k in range(directions) for s in spreads]
+    for combo in itertools.product(choices, repeat=p.balancers):
+        yield np.concatenate([theta + spread * offsets for theta, spread in combo])
+
+
+def _solve_from(model: ShaftModel, phi: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+    """Newton from ball angles ``phi`` (B, n_balls): deflections first, then everything."""
+    q = np.zeros((phi.shape[0], model.ndof))
+    q[:, model.ball_slice()] = phi
+    free = np.ones(model.ndof, dtype=bool)
+    free[model.ball_slice()] = False
+    q, _, _ = newton(model, q, free=free, iters=10)
+    return newton(model, q)
+
+
+def _same(model: ShaftModel, a: NDArray, b: NDArray) -> bool:
+    """Equal states up to 2π in angles and the order of balls within a balancer."""
+    s = model.ball_slice()
+    if np.max(np.abs(a[: s.start] - b[: s.start])) > 1e-7 * (1e-6 + np.max(np.abs(a[: s.start]))):
+        return False
+    per = model.params.balls_per_balancer
+    for j in range(model.params.balancers):
+        pa = np.sort(np.mod(a[s][j * per : (j + 1) * per], 2 * np.pi))
+        pb = np.sort(np.mod(b[s][j * per : (j + 1) * per], 2 * np.pi))
+        d = np.abs(np.angle(np.exp(1j * (pa - pb))))
+        if np.max(d) > 1e-6:
+            return False
+    return True
+
+
+def equilibria(
+    params: ShaftParams, *, balls: bool = True, starts: NDArray | None = None
+) -> list[ShaftEquilibrium]:
+    """Equilibria found from the starts, balanced first, then by whirl, with stability.
+
+    ``starts`` are ball-angle starts (B, n_balls); by default a grid of directions and
+    spreads per balancer. Raises :class:`ConvergenceError` if Newton's method converges
+    from no start.
+    """
+    model = ShaftModel(params, balls=balls)
+    found: list[tuple[NDArray, float]] = []
+    if not model.n_balls:
+        q, res, ok = newton(model, np.zeros((1, model.ndof)))
+    else:
+        phi = np.array(list(_starts(model))) if starts is None else np.atleast_2d(starts)
+        q, res, ok = _solve_from(model, phi)
+    for k in np.argsort(res):
+        if ok[k] and not any(_same(model, q[k], other) for other, _ in found):
+            found.append((q[k], float(res[k])))
+    if not found:
+        raise ConvergenceError("no equilibrium found: Newton's method converged from no start")
+    no_ball_whirl = _reference_whirl(params)
+    can_balance = model.n_balls > 0 and not capacity_exceeded(params)
+    out = []
+    for q, res in found:
+        amplitudes = station_amplitudes(model, q)
+        angles = ball_angles(model, q)
+        perfect = max(amplitudes.values()) <= 1e-9 * no_ball_whirl
+        kind = (
+            "balanced"
+            if can_balance and (perfect or _balls_oppose(params, angles))
+            else "unbalanced"
+        )
+        out.append(
+            ShaftEquilibrium(
+                kind=kind,
+                q=q,
+                eigenvalues=linear_eigenvalues(model, q),
+                residual=res,
+                amplitudes=amplitudes,
+                ball_angles=angles,
+            )
+        )
+    out.sort(key=lambda e: (e.kind != "balanced", sum(a * a for a in e.amplitudes.values())))
+    return out
+
+
+def _total_unbalance(params: ShaftParams) -> complex:
+    return complex(
+        sum(
+            m * ecc * np.exp(1j * g)
+            for m, ecc, g in zip(
+                params.unbalance_mass,
+                params.unbalance_eccentricity,
+                params.unbalance_angle,
+                strict=True,
+            )
+        )
+    )
+
+
+def _balls_oppose(params: ShaftParams, angles: list[list[float]]) -> bool:
+    """Every balancer's balls spread and pointing away from the total unbalance."""
+    p = params.balls_per_balancer
+    U = _total_unbalance(params)
+    ref = params.unbalance_angle[0] if params.unbalances else 0.0
+    for phis in angles:
+        R = complex(np.sum(np.exp(1j * (np.asarray(phis) + ref))))
+        if not 0.05 * p < abs(R) < p * (1 - 1e-3):
+            return False
+        if U != 0 and (R * U.conjugate()).real >= 0:
+            return False
+    return True
+
+
+def _reference_whirl(params: ShaftParams) -> float:
+    """Largest station whirl without balls at rest-frame equilibrium (a scale, m)."""
+    model = ShaftModel(params, balls=False)
+    q, _, _ = newton(model, np.zeros((1, model.ndof)))
+    return max(max(station_amplitudes(model, q[0]).values()), 1e-12)
+
+
+def balanced_equilibrium(
+    params: ShaftParams, start: NDArray | None = None
+) -> ShaftEquilibrium | None:
+    """The balanced equilibrium with the least whirl, or None if there is none.
+
+    With ``start`` (a state near it, e.g. at a neighbouring speed) Newton's method is tried
+    from there first; the full search of :func:`equilibria` is the fallback.
+    """
+    if start is not None:
+        model = ShaftModel(params)
+        q, res, ok = newton(model, start[None])
+        if ok[0]:
+            angles = ball_angles(model, q[0])
+            amplitudes = station_amplitudes(model, q[0])
+            if not capacity_exceeded(params) and (
+                _balls_oppose(params, angles)
+                or max(amplitudes.values()) <= 1e-9 * _reference_whirl(params)
+            ):
+                return ShaftEquilibrium(
+                    "balanced",
+                    q[0],
+                    linear_eigenvalues(model, q[0]),
+                    float(res[0]),
+                    amplitudes,
+                    angles,
+                )
+    try:
+        found = equilibria(params, starts=_balanced_starts(ShaftModel(params)))
+        if not any(e.kind == "balanced" for e in found):
+            found = equilibria(params)
+    except ConvergenceError:
+        return None
+    return next((e for e in found if e.kind == "balanced"), None)
+
+
+def _balanced_starts(model: ShaftModel, spreads=(0.4, 0.8, 1.2, 1.6, 2.0)) -> NDArray:
+    """Ball-angle starts near the balanced family: every balancer's balls spread about the
+    direction opposite the total unbalance."""
+    p = model.params
+    per = p.balls_per_balancer
+    offsets = np.linspace(-1, 1, per) if per > 1 else np.zeros(1)
+    ref = p.unbalance_angle[0] if p.unbalances else 0.0
+    theta = np.angle(_total_unbalance(p)) + np.pi - ref
+    if len(spreads) ** p.balancers <= 125:
+        combos = list(itertools.product(spreads, repeat=p.balancers))
+    else:
+        combos = [(s,) * p.balancers for s in spreads]
+    return np.array([np.concatenate([theta + s * offsets for s in combo]) for combo in combos])
+
+
+def _continued(params: ShaftParams, q: NDArray, w_from: float, w_to: float, depth: int = 0):
+    """Newton at ``w_to`` from the solution ``q`` at ``w_from``, halving the step on failure."""
+    model = ShaftModel(params.replace(omega=w_to))
+    q_new, _, ok = newton(model, q[None], iters=12)
+    if ok[0]:
+        return q_new[0]
+    if depth >= 6:
+        return None
+    w_mid = 0.5 * (w_from + w_to)
+    q_mid = _continued(params, q, w_from, w_mid, depth + 1)
+    return None if q_mid is None else _continued(params, q_mid, w_mid, w_to, depth + 1)
+
+
+def stability_sweep(params: ShaftParams, omegas: NDArray) -> dict[str, list]:
+    """max Re(λ) of the balanced equilibrium over drive speeds, by continuation.
+
+    The balanced equilibrium is searched for (:func:`equilibria`) at the first speed where
+    it exists and then followed from speed to speed by Newton's method, halving the step
+    where needed. Returns lists ``omega``, ``max_real_eigenvalue`` (None where the family
+    does not exist or cannot be followed) and ``stable``.
+    """
+    out: dict[str, list] = {"omega": [], "max_real_eigenvalue": [], "stable": []}
+    q = None
+    w_prev = None
+    for w in np.asarray(omegas, dtype=float):
+        here = params.replace(omega=float(w))
+        if q is None:
+            eq = balanced_equilibrium(here)
+            q = None if eq is None else eq.q
+        else:
+            q = _continued(params, q, w_prev, float(w))
+        w_prev = float(w)
+        out["omega"].append(float(w))
+        if q is None:
+            out["max_real_eigenvalue"].append(None)
+            out["stable"].append(False)
+            continue
+        eigenvalues = linear_eigenvalues(ShaftModel(here), q)
+        largest = float(np.max(eigenvalues.real))
+        out["max_real_eigenvalue"].append(largest)
+        out["stable"].append(largest < _neutral_tolerance(eigenvalues))
+    return out

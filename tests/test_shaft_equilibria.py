@@ -1,0 +1,177 @@
+"""Flexible shaft: equilibria, their stability, and the paper's findings (Secs. 3-5)."""
+
+import numpy as np
+import pytest
+
+from autobalancer.friction.params import FrictionParams
+from autobalancer.friction.viscous import viscous_equilibria
+from autobalancer.presets import load
+from autobalancer.shaft.equilibria import (
+    capacity_exceeded,
+    equilibria,
+    jacobians,
+    stability_sweep,
+)
+from autobalancer.shaft.frequencies import natural_frequencies
+from autobalancer.shaft.model import ShaftModel
+
+
+@pytest.fixture(scope="module")
+def shaft():
+    return load("flexible-shaft").params
+
+
+@pytest.fixture(scope="module")
+def preset_equilibria(shaft):
+    return equilibria(shaft)
+
+
+def test_equilibria_are_equilibria(shaft, preset_equilibria):
+    model = ShaftModel(shaft)
+    for e in preset_equilibria:
+        R = model.static_residual(e.q[None])[0]
+        assert np.max(np.abs(R)) < 1e-9 * shaft.omega**2 * 0.19
+    kinds = [e.kind for e in preset_equilibria]
+    assert kinds[0] == "balanced" and "unbalanced" in kinds
+
+
+def test_jacobians_match_finite_differences(shaft, preset_equilibria):
+    model = ShaftModel(shaft)
+    q = preset_equilibria[0].q
+    K, C, _ = jacobians(model, q)
+    d = model.ndof
+    zero = np.zeros((1, d))
+    for j in (0, 3, d - 1):
+        h = 1e-7 * max(1.0, abs(q[j]))
+        e = np.zeros(d)
+        e[j] = h
+        fd_K = (model.static_residual((q + e)[None]) - model.static_residual((q - e)[None]))[0] / (
+            2 * h
+        )
+        fd_C = (model.residual(q[None], e[None], zero) - model.residual(q[None], -e[None], zero))[
+            0
+        ] / (2 * h)
+        np.testing.assert_allclose(K[:, j], fd_K, rtol=1e-5, atol=1e-5 * np.abs(K).max())
+        np.testing.assert_allclose(C[:, j], fd_C, rtol=1e-5, atol=1e-7 * np.abs(C).max())
+
+
+def test_table3_partial_balancing(shaft, preset_equilibria):
+    """Fig. 8 / Table 3: at ω = 300 rad/s the stable balanced state has the balls of each
+    balancer spread about the side opposite the unbalance (paper: -139° and 152°), the
+    balancer whirl rb1 nearly vanishes, and the target function drops."""
+    balanced = preset_equilibria[0]
+    assert balanced.stable
+    angles = np.degrees(balanced.ball_angles[0])
+    assert sorted(np.round(angles)) == pytest.approx([-139, 143], abs=2)
+    without = equilibria(shaft, balls=False)[0]
+    assert without.kind == "unbalanced" and without.stable
+    assert balanced.amplitudes["rb1"] < 0.05 * without.amplitudes["rb1"]
+    assert balanced.amplitudes["rs1"] < without.amplitudes["rs1"]
+    assert balanced.amplitudes["rim1"] > without.amplitudes["rim1"]  # as in Table 3
+    assert balanced.target_function_mm2 < without.target_function_mm2
+
+
+def test_fig9_closer_balancers_balance_better(shaft):
+    """Table 4: target function (a) zb = 0.2, 1.8 > (b) 0.7, 1.3 > (c) 1, 1 = 0."""
+    targets = []
+    for zb in ((0.2, 1.8), (0.7, 1.3), (1.0, 1.0)):
+        params = shaft.replace(balancer_z=zb)
+        balanced = next(e for e in equilibria(params) if e.kind == "balanced")
+        assert balanced.stable
+        targets.append(balanced.target_function_mm2)
+    assert targets[0] > targets[1] > targets[2]
+    assert targets[2] < 1e-12  # perfect balancing: the unbalance lies in the balancer planes
+
+
+def test_perfect_balancing_in_the_plane_of_the_unbalance(shaft):
+    """Fig. 10: a balancer in the plane of the unbalance cancels it: zero whirl everywhere,
+    with the two balls at ±arccos(-m_im l / (2 m ρ)) from the unbalance."""
+    params = shaft.replace(
+        balancers=1, balancer_z=1.0, unbalance_mass=0.5, balancer_eccentricity=0.0
+    )
+    balanced = next(e for e in equilibria(params) if e.kind == "balanced")
+    assert max(balanced.amplitudes.values()) < 1e-12
+    expected = np.degrees(np.arccos(-0.5 * 0.1 / (2 * 0.51 * 0.12)))
+    assert sorted(np.abs(np.degrees(balanced.ball_angles[0]))) == pytest.approx([expected] * 2)
+    assert balanced.stable
+
+
+def test_capacity_exceeded_is_reported(shaft):
+    params = shaft.replace(ball_mass=0.01)
+    assert capacity_exceeded(params)
+    found = equilibria(params)
+    assert all(e.kind == "unbalanced" for e in found)
+
+
+def test_rigid_shaft_single_disk_is_the_planar_jeffcott_balancer(shaft):
+    """One disk at midspan with the unbalance in its plane on a (nearly) rigid shaft: the
+    planar viscous balancer of paper 001 with k = K1 + K2, b = C1 + C2, point balls."""
+    params = shaft.replace(
+        balancers=1,
+        balancer_z=1.0,
+        unbalance_mass=0.5,
+        youngs_modulus=1e16,
+        balancer_eccentricity=0.0,
+    )
+    planar = FrictionParams(
+        omega=params.omega,
+        table_mass=sum(params.support_mass) + params.balancer_mass[0],
+        support_stiffness=sum(params.support_stiffness),
+        support_damping=sum(params.support_damping),
+        unbalance_mass=0.5,
+        unbalance_eccentricity=params.unbalance_eccentricity[0],
+        race_radius=params.race_radius[0],
+        balls=2,
+        ball_mass=params.ball_mass[0],
+        ball_diameter=0.01,
+        ball_inertia_factor=0.0,
+        mu=0.0,
+        ball_damping=params.ball_damping[0],
+    )
+    flat = [e for e in viscous_equilibria(planar)]
+    found = equilibria(params)
+    for e in found:
+        beta = np.mod(np.array(e.ball_angles[0]), 2 * np.pi)
+        match = [
+            v
+            for v in flat
+            if np.max(np.abs(np.angle(np.exp(1j * (np.sort(beta) - np.sort(v.beta)))))) < 1e-4
+        ]
+        assert match, np.degrees(beta)
+        assert e.amplitudes["rb1"] == pytest.approx(match[0].amplitude, rel=1e-4, abs=1e-12)
+    balanced = next(e for e in found if e.kind == "balanced")
+    planar_balanced = next(v for v in flat if v.kind == "balanced")
+    assert balanced.stable == planar_balanced.stable
+    # every eigenvalue of the planar balancer is one of the shaft's
+    for lam in np.linalg.eigvals(_planar_jacobian(planar)):
+        assert np.min(np.abs(balanced.eigenvalues - lam)) < 1e-4 * max(1.0, abs(lam))
+
+
+def _planar_jacobian(planar):
+    from autobalancer.friction.model import BalancerModel
+    from autobalancer.friction.viscous import jacobian
+
+    e = next(v for v in viscous_equilibria(planar) if v.kind == "balanced")
+    state = np.concatenate([[e.x, e.y], e.beta, np.zeros(4)])
+    return jacobian(BalancerModel(planar), state, planar.omega)
+
+
+def test_fig5a_stable_well_above_the_first_critical_speed(shaft):
+    w1, w2 = natural_frequencies(shaft, balls=True)[[0, 2]]
+    sweep = stability_sweep(shaft, np.array([0.8 * w1, 1.5 * w1, 2.2 * w2, 300.0, 500.0]))
+    assert sweep["stable"] == [False, False, True, True, True]
+    assert all(v is not None for v in sweep["max_real_eigenvalue"])
+
+
+def test_fig5b_no_balancing_without_fluid_damping(shaft):
+    """D = 0: the balanced state is not asymptotically stable at any of these speeds."""
+    sweep = stability_sweep(shaft.replace(ball_damping=0.0), np.array([150.0, 300.0, 500.0]))
+    assert not any(sweep["stable"])
+
+
+def test_paper_support_damping_as_printed_is_unstable(shaft):
+    """Table 1's C = "0.03 N m s" taken as 0.03 N s/m leaves the balanced state unstable at
+    300 rad/s; read as 0.03 N s/mm (our preset) it is stable. See docs/shaft-model.md."""
+    printed = shaft.replace(support_damping=0.03)
+    balanced = next(e for e in equilibria(printed) if e.kind == "balanced")
+    assert not balanced.stable
