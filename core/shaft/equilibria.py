@@ -442,3 +442,35 @@ def stability_sweep(params: ShaftParams, omegas: NDArray) -> dict[str, list]:
         out["max_real_eigenvalue"].append(largest)
         out["stable"].append(largest < _neutral_tolerance(eigenvalues))
     return out
+
+
+def stability_map(
+    params: ShaftParams, omegas: NDArray, dampings: NDArray, *, workers: int = 1
+) -> dict[str, NDArray]:
+    """max Re(λ) of the balanced state over a grid of speeds and ball drags D (Fig. 5b).
+
+    Each row (one D for all speeds) is a :func:`stability_sweep`; rows are split over
+    ``workers`` processes. Returns ``omega`` (rad/s), ``ball_damping`` (N m s) and
+    ``max_real_eigenvalue`` (len(D) x len(ω), NaN where no balanced equilibrium) and
+    ``stable`` of the same shape.
+    """
+    omegas = np.asarray(omegas, dtype=float)
+    dampings = np.asarray(dampings, dtype=float)
+    rows = [params.replace(ball_damping=float(D)) for D in dampings]
+    if workers > 1 and len(rows) > 1:
+        from concurrent.futures import ProcessPoolExecutor
+
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            sweeps = list(pool.map(stability_sweep, rows, [omegas] * len(rows)))
+    else:
+        sweeps = [stability_sweep(row, omegas) for row in rows]
+    growth = np.array(
+        [[np.nan if v is None else v for v in s["max_real_eigenvalue"]] for s in sweeps]
+    )
+    stable = np.array([s["stable"] for s in sweeps], dtype=bool)
+    return {
+        "omega": omegas,
+        "ball_damping": dampings,
+        "max_real_eigenvalue": growth,
+        "stable": stable,
+    }
