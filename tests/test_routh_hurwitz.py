@@ -3,6 +3,7 @@ stability test, on a small shaft: one balancer with two balls and the unbalance 
 support (two nodes: 8 coordinates, 16 states)."""
 
 from fractions import Fraction
+from itertools import pairwise
 
 import numpy as np
 import pytest
@@ -22,7 +23,10 @@ def characteristic_polynomial(A: np.ndarray) -> list[Fraction]:
     for k in range(1, n + 1):
         # M_k = A M_{k-1} + c_{k-1} I ; c_k = -trace(A M_k) / k
         M = [
-            [sum(a[i][t] * M[t][j] for t in range(n)) + (coeffs[-1] if i == j else 0) for j in range(n)]
+            [
+                sum(a[i][t] * M[t][j] for t in range(n)) + (coeffs[-1] if i == j else 0)
+                for j in range(n)
+            ]
             for i in range(n)
         ]
         AM_trace = sum(sum(a[i][t] * M[t][i] for t in range(n)) for i in range(n))
@@ -44,7 +48,7 @@ def routh_sign_changes(coeffs: list[Fraction]) -> int:
         ] + [Fraction(0)]
         rows.append(new)
     first = [r[0] for r in rows if any(r)]
-    return sum(1 for x, y in zip(first, first[1:], strict=False) if (x > 0) != (y > 0))
+    return sum(1 for x, y in pairwise(first) if (x > 0) != (y > 0))
 
 
 @pytest.mark.parametrize("omega", [30.0, 300.0])
