@@ -12,9 +12,13 @@ def main(argv: Sequence[str] | None = None) -> int:
         prog="python -m autobalancer.app",
         description="Serve the autobalancer dashboard (dry-friction ball balancer).",
     )
-    parser.add_argument("--port", type=int, default=5006, help="TCP port (default: 5006)")
     parser.add_argument(
-        "--address", default="127.0.0.1", help="address to listen on (default: 127.0.0.1)"
+        "--port", type=int, default=None, help="TCP port (default: $AUTOBALANCER_PORT or 5006)"
+    )
+    parser.add_argument(
+        "--address",
+        default=None,
+        help="address to listen on (default: $AUTOBALANCER_ADDRESS or 127.0.0.1)",
     )
     parser.add_argument("--show", action="store_true", help="open the page in a browser")
     args = parser.parse_args(argv)

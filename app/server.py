@@ -21,8 +21,9 @@ an environment variable, so the image is configured with ``docker run -e NAME=VA
     the server's event loop; 0 uses Python's default pool size).
 
 An explicit argument wins over its environment variable, which wins over the default; an
-empty variable counts as unset. The server always answers ``GET /liveness`` (:data:`LIVENESS_PATH`)
-with ``{"/liveness": true}`` and status 200 while it runs, for container health checks.
+empty variable counts as unset (``python -m autobalancer.app`` always passes its own port
+and address). The server always answers ``GET /liveness`` (:data:`LIVENESS_PATH`) with
+``{"/liveness": true}`` and status 200 while it runs, for container health checks.
 """
 
 from __future__ import annotations

@@ -6,9 +6,9 @@ built-in linter with hadolint's rules (and by hadolint itself where it is instal
 build context is made with the .dockerignore rules, the COPY instructions fill a stand-in
 for the image's file system under ``tmp_path``, the ``RUN pip install`` command(s) run
 there, verbatim, in a clean virtual environment (no system site-packages), and the CMD is
-started with the Dockerfile's ENV, as ``docker run -e`` would override it. pip downloads
-from the configured index or takes its wheels from its local cache; ``--no-cache-dir``
-only stops pip from *writing* to the cache, so it is kept.
+started with the Dockerfile's ENV, overridden as ``docker run -e`` would. The pip command
+runs verbatim, ``--no-cache-dir`` included, so its wheels come from the configured package
+index each time (about 30-40 s here; the whole test about 40 s).
 """
 
 from __future__ import annotations
