@@ -10,7 +10,6 @@ Targets (issue 3): a 200-speed stability sweep of the preset under 0.5 s; a 100 
 from __future__ import annotations
 
 import argparse
-import os
 import time
 
 import numpy as np
@@ -24,11 +23,14 @@ def main() -> None:
     parser.add_argument("--quick", action="store_true", help="smaller map")
     args = parser.parse_args()
     params = load("flexible-shaft").params
-    omegas = np.linspace(120.0, 600.0, 200)
+    # Fig. 5a: from 0.2 to about 6 times the first natural frequency (52.5 rad/s)
+    omegas = np.linspace(10.0, 330.0, 200)
 
-    start = time.perf_counter()
-    stability_sweep(params, omegas)
-    sweep = time.perf_counter() - start
+    sweep = np.inf
+    for _ in range(3):  # best of three
+        start = time.perf_counter()
+        stability_sweep(params, omegas)
+        sweep = min(sweep, time.perf_counter() - start)
     start = time.perf_counter()
     probe = omegas[::40]
     for w in probe:
@@ -41,14 +43,22 @@ def main() -> None:
         flush=True,
     )
 
-    n = 20 if args.quick else 100
-    workers = min(2, os.cpu_count() or 1)
+    wide = np.linspace(120.0, 600.0, 200)
     start = time.perf_counter()
-    stability_map(params, np.linspace(60.0, 600.0, n), np.linspace(0.0, 10.0, n), workers=workers)
+    stability_sweep(params, wide)
+    print(
+        f"(the same over 120-600 rad/s, past the third critical speed: "
+        f"{time.perf_counter() - start:.2f} s)",
+        flush=True,
+    )
+
+    n = 20 if args.quick else 100
+    start = time.perf_counter()
+    stability_map(params, np.linspace(60.0, 600.0, n), np.linspace(0.0, 10.0, n))
     wall = time.perf_counter() - start
     serial = sweep / omegas.size * n * n
     print(
-        f"{n} x {n} (omega, D) stability map, {workers} workers: {wall:.1f} s; serial estimate "
+        f"{n} x {n} (omega, D) stability map (1 core): {wall:.1f} s; serial estimate "
         f"from the sweep: {serial:.1f} s; target < 20 s for 100 x 100: "
         f"{'met' if (n == 100 and wall < 20) else ('MISSED' if n == 100 else 'n/a (quick)')}",
         flush=True,

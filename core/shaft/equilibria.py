@@ -34,7 +34,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg import eig
 
 from autobalancer.errors import ConvergenceError
 from autobalancer.shaft.model import ShaftModel
@@ -52,37 +51,53 @@ __all__ = [
 _STEP = 1e-30  # complex-step size: exact derivatives, no truncation error
 
 
-def stiffness_jacobian(model: ShaftModel, q: NDArray) -> NDArray:
+def _rows(omega: NDArray | float | None, count: int) -> NDArray | None:
+    """Per-row speeds (count,) or None for the model's own speed."""
+    return None if omega is None else np.broadcast_to(np.asarray(omega, dtype=float), (count,))
+
+
+def stiffness_jacobian(model: ShaftModel, q: NDArray, omega: NDArray | None = None) -> NDArray:
     """K = dR/dq at rest, exact, for a batch of states q (B, ndof): shape (B, ndof, ndof)."""
     B, d = q.shape
     perturbed = (q[:, None, :] + 1j * _STEP * np.eye(d)[None]).reshape(B * d, d)
     zero = np.zeros((B * d, d))
-    cols = model.residual(perturbed, zero, zero).imag.reshape(B, d, d) / _STEP
+    w = None if omega is None else np.repeat(_rows(omega, B), d)
+    cols = model.residual(perturbed, zero, zero, w).imag.reshape(B, d, d) / _STEP
     return np.swapaxes(cols, 1, 2)
 
 
+def linearise(
+    model: ShaftModel, q: NDArray, omega: NDArray | None = None
+) -> tuple[NDArray, NDArray, NDArray]:
+    """K = dR/dq, C = dR/dq' at rest and M(q) for a batch of states (B, ndof); exact."""
+    B, d = q.shape
+    K = stiffness_jacobian(model, q, omega)
+    base = np.repeat(q, d, axis=0)
+    rates = np.broadcast_to(1j * _STEP * np.eye(d), (B, d, d)).reshape(B * d, d)
+    w = None if omega is None else np.repeat(_rows(omega, B), d)
+    cols = model.residual(base, rates, np.zeros((B * d, d)), w).imag.reshape(B, d, d) / _STEP
+    return K, np.swapaxes(cols, 1, 2), model.mass_matrix(q)
+
+
+def eigenvalues(K: NDArray, C: NDArray, M: NDArray) -> NDArray:
+    """Eigenvalues (B, 2 ndof) of M x'' + C x' + K x = 0, batched."""
+    B, d, _ = K.shape
+    A = np.zeros((B, 2 * d, 2 * d))
+    A[:, :d, d:] = np.eye(d)
+    A[:, d:, :d] = -np.linalg.solve(M, K)
+    A[:, d:, d:] = -np.linalg.solve(M, C)
+    return np.linalg.eigvals(A)
+
+
 def jacobians(model: ShaftModel, q: NDArray) -> tuple[NDArray, NDArray, NDArray]:
-    """K = dR/dq, C = dR/dq' at rest at ``q`` (shape (ndof,)), and M(q); exact."""
-    d = model.ndof
-    K = stiffness_jacobian(model, q[None])[0]
-    base = np.broadcast_to(q, (d, d))
-    zero = np.zeros((d, d))
-    C = (model.residual(base, 1j * _STEP * np.eye(d), zero).imag / _STEP).T
-    M = model.mass_matrix(q[None])[0]
-    return K, C, M
+    """K, C and M at one state at rest ``q`` (ndof,); exact."""
+    K, C, M = linearise(model, q[None])
+    return K[0], C[0], M[0]
 
 
 def linear_eigenvalues(model: ShaftModel, q: NDArray) -> NDArray:
     """Eigenvalues (1/s) of the linearisation about a state at rest ``q``."""
-    K, C, M = jacobians(model, q)
-    d = model.ndof
-    A = np.zeros((2 * d, 2 * d))
-    B = np.eye(2 * d)
-    A[:d, d:] = np.eye(d)
-    A[d:, :d] = -K
-    A[d:, d:] = -C
-    B[d:, d:] = M
-    return eig(A, B, right=False)
+    return eigenvalues(*linearise(model, q[None]))[0]
 
 
 def _scale(model: ShaftModel) -> float:
@@ -100,21 +115,23 @@ def newton(
     free: NDArray | None = None,
     tol: float = 1e-11,
     iters: int = 40,
+    omega: NDArray | None = None,
 ) -> tuple[NDArray, NDArray, NDArray]:
     """Newton's method with backtracking on R(q, 0, 0) = 0, for a batch of starts.
 
     ``q0`` has shape (B, ndof); ``free`` masks the coordinates that may change (default:
-    all). Returns the states, the largest residual of each relative to the unbalance force
-    scale, and whether each converged.
+    all); ``omega`` (B,) gives each start its own speed. Returns the states, the largest
+    residual of each relative to the unbalance force scale, and whether each converged.
     """
     q = np.array(q0, dtype=float, ndmin=2)
+    w = _rows(omega, q.shape[0])
     mask = np.ones(q.shape[1], dtype=bool) if free is None else np.asarray(free)
     scale = _scale(model)
 
     def norm(r):
         return np.max(np.abs(r[:, mask]), axis=1) / scale
 
-    r = model.static_residual(q)
+    r = model.static_residual(q, w)
     current = norm(r)
     failed = np.zeros(q.shape[0], dtype=bool)
     for _ in range(iters):
@@ -122,7 +139,7 @@ def newton(
         if not active.any():
             break
         idx = np.nonzero(active)[0]
-        K = stiffness_jacobian(model, q[idx])[:, mask][:, :, mask]
+        K = stiffness_jacobian(model, q[idx], None if w is None else w[idx])[:, mask][:, :, mask]
         try:
             step = np.linalg.solve(K, -r[idx][:, mask][..., None])[..., 0]
         except np.linalg.LinAlgError:
@@ -133,7 +150,7 @@ def newton(
             trial = q[idx].copy()
             trial[:, mask] += t[:, None] * step
             sub = np.nonzero(pending)[0]
-            r_trial = model.static_residual(trial[sub])
+            r_trial = model.static_residual(trial[sub], None if w is None else w[idx[sub]])
             n_trial = norm(r_trial)
             better = n_trial < (1 - 1e-4 * t[sub]) * current[idx[sub]]
             done = sub[better]
@@ -249,7 +266,7 @@ def _solve_from(model: ShaftModel, phi: NDArray) -> tuple[NDArray, NDArray, NDAr
     q[:, model.ball_slice()] = phi
     free = np.ones(model.ndof, dtype=bool)
     free[model.ball_slice()] = False
-    q, _, _ = newton(model, q, free=free, iters=10)
+    q, _, _ = newton(model, q, free=free, iters=4)
     return newton(model, q)
 
 
@@ -361,23 +378,20 @@ def balanced_equilibrium(
     if start is not None:
         model = ShaftModel(params)
         q, res, ok = newton(model, start[None])
-        if ok[0]:
-            angles = ball_angles(model, q[0])
-            amplitudes = station_amplitudes(model, q[0])
-            if not capacity_exceeded(params) and (
-                _balls_oppose(params, angles)
-                or max(amplitudes.values()) <= 1e-9 * _reference_whirl(params)
-            ):
-                return ShaftEquilibrium(
-                    "balanced",
-                    q[0],
-                    linear_eigenvalues(model, q[0]),
-                    float(res[0]),
-                    amplitudes,
-                    angles,
-                )
+        if ok[0] and _is_balanced(params, model, q[0]):
+            return ShaftEquilibrium(
+                "balanced",
+                q[0],
+                linear_eigenvalues(model, q[0]),
+                float(res[0]),
+                station_amplitudes(model, q[0]),
+                ball_angles(model, q[0]),
+            )
+    model = ShaftModel(params)
     try:
-        found = equilibria(params, starts=_balanced_starts(ShaftModel(params)))
+        found = equilibria(params, starts=_balanced_starts(model, diagonal=True))
+        if not any(e.kind == "balanced" for e in found):
+            found = equilibria(params, starts=_balanced_starts(model))
         if not any(e.kind == "balanced" for e in found):
             found = equilibria(params)
     except ConvergenceError:
@@ -385,89 +399,164 @@ def balanced_equilibrium(
     return next((e for e in found if e.kind == "balanced"), None)
 
 
-def _balanced_starts(model: ShaftModel, spreads=(0.4, 0.8, 1.2, 1.6, 2.0)) -> NDArray:
+def _is_balanced(params: ShaftParams, model: ShaftModel, q: NDArray) -> bool:
+    """The balanced kind of the module docstring, for a state at rest."""
+    if model.n_balls == 0 or capacity_exceeded(params):
+        return False
+    if _balls_oppose(params, ball_angles(model, q)):
+        return True
+    return max(station_amplitudes(model, q).values()) <= 1e-9 * _reference_whirl(params)
+
+
+def _balanced_starts(
+    model: ShaftModel, spreads=(0.4, 0.8, 1.2, 1.6, 2.0), diagonal: bool = False
+) -> NDArray:
     """Ball-angle starts near the balanced family: every balancer's balls spread about the
-    direction opposite the total unbalance."""
+    direction opposite the total unbalance (``diagonal``: the same spread in all)."""
     p = model.params
     per = p.balls_per_balancer
     offsets = np.linspace(-1, 1, per) if per > 1 else np.zeros(1)
     ref = p.unbalance_angle[0] if p.unbalances else 0.0
     theta = np.angle(_total_unbalance(p)) + np.pi - ref
-    if len(spreads) ** p.balancers <= 125:
+    if not diagonal and len(spreads) ** p.balancers <= 125:
         combos = list(itertools.product(spreads, repeat=p.balancers))
     else:
         combos = [(s,) * p.balancers for s in spreads]
     return np.array([np.concatenate([theta + s * offsets for s in combo]) for combo in combos])
 
 
-def _continued(params: ShaftParams, q: NDArray, w_from: float, w_to: float, depth: int = 0):
+def _continued(model: ShaftModel, q: NDArray, w_from: float, w_to: float, depth: int = 0):
     """Newton at ``w_to`` from the solution ``q`` at ``w_from``, halving the step on failure."""
-    model = ShaftModel(params.replace(omega=w_to))
-    q_new, _, ok = newton(model, q[None], iters=12)
+    q_new, _, ok = newton(model, q[None], iters=12, omega=np.array([w_to]))
     if ok[0]:
         return q_new[0]
     if depth >= 6:
         return None
     w_mid = 0.5 * (w_from + w_to)
-    q_mid = _continued(params, q, w_from, w_mid, depth + 1)
-    return None if q_mid is None else _continued(params, q_mid, w_mid, w_to, depth + 1)
+    q_mid = _continued(model, q, w_from, w_mid, depth + 1)
+    return None if q_mid is None else _continued(model, q_mid, w_mid, w_to, depth + 1)
 
 
-def stability_sweep(params: ShaftParams, omegas: NDArray) -> dict[str, list]:
-    """max Re(λ) of the balanced equilibrium over drive speeds, by continuation.
+def balanced_branch(params: ShaftParams, omegas: NDArray, coarse: int = 8) -> NDArray:
+    """States (len(ω), ndof) of the balanced equilibrium along the speeds; NaN rows where
+    it does not exist or cannot be followed.
 
-    The balanced equilibrium is searched for (:func:`equilibria`) at the first speed where
-    it exists and then followed from speed to speed by Newton's method, halving the step
-    where needed. Returns lists ``omega``, ``max_real_eigenvalue`` (None where the family
-    does not exist or cannot be followed) and ``stable``.
+    It is searched for at the speed nearest the preset's own (where the balancer is meant
+    to work) and followed from there up and down: by continuation over every
+    ``coarse``-th speed (halving steps where Newton fails, searching again where the
+    branch is lost), then at the speeds in between all at once by Newton's method from
+    the interpolated states. Speeds beyond a point where it cannot be followed are NaN.
     """
-    out: dict[str, list] = {"omega": [], "max_real_eigenvalue": [], "stable": []}
-    q = None
-    w_prev = None
-    for w in np.asarray(omegas, dtype=float):
-        here = params.replace(omega=float(w))
-        if q is None:
-            eq = balanced_equilibrium(here)
-            q = None if eq is None else eq.q
-        else:
-            q = _continued(params, q, w_prev, float(w))
-        w_prev = float(w)
-        out["omega"].append(float(w))
-        if q is None:
-            out["max_real_eigenvalue"].append(None)
-            out["stable"].append(False)
-            continue
-        eigenvalues = linear_eigenvalues(ShaftModel(here), q)
-        largest = float(np.max(eigenvalues.real))
-        out["max_real_eigenvalue"].append(largest)
-        out["stable"].append(largest < _neutral_tolerance(eigenvalues))
+    omegas = np.asarray(omegas, dtype=float)
+    model = ShaftModel(params)
+    out = np.full((omegas.size, model.ndof), np.nan)
+    if omegas.size == 0:
+        return out
+    k0 = int(np.argmin(np.abs(omegas - params.omega)))
+    eq = balanced_equilibrium(params.replace(omega=float(omegas[k0])))
+    if eq is None:
+        return out
+    out[k0] = eq.q
+
+    def follow(k_from: int, k_to: int) -> NDArray | None:
+        """Continue to speed k_to; a search there when the branch was lost."""
+        q = _continued(model, out[k_from], omegas[k_from], omegas[k_to])
+        here = params.replace(omega=float(omegas[k_to]))
+        if q is not None and _is_balanced(here, model, q):
+            return q
+        found = balanced_equilibrium(here)
+        return None if found is None else found.q
+
+    for order in (np.arange(k0, omegas.size), np.arange(k0, -1, -1)):
+        anchors = [0]  # positions in `order`
+        for i in [*range(coarse, order.size, coarse), order.size - 1]:
+            if i <= anchors[-1]:
+                continue
+            q = follow(order[anchors[-1]], order[i])
+            if q is None:
+                break
+            out[order[i]] = q
+            anchors.append(i)
+        between = np.array([i for i in range(anchors[-1] + 1) if i not in anchors], dtype=int)
+        if between.size:
+            ks = order[between]
+            ka = order[anchors]
+            sort = np.argsort(omegas[ka])
+            guesses = np.stack(
+                [
+                    np.interp(omegas[ks], omegas[ka][sort], out[ka[sort], j])
+                    for j in range(model.ndof)
+                ],
+                -1,
+            )
+            q, _, ok = newton(model, guesses, iters=12, omega=omegas[ks])
+            for j, i in enumerate(between):  # in order, so the neighbour is solved by now
+                here = params.replace(omega=float(omegas[order[i]]))
+                if ok[j] and _is_balanced(here, model, q[j]):
+                    out[order[i]] = q[j]
+                elif not np.isnan(out[order[i - 1], 0]):
+                    q_i = follow(order[i - 1], order[i])
+                    if q_i is not None:
+                        out[order[i]] = q_i
     return out
 
 
-def stability_map(
-    params: ShaftParams, omegas: NDArray, dampings: NDArray, *, workers: int = 1
-) -> dict[str, NDArray]:
-    """max Re(λ) of the balanced state over a grid of speeds and ball drags D (Fig. 5b).
+def stability_sweep(params: ShaftParams, omegas: NDArray) -> dict[str, list]:
+    """max Re(λ) of the balanced equilibrium over drive speeds (Fig. 5a).
 
-    Each row (one D for all speeds) is a :func:`stability_sweep`; rows are split over
-    ``workers`` processes. Returns ``omega`` (rad/s), ``ball_damping`` (N m s) and
+    The balanced branch is followed by :func:`balanced_branch` and linearised at all
+    speeds at once. Returns lists ``omega``, ``max_real_eigenvalue`` (None where the
+    balanced equilibrium does not exist or cannot be followed) and ``stable``.
+    """
+    omegas = np.asarray(omegas, dtype=float)
+    growth, stable = _branch_growth(params, omegas, None)
+    return {
+        "omega": omegas.tolist(),
+        "max_real_eigenvalue": [None if np.isnan(g) else float(g) for g in growth[0]],
+        "stable": [bool(s) for s in stable[0]],
+    }
+
+
+def _branch_growth(params: ShaftParams, omegas: NDArray, dampings: NDArray | None):
+    """max Re(λ) and stability (len(D), len(ω)) of the balanced branch.
+
+    The equilibria do not depend on the ball drag D (it acts on velocities only), so the
+    branch is solved once and only the damping matrix changes with D.
+    """
+    model = ShaftModel(params)
+    states = balanced_branch(params, omegas)
+    found = ~np.isnan(states[:, 0])
+    rows = 1 if dampings is None else len(dampings)
+    growth = np.full((rows, omegas.size), np.nan)
+    stable = np.zeros((rows, omegas.size), dtype=bool)
+    if not found.any():
+        return growth, stable
+    K, C, M = linearise(model, states[found], omegas[found])
+    balls = model.ball_slice()
+    drag = model._ball_drag()
+    for r in range(rows):
+        C_r = C.copy()
+        if dampings is not None:
+            idx = np.arange(balls.start, balls.stop)
+            C_r[:, idx, idx] += float(dampings[r]) - drag
+        lam = eigenvalues(K, C_r, M)
+        largest = lam.real.max(axis=1)
+        tol = 1e-9 * np.maximum(1.0, np.abs(lam).max(axis=1))
+        growth[r, found] = largest
+        stable[r, found] = largest < tol
+    return growth, stable
+
+
+def stability_map(params: ShaftParams, omegas: NDArray, dampings: NDArray) -> dict[str, NDArray]:
+    """max Re(λ) of the balanced state over speeds and ball drags D (Fig. 5b).
+
+    Returns ``omega`` (rad/s), ``ball_damping`` (N m s, applied to every balancer),
     ``max_real_eigenvalue`` (len(D) x len(ω), NaN where no balanced equilibrium) and
     ``stable`` of the same shape.
     """
     omegas = np.asarray(omegas, dtype=float)
     dampings = np.asarray(dampings, dtype=float)
-    rows = [params.replace(ball_damping=float(D)) for D in dampings]
-    if workers > 1 and len(rows) > 1:
-        from concurrent.futures import ProcessPoolExecutor
-
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            sweeps = list(pool.map(stability_sweep, rows, [omegas] * len(rows)))
-    else:
-        sweeps = [stability_sweep(row, omegas) for row in rows]
-    growth = np.array(
-        [[np.nan if v is None else v for v in s["max_real_eigenvalue"]] for s in sweeps]
-    )
-    stable = np.array([s["stable"] for s in sweeps], dtype=bool)
+    growth, stable = _branch_growth(params, omegas, dampings)
     return {
         "omega": omegas,
         "ball_damping": dampings,

@@ -198,10 +198,19 @@ class ShaftModel:
             dphi = ddphi = np.zeros_like(beta[0])
         return alpha, beta, (phi, dphi, ddphi)
 
-    def residual(self, q: NDArray, qd: NDArray, qdd: NDArray) -> NDArray:
-        """R(q, q', q''), generalised forces (N, N m), shape (B, ndof); zero on motions."""
+    def residual(
+        self, q: NDArray, qd: NDArray, qdd: NDArray, omega: NDArray | None = None
+    ) -> NDArray:
+        """R(q, q', q''), generalised forces (N, N m), shape (B, ndof); zero on motions.
+
+        ``omega`` (B,) overrides the shaft speed row by row (default: ``params.omega``).
+        """
         p = self.params
-        w = p.omega
+        if omega is None:
+            w = wv = p.omega
+        else:
+            wv = np.asarray(omega, dtype=float)
+            w = wv[:, None]
         m = self.plane
         A = self._arrays()
         D, S = A["D"], A["S"]
@@ -212,26 +221,29 @@ class ShaftModel:
 
         # point masses, all at once: arrays (B, P) and (B, P, 3)
         (al, dal, ddal), (be, dbe, ddbe), (ph, dph, ddph) = self._point_angles(A, q, qd, qdd)
-        g = _offset_derivatives(al, be, ph, A["radius"])
+        at_rest = not (np.any(qd) or np.any(qdd))  # static residuals and their K
+        g = _offset_derivatives(al, be, ph, A["radius"], second=not at_rest)
         u = [qx @ D.T, qy @ D.T]
-        du = [vx @ D.T, vy @ D.T]
-        ddu = [qdd[:, :m] @ D.T, qdd[:, m : 2 * m] @ D.T]
-        rates = {"a": dal, "b": dbe, "p": dph}
-        acc = [None, None, None]
         r_perp = [u[0] + g["0"][0], u[1] + g["0"][1]]
-        rd = [du[0], du[1], 0.0]
-        for c in range(3):
-            first = g["a"][c] * dal + g["b"][c] * dbe + g["p"][c] * dph
-            rd[c] = rd[c] + first
-        for c in range(3):
-            second = g["a"][c] * ddal + g["b"][c] * ddbe + g["p"][c] * ddph
-            for key in ("aa", "bb", "pp"):
-                second = second + g[key][c] * rates[key[0]] ** 2
-            for key in ("ab", "ap", "bp"):
-                second = second + 2 * g[key][c] * rates[key[0]] * rates[key[1]]
-            acc[c] = second + (ddu[c] if c < 2 else 0.0)
-        acc[0] = acc[0] - 2 * w * rd[1] - w**2 * r_perp[0]
-        acc[1] = acc[1] + 2 * w * rd[0] - w**2 * r_perp[1]
+        if at_rest:
+            acc = [-(w**2) * r_perp[0], -(w**2) * r_perp[1], 0.0]
+        else:
+            du = [vx @ D.T, vy @ D.T]
+            ddu = [qdd[:, :m] @ D.T, qdd[:, m : 2 * m] @ D.T]
+            rates = {"a": dal, "b": dbe, "p": dph}
+            acc = [None, None, None]
+            rd = [du[0], du[1], 0.0]
+            for c in range(3):
+                rd[c] = rd[c] + g["a"][c] * dal + g["b"][c] * dbe + g["p"][c] * dph
+            for c in range(3):
+                second = g["a"][c] * ddal + g["b"][c] * ddbe + g["p"][c] * ddph
+                for key in ("aa", "bb", "pp"):
+                    second = second + g[key][c] * rates[key[0]] ** 2
+                for key in ("ab", "ap", "bp"):
+                    second = second + 2 * g[key][c] * rates[key[0]] * rates[key[1]]
+                acc[c] = second + (ddu[c] if c < 2 else 0.0)
+            acc[0] = acc[0] - 2 * w * rd[1] - w**2 * r_perp[0]
+            acc[1] = acc[1] + 2 * w * rd[0] - w**2 * r_perp[1]
         f = [A["mass"] * a for a in acc]
         f_a = f[0] * g["a"][0] + f[1] * g["a"][1] + f[2] * g["a"][2]
         f_b = f[0] * g["b"][0] + f[1] * g["b"][1] + f[2] * g["b"][2]
@@ -276,8 +288,8 @@ class ShaftModel:
         for node, c in self._translational_dampers():
             Dn = D_map[node]
             ux, uy = qx @ Dn, qy @ Dn
-            out[:, :m] += (c * ((vx @ Dn) - w * uy))[:, None] * Dn
-            out[:, m : 2 * m] += (c * ((vy @ Dn) + w * ux))[:, None] * Dn
+            out[:, :m] += (c * ((vx @ Dn) - wv * uy))[:, None] * Dn
+            out[:, m : 2 * m] += (c * ((vy @ Dn) + wv * ux))[:, None] * Dn
         if self.n_balls:
             out[:, 2 * m :] += self._ball_drag() * qd[:, 2 * m :]
         return out
@@ -310,10 +322,10 @@ class ShaftModel:
         h = self.residual(q, qd, np.zeros_like(q))
         return -np.linalg.solve(self.mass_matrix(q), h[..., None])[..., 0]
 
-    def static_residual(self, q: NDArray) -> NDArray:
+    def static_residual(self, q: NDArray, omega: NDArray | None = None) -> NDArray:
         """R(q, 0, 0): zero exactly at equilibria in the rotating frame."""
-        zero = np.zeros_like(q)
-        return self.residual(q, zero, zero)
+        zero = np.zeros(q.shape)
+        return self.residual(q, zero, zero, omega)
 
     # -- energy -----------------------------------------------------------------------
 
@@ -372,13 +384,15 @@ def _rot_y(b: NDArray) -> NDArray:
     )
 
 
-def _offset_derivatives(alpha: NDArray, beta: NDArray, phi: NDArray, radius: NDArray) -> dict:
+def _offset_derivatives(
+    alpha: NDArray, beta: NDArray, phi: NDArray, radius: NDArray, second: bool = True
+) -> dict:
     r"""g = R_x(α) R_y(β) ρ(cos φ, sin φ, 0) and its first and second partial derivatives.
 
     With :math:`c_x = ρ\cos φ`, :math:`c_y = ρ\sin φ`: :math:`g = c_x f_1(α, β) + c_y f_2(α)`,
     :math:`f_1 = (\cos β, \sin α \sin β, -\cos α \sin β)`, :math:`f_2 = (0, \cos α, \sin α)`.
-    Keys: "0", "a", "b", "p", "aa", "ab", "ap", "bb", "bp", "pp" (a: α, b: β, p: φ); each a
-    tuple of the three components, arrays broadcast from the inputs.
+    Keys: "0", "a", "b", "p", and with ``second`` "aa", "ab", "ap", "bb", "bp", "pp" (a: α,
+    b: β, p: φ); each a tuple of the three components, arrays broadcast from the inputs.
     """
     ca, sa, cb, sb = np.cos(alpha), np.sin(alpha), np.cos(beta), np.sin(beta)
     X, Y = radius * np.cos(phi), radius * np.sin(phi)
@@ -396,11 +410,15 @@ def _offset_derivatives(alpha: NDArray, beta: NDArray, phi: NDArray, radius: NDA
         return tuple(a * x + b * y for x, y in zip(fa, fb, strict=True))
 
     zero = (0.0, 0.0, 0.0)
-    return {
+    first = {
         "0": comb(X, f1, Y, f2),
         "a": comb(X, f1_a, Y, f2_a),
         "b": comb(X, f1_b, 0.0, zero),
         "p": comb(-Y, f1, X, f2),
+    }
+    if not second:
+        return first
+    return first | {
         "aa": comb(X, f1_aa, Y, f2_aa),
         "ab": comb(X, f1_ab, 0.0, zero),
         "ap": comb(-Y, f1_a, X, f2_a),
