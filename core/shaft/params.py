@@ -1,7 +1,8 @@
 """Parameters of the flexible (Stodola-Green) shaft with n ball balancers (paper 000, Table 1).
 
-The solver for this model is not written yet; the parameters are, so that presets,
-overrides and validation are shared with the friction model from the start.
+Where Table 1 is silent or ambiguous the defaults are documented choices
+(docs/shaft-model.md): C = 30 N s/m ("0.03 N m s" read as 0.03 N s/mm), race radius = R,
+c_t = c_r = 0.
 """
 
 from __future__ import annotations
