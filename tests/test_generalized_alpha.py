@@ -1,5 +1,7 @@
 """Generalized-alpha integrator: order, numerical damping, agreement with scipy."""
 
+from itertools import pairwise
+
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
@@ -87,7 +89,7 @@ def test_no_numerical_damping_for_rho_one_and_more_with_larger_steps():
     energy = r.x[:, 0] ** 2 + (r.v[:, 0] / 10.0) ** 2
     assert np.ptp(energy) < 1e-10
     radii = [spectral_radius(0.5, wh) for wh in (0.1, 0.5, 1.0, 3.0, 30.0, 1e8)]
-    assert all(r1 > r2 for r1, r2 in zip(radii, radii[1:], strict=False))
+    assert all(r1 > r2 for r1, r2 in pairwise(radii))
     assert radii[0] > 1 - 1e-4 and radii[-1] == pytest.approx(0.5, abs=1e-5)
 
 
