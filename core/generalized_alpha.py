@@ -160,7 +160,7 @@ def stream(
                 change = float(np.max(np.abs(delta)))
             acc1 = acc1 + delta
             previous = change
-            if change <= tol * size:
+            if change <= tol * max(size, float(np.max(np.abs(x) + dt * np.abs(v))) / (dt * dt)):
                 break
         else:
             raise ConvergenceError(
