@@ -36,6 +36,7 @@ __all__ = [
     "damped_eigenfrequency",
     "equilibrium_set_map",
     "in_equilibrium_set",
+    "receptance",
     "set_fraction_sweep",
     "whirl",
 ]
