@@ -1,11 +1,14 @@
-"""HoloViews figures of the dry-friction ball balancer, built from result objects.
+"""HoloViews figures of the ball balancers, built from result objects.
 
-Every function here is pure: it takes results of :mod:`autobalancer.friction` and returns
-HoloViews elements styled for the Bokeh backend. Nothing here creates widgets or imports
-Panel, so the same functions serve the dashboard and headless exporters
-(``holoviews.save(figure, "map.html")``).
+Every function here is pure: it takes results of :mod:`autobalancer.friction` or
+:mod:`autobalancer.shaft` and returns HoloViews elements styled for both the Bokeh backend
+(the dashboard, HTML) and the matplotlib backend (PNG and SVG without a browser, see
+:mod:`autobalancer.app.export`); backend-only options are set per backend. Nothing here
+creates widgets or imports Panel, so the same functions serve the dashboard and headless
+exporters (``holoviews.save(figure, "map.html")``).
 
-Units on the figures: angles in degrees, whirl amplitudes in micrometres.
+Units on the figures: angles in degrees, whirl amplitudes in micrometres, speeds in rad/s,
+eigenvalues in 1/s, ball drag in N m s.
 """
 
 from __future__ import annotations
@@ -15,8 +18,10 @@ from collections.abc import Iterable, Sequence
 
 import holoviews as hv
 import holoviews.plotting.bokeh  # registers the Bokeh backend that the styles target
+import holoviews.plotting.mpl  # registers matplotlib (loaded second: Bokeh stays current)
 import numpy as np
 from holoviews.operation import contours
+from numpy.typing import NDArray
 
 from autobalancer.friction.equilibrium_set import EquilibriumSetMap
 from autobalancer.friction.viscous import ViscousEquilibrium
@@ -27,8 +32,13 @@ __all__ = [
     "BETA2",
     "equilibria_points",
     "equilibrium_set_figure",
+    "equilibrium_set_layout",
     "format_mu",
     "no_balancer_contour",
+    "resting_points",
+    "set_fraction_figure",
+    "stability_figure",
+    "stability_map_figure",
 ]
 
 #: Micrometres per metre.
@@ -38,6 +48,14 @@ BETA1 = hv.Dimension("beta1", label="β₁, ball 1 from the unbalance", unit="de
 BETA2 = hv.Dimension("beta2", label="β₂, ball 2 from the unbalance", unit="deg", range=(0, 360))
 AMPLITUDE = hv.Dimension("amplitude", label="whirl amplitude a", unit="µm")
 KIND = hv.Dimension("kind", label="equilibrium")
+OMEGA = hv.Dimension("omega", label="ω, drive speed", unit="rad/s")
+MAX_RE = hv.Dimension("max_real_eigenvalue", label="max Re λ", unit="1/s")
+BALL_DAMPING = hv.Dimension("ball_damping", label="D, ball drag", unit="N m s")
+FRACTION = hv.Dimension("fraction", label="fraction of the (β₁, β₂) plane", range=(0, 1.02))
+SWEEP_DIMS = {
+    "omega": hv.Dimension("value", label="Ω, drive speed", unit="rad/s"),
+    "mu": hv.Dimension("value", label="μ, Coulomb friction coefficient"),
+}
 
 #: Marker colour of the viscous equilibria (stands out on viridis and on white).
 MARKER_COLOR = "#e4003b"
@@ -124,14 +142,25 @@ def equilibrium_set_figure(
         yticks=list(range(0, 361, 60)),
         backend="bokeh",
     )
-    line = no_balancer_contour(result).opts(
-        color="white", line_width=2.5, line_dash="dashed", backend="bokeh"
+    image = image.opts(
+        cmap="viridis",
+        colorbar=True,
+        clipping_colors={"NaN": "white"},
+        xticks=list(range(0, 361, 60)),
+        yticks=list(range(0, 361, 60)),
+        backend="matplotlib",
+    )
+    line = (
+        no_balancer_contour(result)
+        .opts(color="white", line_width=2.5, line_dash="dashed", backend="bokeh")
+        .opts(color="black", linewidth=1.5, linestyle="dashed", backend="matplotlib")
     )
     layers: list[hv.Element] = [image, line]
     if equilibria is not None:
         equilibria = list(equilibria)
         layers.append(
-            equilibria_points(equilibria, stable=True).opts(
+            equilibria_points(equilibria, stable=True)
+            .opts(
                 marker="star",
                 size=18,
                 color=MARKER_COLOR,
@@ -139,9 +168,11 @@ def equilibrium_set_figure(
                 tools=["hover"],
                 backend="bokeh",
             )
+            .opts(marker="*", s=220, color=MARKER_COLOR, edgecolors="white", backend="matplotlib")
         )
         layers.append(
-            equilibria_points(equilibria, stable=False).opts(
+            equilibria_points(equilibria, stable=False)
+            .opts(
                 marker="circle",
                 size=12,
                 fill_alpha=0.0,
@@ -150,11 +181,240 @@ def equilibrium_set_figure(
                 tools=["hover"],
                 backend="bokeh",
             )
+            .opts(
+                marker="o",
+                s=90,
+                facecolors="none",
+                edgecolors=MARKER_COLOR,
+                linewidth=2,
+                backend="matplotlib",
+            )
         )
     title = f"Equilibrium set at Ω = {result.omega:.4g} rad/s, μ = {format_mu(result.mu)}"
-    return hv.Overlay(layers).opts(
-        title=title,
-        legend_position="bottom",
-        show_legend=True,
+    return (
+        hv.Overlay(layers)
+        .opts(title=title, legend_position="bottom", show_legend=True, backend="bokeh")
+        .opts(
+            title=title,
+            legend_position="bottom",
+            legend_cols=1,
+            show_legend=True,
+            fig_inches=(width / 100, height / 100),
+            aspect="square",
+            backend="matplotlib",
+        )
+    )
+
+
+def equilibrium_set_layout(
+    results: Sequence[EquilibriumSetMap],
+    equilibria: Sequence[Iterable[ViscousEquilibrium] | None] | None = None,
+    *,
+    cols: int = 2,
+    width: int = 420,
+    height: int = 400,
+) -> hv.Layout:
+    """Several equilibrium-set maps side by side (paper 001, Figs. 11 and 12).
+
+    ``equilibria`` gives the viscous equilibria of each map (or None); ``width`` and
+    ``height`` (pixels) are per panel.
+    """
+    if equilibria is None:
+        equilibria = [None] * len(results)
+    small = {"title": 9, "labels": 8, "xticks": 8, "yticks": 8, "cticks": 8}
+    panels = [
+        equilibrium_set_figure(r, e, width=width, height=height).opts(
+            show_legend=False, fontsize=small, backend="matplotlib"
+        )
+        for r, e in zip(results, equilibria, strict=True)
+    ]
+    return (
+        hv.Layout(panels)
+        .cols(cols)
+        .opts(shared_axes=False, backend="bokeh")
+        .opts(sublabel_format="", shared_axes=False, backend="matplotlib")
+    )
+
+
+def resting_points(beta: NDArray, amplitude: NDArray) -> hv.Points:
+    """Where simulated runs came to rest: ball angles ``beta`` (runs, 2) in rad, amplitude m."""
+    rows = np.column_stack(
+        [np.degrees(np.mod(beta, 2 * np.pi)), np.asarray(amplitude, dtype=float) * UM_PER_M]
+    )
+    points = hv.Points(rows, kdims=[BETA1, BETA2], vdims=[AMPLITUDE], label="simulated rest")
+    return points.opts(
+        marker="circle", size=6, color="black", line_color="white", backend="bokeh"
+    ).opts(marker="o", s=16, color="black", edgecolors="white", linewidth=0.5, backend="matplotlib")
+
+
+def _nan_list(values: Iterable[float | None]) -> NDArray:
+    return np.array([np.nan if v is None else float(v) for v in values], dtype=float)
+
+
+def _vline(x: float, dash: str, color: str) -> hv.VLine:
+    return (
+        hv.VLine(x)
+        .opts(color=color, line_dash=dash, line_width=1.5, backend="bokeh")
+        .opts(color=color, linestyle=dash, linewidth=1.2, backend="matplotlib")
+    )
+
+
+def stability_figure(
+    sweep: dict,
+    natural_frequency: float | None,
+    omega: float | None,
+    *,
+    width: int = 720,
+    height: int = 420,
+) -> hv.Overlay:
+    """max Re(λ) (1/s) of the balanced state against the drive speed ω (rad/s), Fig. 5a.
+
+    ``sweep`` is the result of :func:`autobalancer.shaft.equilibria.stability_sweep` (None
+    entries, where the balanced state does not exist, leave gaps). A solid line marks
+    max Re λ = 0 (stable below), a dotted vertical line the first natural frequency
+    ``natural_frequency`` (rad/s) and a dashed one the current speed ``omega`` (rad/s);
+    either may be None.
+    """
+    w = np.asarray(sweep["omega"], dtype=float)
+    growth = _nan_list(sweep["max_real_eigenvalue"])
+    stable = np.asarray(sweep["stable"], dtype=bool)
+    curve = (
+        hv.Curve((w, growth), kdims=[OMEGA], vdims=[MAX_RE], label="balanced state")
+        .opts(color="#1f77b4", line_width=2, tools=["hover"], backend="bokeh")
+        .opts(color="#1f77b4", linewidth=1.8, backend="matplotlib")
+    )
+    marks = (
+        hv.Points((w[stable], growth[stable]), kdims=[OMEGA, MAX_RE], label="stable speeds")
+        .opts(color="#2ca02c", size=5, backend="bokeh")
+        .opts(color="#2ca02c", s=12, backend="matplotlib")
+    )
+    zero = (
+        hv.HLine(0.0)
+        .opts(color="black", line_width=1, backend="bokeh")
+        .opts(color="black", linewidth=0.8, backend="matplotlib")
+    )
+    layers: list[hv.Element] = [curve, marks, zero]  # the curve first: its axes name the plot
+    notes = []
+    if natural_frequency is not None and math.isfinite(natural_frequency):
+        layers.append(_vline(natural_frequency, "dotted", "#d62728"))
+        notes.append(f"ω₁ = {natural_frequency:.4g} rad/s (dotted)")
+    if omega is not None and math.isfinite(omega):
+        layers.append(_vline(omega, "dashed", "#444444"))
+        notes.append(f"ω = {omega:.4g} rad/s (dashed)")
+    title = "Stability of the balanced state" + (": " + ", ".join(notes) if notes else "")
+    return (
+        hv.Overlay(layers)
+        .opts(title=title, width=width, height=height, legend_position="top_right", backend="bokeh")
+        .opts(
+            title=title,
+            fig_inches=(width / 100, height / 100),
+            aspect=width / height,
+            legend_position="top_right",
+            backend="matplotlib",
+        )
+    )
+
+
+def stability_map_figure(
+    result: dict,
+    omega: float | None = None,
+    damping: float | None = None,
+    *,
+    width: int = 720,
+    height: int = 520,
+) -> hv.Overlay:
+    """max Re(λ) (1/s) of the balanced state over the (ω, D) plane, Fig. 5b.
+
+    ``result`` is the result of :func:`autobalancer.shaft.equilibria.stability_map`. The
+    colour scale is diverging and centred on zero: blue is stable, red unstable (clipped at
+    the largest |max Re λ| of the stable side so the boundary stands out), grey where no
+    balanced state exists. A star marks the current point (``omega`` rad/s, ``damping``
+    N m s) when both are given.
+    """
+    w = np.asarray(result["omega"], dtype=float)
+    d = np.asarray(result["ball_damping"], dtype=float)
+    growth = np.asarray(result["max_real_eigenvalue"], dtype=float)
+    finite = growth[np.isfinite(growth)]
+    negative = finite[finite < 0]
+    span = float(-negative.min()) if negative.size else float(np.abs(finite).max(initial=1.0))
+    span = span if span > 0 else 1.0
+    mesh = hv.QuadMesh((w, d, growth), kdims=[OMEGA, BALL_DAMPING], vdims=[MAX_RE])
+    mesh = mesh.opts(
+        cmap="RdBu_r",
+        clim=(-span, span),
+        colorbar=True,
+        clipping_colors={"NaN": "lightgrey"},
+        tools=["hover"],
         backend="bokeh",
+    ).opts(
+        cmap="RdBu_r",
+        clim=(-span, span),
+        colorbar=True,
+        clipping_colors={"NaN": "lightgrey"},
+        backend="matplotlib",
+    )
+    layers: list[hv.Element] = [mesh]
+    title = "Stability of the balanced state over speed ω and ball drag D"
+    if omega is not None and damping is not None:
+        layers.append(
+            hv.Points([(omega, damping)], kdims=[OMEGA, BALL_DAMPING], label="current")
+            .opts(marker="star", size=18, color="gold", line_color="black", backend="bokeh")
+            .opts(marker="*", s=250, color="gold", edgecolors="black", backend="matplotlib")
+        )
+        title += f" (star: ω = {omega:.4g} rad/s, D = {damping:.3g} N m s)"
+    return (
+        hv.Overlay(layers)
+        .opts(title=title, width=width, height=height, backend="bokeh")
+        .opts(
+            title=title,
+            show_legend=False,
+            fig_inches=(width / 100, height / 100),
+            aspect=width / height,
+            backend="matplotlib",
+        )
+    )
+
+
+def set_fraction_figure(
+    sweep: dict,
+    name: str,
+    *,
+    title: str | None = None,
+    width: int = 720,
+    height: int = 420,
+) -> hv.Overlay:
+    """Fractions of the (β1, β2) plane in the equilibrium set, and in it and worse than
+    without balancer, against Ω (rad/s, ``name="omega"``) or μ (``name="mu"``).
+
+    ``sweep`` is the result of
+    :func:`autobalancer.friction.equilibrium_set.set_fraction_sweep` (``value``,
+    ``fraction_in_set``, ``fraction_worse_than_without``).
+    """
+    if name not in SWEEP_DIMS:
+        raise ValueError(f"name must be 'omega' or 'mu' (got {name!r})")
+    x = SWEEP_DIMS[name]
+    value = np.asarray(sweep["value"], dtype=float)
+    styles = (
+        ("fraction_in_set", "in the equilibrium set", "#1f77b4", "solid"),
+        ("fraction_worse_than_without", "in the set and worse than without", "#d62728", "dashed"),
+    )
+    curves = [
+        hv.Curve((value, np.asarray(sweep[key], dtype=float)), kdims=[x], vdims=[FRACTION])
+        .relabel(label)
+        .opts(color=color, line_width=2, line_dash=dash, tools=["hover"], backend="bokeh")
+        .opts(color=color, linewidth=1.8, linestyle=dash, backend="matplotlib")
+        for key, label, color, dash in styles
+    ]
+    if title is None:
+        title = "Equilibrium set against " + ("drive speed Ω" if name == "omega" else "friction μ")
+    return (
+        hv.Overlay(curves)
+        .opts(title=title, width=width, height=height, legend_position="top_left", backend="bokeh")
+        .opts(
+            title=title,
+            fig_inches=(width / 100, height / 100),
+            aspect=width / height,
+            legend_position="best",
+            backend="matplotlib",
+        )
     )

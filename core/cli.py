@@ -278,6 +278,43 @@ def cmd_serve(args: argparse.Namespace) -> dict | None:
     return None
 
 
+def cmd_export(args: argparse.Namespace) -> dict | None:
+    """One figure as PNG, SVG or HTML with its data as CSV next to it; or --list the names."""
+    from autobalancer.app.export import FIGURES, export, split_assignments
+
+    if args.list:
+        if not args.json:
+            for name in FIGURES:
+                print(name)
+            return None
+        return {
+            "figures": [{"name": name, "caption": spec.caption} for name, spec in FIGURES.items()]
+        }
+    if not args.figure or not args.out:
+        raise ParameterError("give --figure NAME and --out PATH (or --list)")
+    if args.figure not in FIGURES:
+        raise ParameterError(f"unknown figure '{args.figure}'; known: {', '.join(FIGURES)}")
+    spec = FIGURES[args.figure]
+    fmt = args.format or Path(args.out).suffix.lstrip(".").lower()
+    if fmt not in ("png", "svg", "html"):
+        raise ParameterError(f"unknown format '{fmt}'; give --format png, svg or html")
+    options, assignments = split_assignments(spec, args.set or [])
+    params_args = argparse.Namespace(**{**vars(args), "set": assignments})
+    params = (
+        _shaft_params(params_args)
+        if spec.model == "flexible-shaft"
+        else _friction_params(params_args)
+    )
+    return export(args.figure, fmt, args.out, params, options)
+
+
+def cmd_figures(args: argparse.Namespace) -> dict:
+    """The papers' figures that exist so far, as PNG, SVG and CSV, with an index.html."""
+    from autobalancer.app.export import export_papers
+
+    return export_papers(args.out, quick=args.quick)
+
+
 def _common(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--preset", help="preset name (see `autobalancer presets`)")
     parser.add_argument(
@@ -355,12 +392,14 @@ def build_parser() -> argparse.ArgumentParser:
         "friction-startup": (cmd_friction_startup, "direct against staged start-up"),
         "friction-identify": (cmd_friction_identify, "friction coefficient from a slip test"),
         "serve": (cmd_serve, "start the dashboard"),
+        "export": (cmd_export, "write one figure as PNG, SVG or HTML, with its data as CSV"),
+        "figures": (cmd_figures, "regenerate the papers' figures with an index.html"),
     }
     parsers = {}
     for name, (func, help_text) in commands.items():
         p = sub.add_parser(name, help=help_text, description=help_text)
         p.set_defaults(func=func)
-        if name != "serve":
+        if name not in ("serve", "export", "figures"):
             _common(p)
         parsers[name] = p
     parsers["equilibria"].add_argument("--no-balls", action="store_true", help="without balls")
@@ -397,6 +436,25 @@ def build_parser() -> argparse.ArgumentParser:
         "--omega-dot-slip", type=_finite_float, required=True, help="rad/s^2 at slip"
     )
     ident.add_argument("--omega-slip", type=_positive_float, required=True, help="rad/s at slip")
+    export = parsers["export"]
+    export.add_argument("--figure", metavar="NAME", help="figure name (see --list)")
+    export.add_argument(
+        "--format", type=str.lower, default=None, help="png, svg or html (default: from --out)"
+    )
+    export.add_argument("--out", metavar="PATH", help="figure file; the data go to PATH.csv")
+    export.add_argument("--list", action="store_true", help="list the figure names")
+    export.add_argument("--preset", help="preset name (default: the figure's model's preset)")
+    export.add_argument(
+        "--set",
+        action="append",
+        metavar="KEY=VALUE",
+        help="override a preset parameter or a figure option (grid, omega_range=A:B:N, ...)",
+    )
+    export.add_argument("--json", action="store_true", help="print one JSON object")
+    papers = parsers["figures"]
+    papers.add_argument("--out", metavar="DIR", required=True, help="output folder")
+    papers.add_argument("--quick", action="store_true", help="coarse grids, few runs (preview)")
+    papers.add_argument("--json", action="store_true", help="print one JSON object")
     serve = parsers["serve"]
     serve.add_argument(
         "--port", type=_positive_int, default=None, help="TCP port ($AUTOBALANCER_PORT or 5006)"

@@ -1,0 +1,617 @@
+"""Headless export of the figures: PNG and SVG through matplotlib, HTML through Bokeh.
+
+Every exportable plot is named in :data:`FIGURES`. Its :class:`FigureSpec` builds the
+HoloViews object of :mod:`autobalancer.app.figures` and the data table behind it from a
+parameter set and a few figure options (grid sizes, sweep ranges). :func:`export` writes
+one figure and, next to it, the data as CSV (same stem, ``.csv``; SI units: rad, rad/s,
+m, 1/s, N m s; booleans as 0/1, missing values as ``nan``). :func:`export_papers`
+regenerates the figures of papers 000 and 001 that the package can compute so far, with an
+``index.html`` that shows them with captions.
+
+PNG and SVG need no browser (matplotlib's Agg backend; SVG keeps its text as text). HTML
+files carry BokehJS inline, so they open offline.
+"""
+
+from __future__ import annotations
+
+import csv
+import html
+import math
+import os
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")  # no display needed; must precede pyplot (imported by HoloViews)
+matplotlib.rcParams["svg.fonttype"] = "none"  # SVG text stays searchable text
+
+import holoviews as hv  # noqa: E402
+import numpy as np  # noqa: E402
+
+from autobalancer.errors import AutobalancerError, ParameterError  # noqa: E402
+from autobalancer.parameters import ParameterSet  # noqa: E402
+from autobalancer.presets import load  # noqa: E402
+
+from . import figures  # noqa: E402
+
+__all__ = ["FIGURES", "FORMATS", "FigureSpec", "export", "export_papers", "write_table"]
+
+#: Output formats and the HoloViews backend that renders each.
+FORMATS = {"png": "matplotlib", "svg": "matplotlib", "html": "bokeh"}
+
+#: Resolution of PNG files, dots per inch (figure sizes are set in inches = pixels / 100).
+DPI = 100
+
+#: Default preset of each model.
+PRESETS = {"friction": "cd-drive", "flexible-shaft": "flexible-shaft"}
+
+Table = dict[str, Sequence[Any]]
+Build = Callable[..., tuple[Any, Table]]
+
+
+@dataclass(frozen=True)
+class FigureSpec:
+    """One exportable plot.
+
+    ``build(params, **options)`` returns the HoloViews object and its data table (a dict of
+    equal-length columns). ``model`` is the parameter model it needs (``"friction"`` or
+    ``"flexible-shaft"``); ``options`` are the figure options with their defaults (an int,
+    a float, or a ``(start, stop, count)`` range).
+    """
+
+    name: str
+    model: str
+    caption: str
+    build: Build
+    options: dict[str, Any] = field(default_factory=dict)
+
+
+# -- builders --------------------------------------------------------------------------------
+
+
+def _map_table(result, prefix: Mapping[str, float] | None = None) -> Table:
+    """beta1, beta2 (rad), in_set (0/1), amplitude (m) of a map, row per grid point."""
+    b1, b2 = np.meshgrid(result.beta1, result.beta2, indexing="ij")
+    table: Table = {key: np.full(b1.size, value) for key, value in (prefix or {}).items()}
+    table.update(
+        beta1=b1.ravel(),
+        beta2=b2.ravel(),
+        in_set=result.in_set.ravel().astype(int),
+        amplitude=result.amplitude.ravel(),
+    )
+    return table
+
+
+def _equilibrium_set(params, grid: int = 256) -> tuple[Any, Table]:
+    from autobalancer.friction.equilibrium_set import equilibrium_set_map
+    from autobalancer.friction.viscous import viscous_equilibria
+
+    result = equilibrium_set_map(params, grid)
+    return figures.equilibrium_set_figure(result, viscous_equilibria(params)), _map_table(result)
+
+
+def _set_layout(params, name: str, values: Sequence[float], grid: int) -> tuple[Any, Table]:
+    from autobalancer.friction.equilibrium_set import equilibrium_set_map
+    from autobalancer.friction.viscous import viscous_equilibria
+
+    results, equilibria, tables = [], [], []
+    for value in values:
+        p = params.replace(**{name: float(value)})
+        result = equilibrium_set_map(p, grid)
+        results.append(result)
+        equilibria.append(viscous_equilibria(p))
+        tables.append(_map_table(result, {name: float(value)}))
+    table = {key: np.concatenate([t[key] for t in tables]) for key in tables[0]}
+    cols = 2 if len(values) <= 4 else 3
+    return figures.equilibrium_set_layout(results, equilibria, cols=cols), table
+
+
+def _set_sweep(params, name: str, sweep: tuple[float, float, int], grid: int):
+    from autobalancer.friction.equilibrium_set import set_fraction_sweep
+
+    result = set_fraction_sweep(params, grid=grid, **{name: np.linspace(*sweep)})
+    fixed = (
+        f"μ = {figures.format_mu(params.mu)}"
+        if name == "omega"
+        else f"Ω = {params.omega:.4g} rad/s"
+    )
+    title = (
+        "Equilibrium set against "
+        + ("drive speed Ω" if name == "omega" else "friction μ")
+        + f" ({fixed})"
+    )
+    table = {
+        name: result["value"],
+        "fraction_in_set": result["fraction_in_set"],
+        "fraction_worse_than_without": result["fraction_worse_than_without"],
+    }
+    return figures.set_fraction_figure(result, name, title=title), table
+
+
+def _set_vs_omega(params, omega_range=(100.0, 300.0, 101), grid: int = 256):
+    return _set_sweep(params, "omega", omega_range, grid)
+
+
+def _set_vs_mu(params, mu_range=(1e-4, 5e-3, 99), grid: int = 256):
+    return _set_sweep(params, "mu", mu_range, grid)
+
+
+def _check_speeds(start: float, stop: float) -> None:
+    if start <= 0 or stop <= 0:
+        raise ParameterError(f"speeds must be > 0 rad/s (got {start:g}:{stop:g})")
+
+
+def _shaft_stability(params, omega_range=(10.0, 330.0, 161)) -> tuple[Any, Table]:
+    from autobalancer.shaft.equilibria import stability_sweep
+    from autobalancer.shaft.frequencies import natural_frequencies
+
+    _check_speeds(omega_range[0], omega_range[1])
+    sweep = stability_sweep(params, np.linspace(*omega_range))
+    first = float(natural_frequencies(params)[0])
+    table = {
+        "omega": sweep["omega"],
+        "max_real_eigenvalue": [math.nan if v is None else v for v in sweep["max_real_eigenvalue"]],
+        "stable": [int(s) for s in sweep["stable"]],
+    }
+    return figures.stability_figure(sweep, first, params.omega), table
+
+
+def _shaft_stability_map(
+    params, omega_range=(20.0, 330.0, 40), damping_range=(0.0, 10.0, 40)
+) -> tuple[Any, Table]:
+    from autobalancer.shaft.equilibria import stability_map
+
+    _check_speeds(omega_range[0], omega_range[1])
+    if min(damping_range[0], damping_range[1]) < 0:
+        raise ParameterError(f"ball drags must be >= 0 N m s (got {damping_range})")
+    result = stability_map(params, np.linspace(*omega_range), np.linspace(*damping_range))
+    w, d = np.meshgrid(result["omega"], result["ball_damping"])  # shape (len(D), len(ω))
+    table = {
+        "omega": w.ravel(),
+        "ball_damping": d.ravel(),
+        "max_real_eigenvalue": result["max_real_eigenvalue"].ravel(),
+        "stable": result["stable"].ravel().astype(int),
+    }
+    figure = figures.stability_map_figure(result, params.omega, float(params.ball_damping[0]))
+    return figure, table
+
+
+def _resting_points(
+    params, runs: int = 64, seed: int = 1, t_end: float = 6.0, grid: int = 256
+) -> tuple[Any, Table]:
+    from autobalancer.friction.equilibrium_set import equilibrium_set_map
+    from autobalancer.friction.simulation import random_initial_conditions, simulate
+
+    if runs < 1 or not t_end > 0:
+        raise ParameterError(f"runs must be >= 1 and t_end > 0 s (got {runs}, {t_end:g})")
+    q0, v0 = random_initial_conditions(params, runs, seed)
+    workers = min(2, os.cpu_count() or 1)
+    result = simulate(params, q0, v0, t_end=t_end, workers=workers)
+    settled = result.settled
+    base = figures.equilibrium_set_figure(equilibrium_set_map(params, grid))
+    points = figures.resting_points(result.beta[settled], result.amplitude[settled])
+    title = (
+        f"Where {int(settled.sum())} of {runs} stick-slip runs came to rest within {t_end:g} s "
+        f"(Ω = {params.omega:.4g} rad/s, μ = {figures.format_mu(params.mu)})"
+    )
+    figure = (
+        (base * points)
+        .opts(title=title, legend_position="bottom", backend="bokeh")
+        .opts(
+            title=title,
+            legend_position="bottom",
+            legend_cols=1,
+            fig_inches=(6.8, 6.4),
+            aspect="square",
+            backend="matplotlib",
+        )
+    )
+    table = {
+        "beta1": result.beta[:, 0],
+        "beta2": result.beta[:, 1],
+        "amplitude": result.amplitude,
+        "settled": settled.astype(int),
+    }
+    return figure, table
+
+
+FIGURES: dict[str, FigureSpec] = {
+    spec.name: spec
+    for spec in (
+        FigureSpec(
+            "equilibrium-set",
+            "friction",
+            "Equilibrium set of the dry-friction balancer over the ball angles (β1, β2), "
+            "coloured by the whirl amplitude (µm); dashed: the amplitude without balancer; "
+            "stars and circles: stable and unstable equilibria of the viscous balancer.",
+            _equilibrium_set,
+            {"grid": 256},
+        ),
+        FigureSpec(
+            "set-vs-omega",
+            "friction",
+            "Fraction of the (β1, β2) plane in the equilibrium set, and in it with a larger "
+            "whirl than without balancer, against the drive speed Ω (rad/s).",
+            _set_vs_omega,
+            {"omega_range": (100.0, 300.0, 101), "grid": 256},
+        ),
+        FigureSpec(
+            "set-vs-mu",
+            "friction",
+            "Fraction of the (β1, β2) plane in the equilibrium set, and in it with a larger "
+            "whirl than without balancer, against the friction coefficient μ.",
+            _set_vs_mu,
+            {"mu_range": (1e-4, 5e-3, 99), "grid": 256},
+        ),
+        FigureSpec(
+            "resting-points",
+            "friction",
+            "Resting points of stick-slip runs from random initial conditions (paper 001, "
+            "Sec. 5) on the equilibrium set.",
+            _resting_points,
+            {"runs": 64, "seed": 1, "t_end": 6.0, "grid": 256},
+        ),
+        FigureSpec(
+            "shaft-stability",
+            "flexible-shaft",
+            "Largest real part of the eigenvalues (1/s) of the balanced state against the "
+            "drive speed ω (rad/s); stable below the zero line. Dotted: first natural "
+            "frequency at rest without balls; dashed: the preset's speed.",
+            _shaft_stability,
+            {"omega_range": (10.0, 330.0, 161)},
+        ),
+        FigureSpec(
+            "shaft-stability-map",
+            "flexible-shaft",
+            "Largest real part of the eigenvalues (1/s) of the balanced state over the drive "
+            "speed ω (rad/s) and the ball drag D (N m s, every balancer); blue: stable, red: "
+            "unstable, grey: no balanced state. Star: the preset's point.",
+            _shaft_stability_map,
+            {"omega_range": (20.0, 330.0, 40), "damping_range": (0.0, 10.0, 40)},
+        ),
+    )
+}
+
+
+# -- options, parameters, writing ------------------------------------------------------------
+
+
+def parse_option(spec: FigureSpec, key: str, text: str) -> Any:
+    """A figure option from text: an int, a float, or START:STOP:COUNT for a range."""
+    default = spec.options[key]
+    try:
+        if isinstance(default, tuple):
+            start, stop, count = text.split(":")
+            value: Any = (float(start), float(stop), int(count))
+            ok = math.isfinite(value[0]) and math.isfinite(value[1]) and 1 <= value[2] <= 10000
+        elif isinstance(default, int):
+            value = int(text)
+            ok = value >= 1
+        else:
+            value = float(text)
+            ok = math.isfinite(value)
+    except ValueError:
+        ok = False
+    if not ok:
+        kind = "START:STOP:COUNT" if isinstance(default, tuple) else type(default).__name__
+        raise ParameterError(f"figure option '{key}' expects {kind}, got {text!r}")
+    return value
+
+
+def split_assignments(
+    spec: FigureSpec, assignments: Sequence[str]
+) -> tuple[dict[str, Any], list[str]]:
+    """Split ``KEY=VALUE`` texts into figure options (parsed) and parameter overrides."""
+    options: dict[str, Any] = {}
+    rest: list[str] = []
+    for text in assignments:
+        key, sep, value = text.partition("=")
+        if sep and key.strip() in spec.options:
+            options[key.strip()] = parse_option(spec, key.strip(), value.strip())
+        else:
+            rest.append(text)
+    return options, rest
+
+
+def default_params(spec: FigureSpec, preset: str | None = None) -> ParameterSet:
+    """The parameters of ``preset`` (default: the model's preset), checked against the spec."""
+    loaded = load(preset or PRESETS[spec.model])
+    if loaded.model != spec.model:
+        raise ParameterError(
+            f"figure '{spec.name}' needs a {spec.model} preset; '{loaded.name}' is a "
+            f"{loaded.model} preset"
+        )
+    return loaded.params
+
+
+def _spec(name: str) -> FigureSpec:
+    if name not in FIGURES:
+        raise ParameterError(f"unknown figure '{name}'; known: {', '.join(FIGURES)}")
+    return FIGURES[name]
+
+
+def _cell(value: Any) -> str:
+    if isinstance(value, bool | np.bool_):
+        return str(int(value))
+    if isinstance(value, int | np.integer):
+        return str(int(value))
+    if value is None:
+        return "nan"
+    if isinstance(value, float | np.floating):
+        return f"{float(value):.10g}"
+    return str(value)
+
+
+def write_table(table: Table, path: Path) -> None:
+    """Write a dict of equal-length columns as CSV with a header row."""
+    columns = [np.asarray(c).ravel() if not isinstance(c, list) else c for c in table.values()]
+    lengths = {len(c) for c in columns}
+    if len(lengths) > 1:
+        raise AutobalancerError(f"data columns of unequal length {sorted(lengths)}")
+    with open(path, "w", newline="", encoding="utf-8") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(table.keys())
+        for row in zip(*columns, strict=True):
+            writer.writerow([_cell(v) for v in row])
+
+
+def _writable(path: Path) -> None:
+    """Raise AutobalancerError unless ``path`` can be written (creating its folder)."""
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise AutobalancerError(f"cannot write {path}: {exc.strerror or exc}") from None
+    if path.is_dir() or not os.access(path.parent, os.W_OK):
+        raise AutobalancerError(f"cannot write {path}: not a writable file location")
+
+
+def render(obj: Any, fmt: str, path: Path, title: str | None = None) -> None:
+    """Save a HoloViews object as PNG/SVG (matplotlib) or HTML (Bokeh) at ``path``."""
+    if fmt not in FORMATS:
+        raise ParameterError(f"unknown format '{fmt}'; known: {', '.join(FORMATS)}")
+    try:
+        if fmt == "html":
+            hv.save(obj, path, backend="bokeh", fmt="html", resources="inline", title=title)
+        else:
+            hv.save(obj, path, backend="matplotlib", fmt=fmt, dpi=DPI)
+    except OSError as exc:
+        raise AutobalancerError(f"cannot write {path}: {exc.strerror or exc}") from None
+    finally:
+        import matplotlib.pyplot as plt
+
+        plt.close("all")
+
+
+def _title(obj: Any) -> str | None:
+    """The Bokeh title of a figure (first panel of a layout)."""
+    element = obj
+    if isinstance(obj, hv.Layout):
+        element = obj.values()[0]
+    options = hv.Store.lookup_options("bokeh", element, "plot").kwargs
+    return options.get("title")
+
+
+def export(
+    name: str,
+    fmt: str,
+    out_path: str | os.PathLike,
+    params: ParameterSet | None = None,
+    options: Mapping[str, Any] | None = None,
+) -> dict[str, Any]:
+    """Write figure ``name`` as ``fmt`` (png, svg, html) to ``out_path`` and its data as CSV
+    next to it (same stem, ``.csv``).
+
+    ``params`` defaults to the figure's preset; ``options`` override the figure options of
+    the spec (e.g. ``{"grid": 64}``). Returns the paths written and the figure's title.
+    """
+    spec = _spec(name)
+    fmt = fmt.lower()
+    if fmt not in FORMATS:
+        raise ParameterError(f"unknown format '{fmt}'; known: {', '.join(FORMATS)}")
+    unknown = set(options or {}) - set(spec.options)
+    if unknown:
+        raise ParameterError(
+            f"unknown option(s) {', '.join(sorted(unknown))} for figure '{name}'; "
+            f"known: {', '.join(spec.options) or 'none'}"
+        )
+    path = Path(out_path)
+    _writable(path)
+    params = default_params(spec) if params is None else params
+    if params.model != spec.model:
+        raise ParameterError(f"figure '{name}' needs {spec.model} parameters")
+    obj, table = spec.build(params, **{**spec.options, **(options or {})})
+    title = _title(obj)
+    render(obj, fmt, path, title)
+    data = path.with_suffix(".csv")
+    try:
+        write_table(table, data)
+    except OSError as exc:
+        raise AutobalancerError(f"cannot write {data}: {exc.strerror or exc}") from None
+    return {"figure": name, "format": fmt, "path": str(path), "csv": str(data), "title": title}
+
+
+# -- the papers' figures ---------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class PaperFigure:
+    """A figure of paper 000 or 001: ``build`` is None when it is not generated yet."""
+
+    stem: str
+    label: str
+    caption: str
+    build: Callable[[bool], tuple[Any, Table]] | None = None
+
+
+def _friction(**overrides: float) -> ParameterSet:
+    return load("cd-drive").params.replace(**overrides)
+
+
+def _shaft() -> ParameterSet:
+    return load("flexible-shaft").params
+
+
+MU_FIG11 = (1e-4, 1e-3, 2.75e-3, 3.5e-3)
+OMEGA_FIG12 = (150.0, 170.0, 179.0, 185.0, 200.0, 216.4)
+
+
+def paper_figures() -> list[PaperFigure]:
+    """The figures of papers 001 and 000, with builders ``build(quick)`` where available."""
+
+    def grid(quick: bool, full: int) -> int:
+        return 48 if quick else full
+
+    return [
+        PaperFigure(
+            "paper001-fig09",
+            "Paper 001, Fig. 9",
+            "Equilibrium set at Ω = 216.4 rad/s, μ = 2.75e-3 (preset cd-drive), coloured by the "
+            "whirl amplitude, with the viscous balancer's equilibria.",
+            lambda q: _equilibrium_set(_friction(), grid(q, 256)),
+        ),
+        PaperFigure(
+            "paper001-fig10",
+            "Paper 001, Fig. 10",
+            "The same map as Fig. 9: our equilibrium-set figure already draws the amplitude "
+            "as a colour map with the contour a = a₀ (amplitude without balancer), which is "
+            "what Fig. 10 shows.",
+            lambda q: _equilibrium_set(_friction(), grid(q, 256)),
+        ),
+        PaperFigure(
+            "paper001-fig11",
+            "Paper 001, Fig. 11",
+            "Equilibrium sets at Ω = 216.4 rad/s for μ = "
+            + ", ".join(f"{m:g}" for m in MU_FIG11)
+            + ". The CSV has a column mu.",
+            lambda q: _set_layout(_friction(), "mu", MU_FIG11, grid(q, 128)),
+        ),
+        PaperFigure(
+            "paper001-fig12",
+            "Paper 001, Fig. 12",
+            "Equilibrium sets at μ = 2.75e-3 for Ω = "
+            + ", ".join(f"{w:g}" for w in OMEGA_FIG12)
+            + " rad/s. The CSV has a column omega.",
+            lambda q: _set_layout(_friction(), "omega", OMEGA_FIG12, grid(q, 128)),
+        ),
+        PaperFigure(
+            "paper001-fig13",
+            "Paper 001, Fig. 13",
+            "Resting points of 64 stick-slip runs (t_end = 6 s, seed 1) from random initial "
+            "conditions on the equilibrium set at Ω = 216.4 rad/s, μ = 2.75e-3; runs still "
+            "slipping at t_end are not drawn (the CSV lists every run with settled 0/1).",
+            lambda q: _resting_points(
+                _friction(), runs=8 if q else 64, t_end=1.0 if q else 6.0, grid=grid(q, 256)
+            ),
+        ),
+        PaperFigure(
+            "paper001-fig14",
+            "Paper 001, Fig. 14",
+            "Stick-slip simulation results (needs runs beyond Fig. 13's resting points).",
+        ),
+        PaperFigure(
+            "paper001-fig16",
+            "Paper 001, Fig. 16",
+            "Equilibrium set with the identified μ = 0.03 at Ω = 216.4 rad/s: the whole plane.",
+            lambda q: _equilibrium_set(_friction(mu=0.03), grid(q, 256)),
+        ),
+        PaperFigure(
+            "paper001-set-vs-mu",
+            "Paper 001, supplement to Fig. 11",
+            "Fraction of the plane in the set, and in it and worse than without balancer, "
+            "against μ at Ω = 216.4 rad/s.",
+            lambda q: _set_vs_mu(_friction(), (1e-4, 5e-3, 12 if q else 99), grid(q, 256)),
+        ),
+        PaperFigure(
+            "paper001-set-vs-omega",
+            "Paper 001, supplement to Fig. 12",
+            "Fraction of the plane in the set, and in it and worse than without balancer, "
+            "against Ω at μ = 2.75e-3.",
+            lambda q: _set_vs_omega(_friction(), (100.0, 300.0, 12 if q else 101), grid(q, 256)),
+        ),
+        PaperFigure(
+            "paper000-fig05a",
+            "Paper 000, Fig. 5a",
+            "Stability of the balanced state of the flexible shaft (preset flexible-shaft) "
+            "against the drive speed, 10 to 330 rad/s.",
+            lambda q: _shaft_stability(_shaft(), (10.0, 330.0, 21 if q else 161)),
+        ),
+        PaperFigure(
+            "paper000-fig05b",
+            "Paper 000, Fig. 5b",
+            "Stability of the balanced state over the drive speed (20 to 330 rad/s) and the "
+            "ball drag D (0 to 10 N m s).",
+            lambda q: _shaft_stability_map(
+                _shaft(), (20.0, 330.0, 10 if q else 40), (0.0, 10.0, 10 if q else 40)
+            ),
+        ),
+        *(
+            PaperFigure(
+                f"paper000-fig{n:02d}",
+                f"Paper 000, Fig. {n}",
+                "Time response of the flexible shaft (needs the shaft's time integration).",
+            )
+            for n in range(6, 11)
+        ),
+    ]
+
+
+def _index_html(entries: list[tuple[PaperFigure, bool]]) -> str:
+    parts = [
+        "<!DOCTYPE html>",
+        '<html lang="en"><head><meta charset="utf-8">',
+        "<title>autobalancer: figures of papers 000 and 001</title>",
+        "<style>body{font-family:sans-serif;max-width:60em;margin:auto}"
+        "img{max-width:100%}figure{margin:2em 0}</style></head><body>",
+        "<h1>Figures of papers 000 and 001</h1>",
+        "<p>Generated by <code>autobalancer figures</code>. Each figure links its SVG and the "
+        "CSV of the data behind it (SI units).</p>",
+    ]
+    missing = []
+    for fig, done in entries:
+        label, caption = html.escape(fig.label), html.escape(fig.caption)
+        if not done:
+            missing.append(f"<li>{label}: not yet generated. {caption}</li>")
+            continue
+        stem = html.escape(fig.stem)
+        parts.append(
+            f'<figure id="{stem}"><img src="{stem}.png" alt="{label}">'
+            f"<figcaption><b>{label}.</b> {caption} "
+            f'[<a href="{stem}.svg">SVG</a>, <a href="{stem}.csv">CSV</a>]'
+            "</figcaption></figure>"
+        )
+    if missing:
+        parts += ["<h2>Not yet generated</h2>", "<ul>", *missing, "</ul>"]
+    parts.append("</body></html>")
+    return "\n".join(parts) + "\n"
+
+
+def export_papers(out_dir: str | os.PathLike, quick: bool = False) -> dict[str, Any]:
+    """Regenerate the papers' figures that exist so far in ``out_dir``: PNG, SVG and CSV per
+    figure and an ``index.html`` with captions (relative links). ``quick`` uses coarse grids
+    and few runs (for tests). Returns the files written and the figures not generated.
+    """
+    out = Path(out_dir)
+    _writable(out / "index.html")
+    written: list[str] = []
+    entries = []
+    for fig in paper_figures():
+        if fig.build is None:
+            entries.append((fig, False))
+            continue
+        obj, table = fig.build(quick)
+        for fmt in ("png", "svg"):
+            render(obj, fmt, out / f"{fig.stem}.{fmt}")
+            written.append(f"{fig.stem}.{fmt}")
+        write_table(table, out / f"{fig.stem}.csv")
+        written.append(f"{fig.stem}.csv")
+        entries.append((fig, True))
+    (out / "index.html").write_text(_index_html(entries), encoding="utf-8")
+    return {
+        "out": str(out),
+        "index": str(out / "index.html"),
+        "files": written,
+        "not_generated": [f.label for f, done in entries if not done],
+    }

@@ -1,0 +1,203 @@
+"""Headless export (autobalancer.app.export, `autobalancer export` and `autobalancer figures`)."""
+
+from __future__ import annotations
+
+import csv
+import html
+import json
+import re
+import struct
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import pytest
+
+from autobalancer.app.export import FIGURES
+from autobalancer.cli import main
+
+PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+#: Small grids per figure (figure options through --set), the CSV header, the axis label
+#: text the SVG must contain, and the column whose range must equal the requested range.
+CASES = {
+    "equilibrium-set": (
+        ["grid=24"],
+        ["beta1", "beta2", "in_set", "amplitude"],
+        "ball 1 from the unbalance (deg)",
+        None,
+    ),
+    "set-vs-omega": (
+        ["omega_range=150:250:5", "grid=16"],
+        ["omega", "fraction_in_set", "fraction_worse_than_without"],
+        "drive speed (rad/s)",
+        ("omega", 150.0, 250.0),
+    ),
+    "set-vs-mu": (
+        ["mu_range=1e-4:4e-3:5", "grid=16"],
+        ["mu", "fraction_in_set", "fraction_worse_than_without"],
+        "Coulomb friction coefficient",
+        ("mu", 1e-4, 4e-3),
+    ),
+    "resting-points": (
+        ["runs=3", "t_end=0.5", "grid=16"],
+        ["beta1", "beta2", "amplitude", "settled"],
+        "ball 2 from the unbalance (deg)",
+        None,
+    ),
+    "shaft-stability": (
+        ["omega_range=20:300:8"],
+        ["omega", "max_real_eigenvalue", "stable"],
+        "max Re λ (1/s)",
+        ("omega", 20.0, 300.0),
+    ),
+    "shaft-stability-map": (
+        ["omega_range=20:300:5", "damping_range=0:10:4"],
+        ["omega", "ball_damping", "max_real_eigenvalue", "stable"],
+        "ball drag (N m s)",
+        ("ball_damping", 0.0, 10.0),
+    ),
+}
+
+
+def run(capsys, *argv: str) -> tuple[int, str, str]:
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def export_json(capsys, name: str, fmt: str, path: Path, sets: list[str]) -> dict:
+    argv = ["export", "--figure", name, "--format", fmt, "--out", str(path), "--json"]
+    for s in sets:
+        argv += ["--set", s]
+    code, out, err = run(capsys, *argv)
+    assert code == 0, err
+    return json.loads(out)
+
+
+def png_size(path: Path) -> tuple[int, int]:
+    data = path.read_bytes()
+    assert data[:8] == PNG_SIGNATURE
+    assert data[12:16] == b"IHDR"
+    return struct.unpack(">II", data[16:24])
+
+
+def test_every_figure_has_a_case():
+    assert set(CASES) == set(FIGURES)
+    for spec in FIGURES.values():
+        assert spec.caption
+
+
+@pytest.mark.parametrize("name", list(CASES))
+def test_export_png_svg_html_and_csv(name, tmp_path, capsys):
+    sets, header, axis_label, span = CASES[name]
+
+    png = export_json(capsys, name, "png", tmp_path / f"{name}.png", sets)
+    width, height = png_size(tmp_path / f"{name}.png")
+    assert 300 <= width <= 3000 and 250 <= height <= 3000
+    title = png["title"]
+    assert title and png["csv"] == str(tmp_path / f"{name}.csv")
+
+    export_json(capsys, name, "svg", tmp_path / f"{name}.svg", sets)
+    root = ET.parse(tmp_path / f"{name}.svg").getroot()
+    assert root.tag.endswith("svg")
+    text = " ".join(root.itertext())
+    assert axis_label in text
+    assert title in text
+
+    export_json(capsys, name, "html", tmp_path / f"{name}.html", sets)
+    page = (tmp_path / f"{name}.html").read_text(encoding="utf-8")
+    assert "Bokeh.embed.embed_items" in page and 'type="application/json"' in page
+    assert f"<title>{html.escape(title, quote=False)}</title>" in page
+
+    with open(tmp_path / f"{name}.csv", newline="", encoding="utf-8") as fh:
+        rows = list(csv.reader(fh))
+    assert rows[0] == header
+    assert len(rows) > 2 and all(len(r) == len(header) for r in rows)
+    if span is not None:
+        column, low, high = span
+        values = [float(r[header.index(column)]) for r in rows[1:]]
+        assert min(values) == pytest.approx(low) and max(values) == pytest.approx(high)
+
+
+def test_preset_parameters_reach_the_figure(tmp_path, capsys):
+    out = export_json(
+        capsys,
+        "equilibrium-set",
+        "svg",
+        tmp_path / "set.svg",
+        ["grid=16", "mu=3.5e-3", "omega=200"],
+    )
+    assert "Ω = 200 rad/s, μ = 0.0035" in out["title"]
+
+
+def test_export_list(capsys):
+    code, out, err = run(capsys, "export", "--list")
+    assert code == 0 and err == ""
+    assert out.split() == list(FIGURES)
+    code, out, _ = run(capsys, "export", "--list", "--json")
+    listed = json.loads(out)["figures"]
+    assert [f["name"] for f in listed] == list(FIGURES)
+    assert all(f["caption"] for f in listed)
+    required = {"equilibrium-set", "set-vs-omega", "set-vs-mu", "shaft-stability"}
+    assert required | {"shaft-stability-map"} <= set(FIGURES)
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["--figure", "no-such-figure", "--format", "png"],
+        ["--figure", "shaft-stability", "--format", "pdf"],
+        ["--figure", "shaft-stability", "--format", "png", "--set", "omega_range=1:2"],
+        ["--figure", "shaft-stability", "--format", "png", "--set", "no_such_parameter=1"],
+        ["--figure", "shaft-stability", "--format", "png", "--set", "omega_range=-5:300:4"],
+        ["--figure", "shaft-stability", "--format", "png", "--preset", "cd-drive"],
+        ["--figure", "equilibrium-set", "--format", "png", "--set", "grid=1"],
+        ["--figure", "shaft-stability", "--format", "png", "--set", "omega"],
+        ["--format", "png"],
+    ],
+)
+def test_bad_input_exits_2_with_one_line(argv, tmp_path, capsys):
+    code, out, err = run(capsys, "export", *argv, "--out", str(tmp_path / "f.png"))
+    assert code == 2
+    assert out == ""
+    assert err.startswith("autobalancer: error:") and err.count("\n") == 1
+    assert "Traceback" not in err
+
+
+def test_unwritable_path_exits_2(tmp_path, capsys):
+    blocker = tmp_path / "file"
+    blocker.write_text("not a folder")
+    target = blocker / "sub" / "f.png"  # a folder cannot be made under a file
+    code, _, err = run(
+        capsys, "export", "--figure", "shaft-stability", "--out", str(target), "--set",
+        "omega_range=20:300:4",
+    )  # fmt: skip
+    assert code == 2 and err.count("\n") == 1 and "cannot write" in err
+    code, _, err = run(capsys, "figures", "--out", str(blocker / "papers"), "--quick")
+    assert code == 2 and err.count("\n") == 1
+
+
+def test_figures_writes_index_with_every_png(tmp_path, capsys):
+    out_dir = tmp_path / "papers"
+    code, out, err = run(capsys, "figures", "--out", str(out_dir), "--quick", "--json")
+    assert code == 0, err
+    result = json.loads(out)
+    index = (out_dir / "index.html").read_text(encoding="utf-8")
+    pngs = sorted(p.name for p in out_dir.glob("*.png"))
+    linked = sorted(re.findall(r'<img src="([^"]+\.png)"', index))
+    assert pngs == linked
+    for stem in ("paper001-fig09", "paper001-fig11", "paper001-fig12", "paper001-fig16"):
+        assert f"{stem}.png" in pngs
+    assert {"paper000-fig05a.png", "paper000-fig05b.png"} <= set(pngs)
+    for png in pngs:
+        stem = png.removesuffix(".png")
+        png_size(out_dir / png)
+        assert (out_dir / f"{stem}.svg").is_file() and (out_dir / f"{stem}.csv").is_file()
+        assert f'href="{stem}.svg"' in index and f'href="{stem}.csv"' in index
+    assert "not yet generated" in index
+    for n in range(6, 11):
+        assert f"Paper 000, Fig. {n}" in index
+    assert "Paper 000, Fig. 6" in result["not_generated"]
+    with open(out_dir / "paper001-fig11.csv", newline="", encoding="utf-8") as fh:
+        header = next(csv.reader(fh))
+    assert header == ["mu", "beta1", "beta2", "in_set", "amplitude"]
