@@ -33,30 +33,26 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def _friction_params(args: argparse.Namespace):
-    from autobalancer.friction.params import FrictionParams
+def _preset_params(args: argparse.Namespace, model: str, default: str):
+    """The parameters of ``--preset`` (default ``default``) with the ``--set`` overrides;
+    the preset must be of ``model``."""
     from autobalancer.presets import load
 
-    preset = load(args.preset or FRICTION_PRESET)
-    if not isinstance(preset.params, FrictionParams):
+    preset = load(args.preset or default)
+    if preset.model != model:
         raise ParameterError(
-            f"command '{args.command}' needs a friction preset; '{preset.name}' is a "
+            f"command '{args.command}' needs a {model} preset; '{preset.name}' is a "
             f"{preset.model} preset"
         )
     return preset.params.with_assignments(args.set or [])
+
+
+def _friction_params(args: argparse.Namespace):
+    return _preset_params(args, "friction", FRICTION_PRESET)
 
 
 def _shaft_params(args: argparse.Namespace):
-    from autobalancer.presets import load
-    from autobalancer.shaft.params import ShaftParams
-
-    preset = load(args.preset or SHAFT_PRESET)
-    if not isinstance(preset.params, ShaftParams):
-        raise ParameterError(
-            f"command '{args.command}' needs a flexible-shaft preset; '{preset.name}' is a "
-            f"{preset.model} preset"
-        )
-    return preset.params.with_assignments(args.set or [])
+    return _preset_params(args, "flexible-shaft", SHAFT_PRESET)
 
 
 def _write_csv(path: str, header: Sequence[str], columns: Sequence[Any]) -> None:
@@ -123,6 +119,36 @@ def cmd_stability(args: argparse.Namespace) -> dict:
                 [np.nan if v is None else v for v in out["max_real_eigenvalue"]],
                 np.asarray(out["stable"], dtype=int),
             ],
+        )
+        out["csv"] = args.out
+    return out
+
+
+def cmd_simulate(args: argparse.Namespace) -> dict:
+
+    from autobalancer.shaft.response import simulate
+
+    params = _shaft_params(args)
+    response = simulate(params, args.t_end, h=args.h, rho_inf=args.rho_inf, balls=not args.no_balls)
+    out = {
+        "omega": params.omega,
+        "t_end": float(response.t[-1]),
+        "h": args.h,
+        "rho_inf": args.rho_inf,
+        "balls": not args.no_balls,
+        "converged": response.converged,
+        "target_function_mm2": response.target_function_mm2,
+        "settled": response.settled,
+    }
+    if args.out:
+        names = list(response.amplitudes)
+        angles = response.ball_angles.reshape(response.t.size, -1)
+        per = params.balls_per_balancer
+        angle_names = [f"phi{j // per + 1}{j % per + 1}" for j in range(angles.shape[1])]
+        _write_csv(
+            args.out,
+            ["t", *names, *angle_names],
+            [response.t, *(response.amplitudes[k] for k in names), *angles.T],
         )
         out["csv"] = args.out
     return out
@@ -385,6 +411,7 @@ def build_parser() -> argparse.ArgumentParser:
         "frequencies": (cmd_frequencies, "flexible shaft: natural frequencies at rest"),
         "equilibria": (cmd_equilibria, "flexible shaft: equilibria and their stability"),
         "stability": (cmd_stability, "flexible shaft: max Re(eigenvalue) against speed"),
+        "simulate": (cmd_simulate, "flexible shaft: time response (generalized-alpha)"),
         "friction-set": (cmd_friction_set, "equilibrium set of the dry-friction balancer"),
         "friction-sweep": (cmd_friction_sweep, "set fractions against Ω or μ (Figs. 11, 12)"),
         "friction-equilibria": (cmd_friction_equilibria, "viscous balancer: equilibria, stability"),
@@ -403,6 +430,13 @@ def build_parser() -> argparse.ArgumentParser:
             _common(p)
         parsers[name] = p
     parsers["equilibria"].add_argument("--no-balls", action="store_true", help="without balls")
+    simulate = parsers["simulate"]
+    simulate.add_argument("--t-end", type=_positive_float, required=True, help="simulated time, s")
+    simulate.add_argument("--no-balls", action="store_true", help="without balls")
+    simulate.add_argument("--h", type=_positive_float, default=1e-3, help="time step, s (1e-3)")
+    simulate.add_argument(
+        "--rho-inf", type=float, default=0.8, help="spectral radius at infinity, 0..1 (0.8)"
+    )
     parsers["stability"].add_argument(
         "--omega", type=_range, metavar="START:STOP:COUNT", required=True, help="speeds, rad/s"
     )

@@ -147,3 +147,14 @@ def test_frequencies_contract(capsys):
     assert w == sorted(w) and 45 < w[0] < 60
     moved = run_json(capsys, "frequencies", "--set", "balancer_z=0.2,1.8")
     assert moved["natural_frequencies"] != w
+
+
+def test_simulate_contract(capsys, tmp_path):
+    target = tmp_path / "response.csv"
+    out = run_json(capsys, "simulate", "--t-end", "0.05", "--out", str(target))
+    assert set(out["converged"]["amplitudes"]) == {"rs1", "rs2", "rb1", "rb2", "rim1"}
+    assert len(out["converged"]["ball_angles"]) == 2
+    assert isinstance(out["settled"], bool) and out["target_function_mm2"] > 0
+    header = target.read_text().splitlines()[0]
+    assert header == "t,rs1,rs2,rb1,rb2,rim1,phi11,phi12,phi21,phi22"
+    assert len(target.read_text().splitlines()) == 1 + 51
