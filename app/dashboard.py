@@ -22,16 +22,22 @@ from autobalancer.friction.equilibrium_set import EquilibriumSetMap, equilibrium
 from autobalancer.friction.params import FrictionParams
 from autobalancer.friction.viscous import ViscousEquilibrium, viscous_equilibria
 from autobalancer.presets import load
+from autobalancer.shaft.equilibria import ShaftEquilibrium, balanced_equilibrium, stability_sweep
+from autobalancer.shaft.frequencies import natural_frequencies
+from autobalancer.shaft.params import ShaftParams
 
-from .figures import UM_PER_M, equilibrium_set_figure
+from .figures import UM_PER_M, equilibrium_set_figure, stability_figure
 
 __all__ = [
     "DEFAULT_GRID",
     "DEFAULT_PRESET",
     "HOW_TO_READ",
     "Dashboard",
+    "ShaftSection",
+    "cached_balanced",
     "cached_equilibria",
     "cached_map",
+    "cached_sweep",
     "create_app",
     "summary_markdown",
 ]
@@ -206,6 +212,147 @@ class Dashboard:
         )
 
 
+SHAFT_HOW_TO_READ = """\
+**How to read the diagram.** The curve is the largest real part of the eigenvalues of the \
+balanced state of the flexible shaft, linearised, against the drive speed: below the \
+zero line small disturbances die out and the balls settle where they balance the rotor; \
+above it they grow. The dotted line is the first natural frequency; below it balancing \
+is impossible, and in our model the balanced state becomes stable only above the second \
+(rocking) critical speed. Without fluid drag D the balanced state is never stable. Move the \
+balancers towards the unbalance (at mid-span) to see the whirl shrink.
+"""
+
+#: Speeds of the shaft's stability diagram, rad/s.
+SHAFT_SPEEDS = (10.0, 330.0, 161)
+
+
+@lru_cache(maxsize=32)
+def cached_sweep(params: ShaftParams) -> dict:
+    """:func:`stability_sweep` over :data:`SHAFT_SPEEDS`, cached; the speed is irrelevant."""
+    start, stop, count = SHAFT_SPEEDS
+    import numpy as np
+
+    return stability_sweep(params, np.linspace(start, stop, count))
+
+
+@lru_cache(maxsize=64)
+def cached_balanced(params: ShaftParams) -> ShaftEquilibrium | None:
+    """:func:`balanced_equilibrium` at ``params.omega``, cached."""
+    return balanced_equilibrium(params)
+
+
+class ShaftSection:
+    """The flexible-shaft part of the page: stability diagram and the balanced state."""
+
+    def __init__(self, preset: str = "flexible-shaft") -> None:
+        base = load(preset).params
+        if not isinstance(base, ShaftParams):
+            raise ParameterError(
+                f"the shaft section needs a flexible-shaft preset (got '{preset}')"
+            )
+        self.base: ShaftParams = base
+        self.params: ShaftParams = base
+        self.omega = pn.widgets.EditableFloatSlider(
+            **_label("ω, shaft speed (rad/s)"),
+            start=10.0,
+            end=330.0,
+            step=1.0,
+            value=base.omega,
+            sizing_mode="stretch_width",
+        )
+        self.damping = pn.widgets.EditableFloatSlider(
+            **_label("D, fluid drag per ball (N m s)"),
+            start=0.0,
+            end=10.0,
+            step=0.1,
+            value=base.ball_damping[0],
+            sizing_mode="stretch_width",
+        )
+        self.z1 = pn.widgets.EditableFloatSlider(
+            **_label("z_b1, balancer 1 position (m)"),
+            start=0.0,
+            end=base.shaft_length,
+            step=0.05,
+            value=base.balancer_z[0],
+            sizing_mode="stretch_width",
+        )
+        self.z2 = pn.widgets.EditableFloatSlider(
+            **_label("z_b2, balancer 2 position (m)"),
+            start=0.0,
+            end=base.shaft_length,
+            step=0.05,
+            value=base.balancer_z[-1],
+            sizing_mode="stretch_width",
+        )
+        self.alert = pn.pane.Alert("", alert_type="danger", visible=False)
+        self.plot = pn.pane.HoloViews(None, linked_axes=False)
+        self.summary = pn.pane.Markdown("", sizing_mode="stretch_width")
+        self.help = pn.pane.Markdown(SHAFT_HOW_TO_READ, sizing_mode="stretch_width")
+        pn.bind(
+            self.update,
+            omega=self.omega.param.value_throttled,
+            damping=self.damping.param.value_throttled,
+            z1=self.z1.param.value_throttled,
+            z2=self.z2.param.value_throttled,
+            watch=True,
+        )
+        self.update(self.omega.value, self.damping.value, self.z1.value, self.z2.value)
+
+    def update(self, omega: float, damping: float, z1: float, z2: float) -> bool:
+        """Recompute for these inputs; False (and the alert shown) if invalid."""
+        try:
+            params = self.base.replace(omega=omega, ball_damping=damping, balancer_z=(z1, z2))
+            sweep = cached_sweep(params.replace(omega=self.base.omega))
+            balanced = cached_balanced(params)
+            w1 = float(natural_frequencies(params)[0])
+        except AutobalancerError as exc:
+            self.alert.object = f"**Invalid input:** {exc}."
+            self.alert.visible = True
+            return False
+        self.params = params
+        self.plot.object = stability_figure(sweep, w1, params.omega)
+        self.summary.object = shaft_summary(params, balanced, w1)
+        self.alert.visible = False
+        return True
+
+    def panel(self) -> pn.Column:
+        return pn.Column(
+            pn.pane.Markdown("## Flexible shaft with two ball balancers (paper 000)"),
+            self.alert,
+            pn.Row(
+                pn.Column(self.omega, self.damping, self.z1, self.z2, width=320),
+                self.plot,
+                pn.Column(self.summary, self.help, sizing_mode="stretch_width", min_width=280),
+                sizing_mode="stretch_width",
+            ),
+            sizing_mode="stretch_width",
+        )
+
+
+def shaft_summary(params: ShaftParams, balanced: ShaftEquilibrium | None, w1: float) -> str:
+    """The balanced state at the current speed as a Markdown table (mm, deg, rad/s)."""
+    import numpy as np
+
+    if balanced is None:
+        return f"No balanced equilibrium at ω = {params.omega:.4g} rad/s (ω₁ = {w1:.4g} rad/s)."
+    a = balanced.amplitudes
+    angles = ", ".join(
+        "/".join(f"{np.degrees(x):.0f}°" for x in balancer) for balancer in balanced.ball_angles
+    )
+    rows = [
+        ("balanced state", "stable" if balanced.stable else "unstable"),
+        ("max Re λ", f"{balanced.max_real_eigenvalue:.3g} 1/s"),
+        (
+            "whirl rs1, rb1, rim1",
+            f"{a['rs1'] * 1e3:.3g}, {a['rb1'] * 1e3:.3g}, {a['rim1'] * 1e3:.3g} mm",
+        ),
+        ("target function", f"{balanced.target_function_mm2:.4g} mm²"),
+        ("ball angles", angles),
+        ("first natural frequency ω₁", f"{w1:.4g} rad/s (ω/ω₁ = {params.omega / w1:.3g})"),
+    ]
+    return "\n".join(["| result | value |", "|:--|--:|", *(f"| {n} | {v} |" for n, v in rows)])
+
+
 def summary_markdown(
     params: FrictionParams,
     result: EquilibriumSetMap,
@@ -240,4 +387,6 @@ def create_app(preset: str = DEFAULT_PRESET, grid: int = DEFAULT_GRID) -> BaseTe
     A Panel template is servable but not a :class:`pn.viewable.Viewable`; hence the
     return type :class:`panel.template.base.BaseTemplate`.
     """
-    return Dashboard(preset, grid).template()
+    page = Dashboard(preset, grid).template()
+    page.main.append(ShaftSection().panel())
+    return page

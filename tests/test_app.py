@@ -298,7 +298,11 @@ def test_server_serves_the_page(tmp_path: Path):
             doc = session.document
             assert doc.title == "autobalancer"
             titles = [m.title.text for m in doc.models if isinstance(m, figure)]
-            assert titles == ["Equilibrium set at Ω = 216.4 rad/s, μ = 0.00275"]
+            assert sorted(titles) == [
+                "Equilibrium set at Ω = 216.4 rad/s, μ = 0.00275",
+                "Stability of the balanced state: ω₁ = 52.55 rad/s (dotted), "
+                "ω = 300 rad/s (dashed)",
+            ]
     finally:
         proc.terminate()
         try:
@@ -307,3 +311,18 @@ def test_server_serves_the_page(tmp_path: Path):
             proc.kill()
             proc.wait()
     assert "Traceback" not in log.read_text()
+
+
+def test_shaft_section_updates_and_reports_bad_positions():
+    from autobalancer.app.dashboard import ShaftSection
+
+    section = ShaftSection()
+    first = section.plot.object
+    assert "stable" in section.summary.object
+    assert section.update(300.0, 0.0, 0.5, 1.5)  # no fluid drag: never stable
+    assert section.plot.object is not first
+    assert "unstable" in section.summary.object or "No balanced" in section.summary.object
+    assert not section.update(300.0, 3.6, 0.5, 2.5)
+    assert section.alert.visible and "must lie on the shaft" in section.alert.object
+    assert section.update(300.0, 3.6, 0.7, 1.3)
+    assert not section.alert.visible
