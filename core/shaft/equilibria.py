@@ -29,7 +29,6 @@ no equilibrium is balanced and :func:`capacity_exceeded` says so.
 from __future__ import annotations
 
 import itertools
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -211,8 +210,8 @@ def _neutral_tolerance(eigenvalues: NDArray) -> float:
     return 1e-9 * max(1.0, float(np.max(np.abs(eigenvalues))))
 
 
-def station_amplitudes(model: ShaftModel, q: NDArray) -> dict[str, float]:
-    """Whirl radius (m) of every station: rs1, rs2, rb1.., rim1.."""
+def station_whirl(model: ShaftModel, q: NDArray) -> dict[str, NDArray]:
+    """Whirl radius (m) of every station, rs1, rs2, rb1.., rim1.., for states q (B, ndof)."""
     lay = model.layout
     out = {}
     for name, nodes in (
@@ -221,21 +220,29 @@ def station_amplitudes(model: ShaftModel, q: NDArray) -> dict[str, float]:
         ("rim", lay.unbalance_node),
     ):
         for i, k in enumerate(nodes):
-            x, y = model.deflection(q[None], k)[0]
-            out[f"{name}{i + 1}"] = math.hypot(x, y)
+            d = model.deflection(q, k)
+            out[f"{name}{i + 1}"] = np.hypot(d[:, 0], d[:, 1])
     return out
 
 
-def ball_angles(model: ShaftModel, q: NDArray) -> list[list[float]]:
-    """Ball angles per balancer, rad, wrapped to (-π, π], from the first unbalance direction."""
+def ball_angle_rows(model: ShaftModel, q: NDArray) -> NDArray:
+    """Ball angles (B, balancers, balls), rad in (-π, π], from the first unbalance."""
     p = model.params
     if not model.n_balls:
-        return []
+        return np.zeros((q.shape[0], 0, 0))
     ref = p.unbalance_angle[0] if p.unbalances else 0.0
-    phi = q[model.ball_slice()] - ref
-    wrapped = np.angle(np.exp(1j * phi))
-    per = p.balls_per_balancer
-    return [wrapped[j * per : (j + 1) * per].tolist() for j in range(p.balancers)]
+    phi = np.angle(np.exp(1j * (q[:, model.ball_slice()] - ref)))
+    return phi.reshape(q.shape[0], p.balancers, p.balls_per_balancer)
+
+
+def station_amplitudes(model: ShaftModel, q: NDArray) -> dict[str, float]:
+    """Whirl radius (m) of every station for one state q (ndof,)."""
+    return {k: float(v[0]) for k, v in station_whirl(model, q[None]).items()}
+
+
+def ball_angles(model: ShaftModel, q: NDArray) -> list[list[float]]:
+    """Ball angles per balancer for one state, rad, from the first unbalance direction."""
+    return ball_angle_rows(model, q[None])[0].tolist()
 
 
 def capacity_exceeded(params: ShaftParams) -> bool:

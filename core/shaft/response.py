@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 
 from autobalancer.errors import ParameterError
 from autobalancer.generalized_alpha import Chunk, GeneralizedAlpha, stream
-from autobalancer.shaft.equilibria import ball_angles, station_amplitudes
+from autobalancer.shaft.equilibria import ball_angle_rows, station_whirl
 from autobalancer.shaft.model import ShaftModel
 from autobalancer.shaft.params import ShaftParams
 
@@ -64,13 +64,6 @@ class ShaftResponse:
             for k in ("rs1", "rb1", "rim1")
             if k in self.amplitudes
         )
-
-
-def _describe(model: ShaftModel, part: Chunk) -> tuple[dict[str, NDArray], NDArray]:
-    rows = [station_amplitudes(model, q) for q in part.x]
-    amplitudes = {k: np.array([r[k] for r in rows]) for k in rows[0]} if rows else {}
-    angles = np.array([ball_angles(model, q) for q in part.x])
-    return amplitudes, angles
 
 
 def stream_response(
@@ -123,7 +116,7 @@ def simulate(
         np.concatenate([p.x for p in parts]),
         np.concatenate([p.v for p in parts]),
     )
-    amplitudes, angles = _describe(model, whole)
+    amplitudes, angles = station_whirl(model, whole.x), ball_angle_rows(model, whole.x)
     tail = whole.t >= 0.9 * whole.t[-1]
     scale = max(max(float(np.max(a)) for a in amplitudes.values()), 1e-300)
     steady = all(float(np.ptp(a[tail])) <= settle_rtol * scale for a in amplitudes.values())
