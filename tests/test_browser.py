@@ -1,0 +1,150 @@
+"""The dashboard in a real browser: Debian's chromium driven by Playwright.
+
+.ci/run installs chromium (Debian package); elsewhere these tests skip when no chromium
+is on the PATH.
+"""
+
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import time
+import urllib.request
+
+import pytest
+
+playwright = pytest.importorskip("playwright.sync_api")
+
+CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
+pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed")
+
+TITLES = (
+    "() => Array.from(Bokeh.documents[0].all_models)"
+    ".filter(m => m.constructor.__name__ == 'Title').map(m => m.text)"
+)
+
+
+def _free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def server():
+    port = _free_port()
+    env = dict(os.environ, AUTOBALANCER_NUM_THREADS="2")
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "autobalancer.cli", "serve", "--port", str(port)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        env=env,
+    )
+    url = f"http://127.0.0.1:{port}/"
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline:
+        try:
+            with urllib.request.urlopen(url + "liveness", timeout=2):
+                break
+        except OSError:
+            time.sleep(0.3)
+    else:
+        proc.kill()
+        pytest.fail("the dashboard server did not start")
+    yield url
+    proc.terminate()
+    proc.wait(timeout=20)
+
+
+@pytest.fixture(scope="module")
+def browser():
+    with playwright.sync_playwright() as p:
+        b = p.chromium.launch(
+            executable_path=CHROMIUM,
+            args=[
+                "--no-sandbox",
+                "--disable-gpu",
+                "--disable-quic",
+                "--no-first-run",
+                "--disable-background-networking",
+                "--disable-component-update",
+                "--disable-sync",
+            ],
+        )
+        yield b
+        b.close()
+
+
+def _open(browser, url):
+    page = browser.new_page(viewport={"width": 1400, "height": 1000})
+    errors: list[str] = []
+    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.goto(url)
+    page.wait_for_selector("canvas", timeout=60000)
+    return page, errors
+
+
+def _wait_for_title(page, fragment: str, timeout: float = 30.0) -> list[str]:
+    deadline = time.monotonic() + timeout
+    titles: list[str] = []
+    while time.monotonic() < deadline:
+        titles = page.evaluate(TITLES)
+        if any(fragment in t for t in titles):
+            return titles
+        time.sleep(0.1)
+    pytest.fail(f"no plot title with {fragment!r}; titles: {titles}")
+
+
+def test_page_loads_without_console_errors(server, browser):
+    page, errors = _open(browser, server)
+    assert page.title() == "autobalancer"
+    _wait_for_title(page, "Equilibrium set at Ω = 216.4 rad/s")
+    _wait_for_title(page, "Stability of the balanced state")
+    assert errors == []
+    page.close()
+
+
+def test_typing_a_speed_redraws_the_map(server, browser):
+    page, errors = _open(browser, server)
+    field = page.locator("input").first
+    assert field.input_value() == "216.4"
+    field.fill("250")
+    field.press("Enter")
+    _wait_for_title(page, "Equilibrium set at Ω = 250 rad/s")
+    assert errors == []
+    page.close()
+
+
+def test_dragging_the_speed_slider_redraws_the_map(server, browser):
+    page, errors = _open(browser, server)
+    handle = page.locator(".noUi-handle").first
+    box = handle.bounding_box()
+    page.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
+    page.mouse.down()
+    page.mouse.move(box["x"] + 120, box["y"] + box["height"] / 2, steps=8)
+    page.mouse.up()
+    deadline = time.monotonic() + 30
+    while time.monotonic() < deadline:
+        titles = [t for t in page.evaluate(TITLES) if t.startswith("Equilibrium set at Ω")]
+        if any("216.4" not in t for t in titles):
+            break
+        time.sleep(0.1)
+    else:
+        pytest.fail("dragging the slider did not change the map")
+    assert errors == []
+    page.close()
+
+
+def test_a_bad_value_shows_a_message_and_the_page_keeps_working(server, browser):
+    page, errors = _open(browser, server)
+    field = page.locator("input").first
+    field.fill("-5")
+    field.press("Enter")
+    page.wait_for_selector("text=Invalid input", timeout=30000)
+    field.fill("230")
+    field.press("Enter")
+    _wait_for_title(page, "Equilibrium set at Ω = 230 rad/s")
+    assert errors == []
+    page.close()
