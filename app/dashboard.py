@@ -11,6 +11,7 @@ valid map.
 
 from __future__ import annotations
 
+import io
 from functools import lru_cache
 
 import panel as pn
@@ -26,6 +27,7 @@ from autobalancer.shaft.equilibria import ShaftEquilibrium, balanced_equilibrium
 from autobalancer.shaft.frequencies import natural_frequencies
 from autobalancer.shaft.params import ShaftParams
 
+from .export import map_table, sweep_table, table_csv
 from .figures import UM_PER_M, equilibrium_set_figure, stability_figure
 
 __all__ = [
@@ -141,6 +143,18 @@ class Dashboard:
         )
         self.reset = pn.widgets.Button(**_label("Reset to preset"))
         self.reset.on_click(lambda _event: self.reset_inputs())
+        self.download_parameters = pn.widgets.FileDownload(
+            callback=lambda: io.StringIO(self.params.to_toml("dashboard: dry-friction balancer")),
+            filename="friction-parameters.toml",
+            label="Download parameters (TOML)",
+            sizing_mode="stretch_width",
+        )
+        self.download_data = pn.widgets.FileDownload(
+            callback=lambda: io.StringIO(table_csv(map_table(self.result))),
+            filename="equilibrium-set.csv",
+            label="Download map data (CSV)",
+            sizing_mode="stretch_width",
+        )
 
         self.alert = pn.pane.Alert("", alert_type="danger", visible=False)
         self.plot = pn.pane.HoloViews(None, linked_axes=False)
@@ -192,6 +206,8 @@ class Dashboard:
             self.mu,
             self.ball_damping,
             self.reset,
+            self.download_parameters,
+            self.download_data,
         ]
         main = [
             pn.Column(
@@ -288,6 +304,16 @@ class ShaftSection:
         self.plot = pn.pane.HoloViews(None, linked_axes=False)
         self.summary = pn.pane.Markdown("", sizing_mode="stretch_width")
         self.help = pn.pane.Markdown(SHAFT_HOW_TO_READ, sizing_mode="stretch_width")
+        self.download_parameters = pn.widgets.FileDownload(
+            callback=lambda: io.StringIO(self.params.to_toml("dashboard: flexible shaft")),
+            filename="shaft-parameters.toml",
+            label="Download parameters (TOML)",
+        )
+        self.download_data = pn.widgets.FileDownload(
+            callback=lambda: io.StringIO(table_csv(sweep_table(self.sweep))),
+            filename="shaft-stability.csv",
+            label="Download diagram data (CSV)",
+        )
         pn.bind(
             self.update,
             omega=self.omega.param.value_throttled,
@@ -309,7 +335,7 @@ class ShaftSection:
             self.alert.object = f"**Invalid input:** {exc}."
             self.alert.visible = True
             return False
-        self.params = params
+        self.params, self.sweep = params, sweep
         self.plot.object = stability_figure(sweep, w1, params.omega)
         self.summary.object = shaft_summary(params, balanced, w1)
         self.alert.visible = False
@@ -320,7 +346,15 @@ class ShaftSection:
             pn.pane.Markdown("## Flexible shaft with two ball balancers (paper 000)"),
             self.alert,
             pn.Row(
-                pn.Column(self.omega, self.damping, self.z1, self.z2, width=320),
+                pn.Column(
+                    self.omega,
+                    self.damping,
+                    self.z1,
+                    self.z2,
+                    self.download_parameters,
+                    self.download_data,
+                    width=320,
+                ),
                 self.plot,
                 pn.Column(self.summary, self.help, sizing_mode="stretch_width", min_width=280),
                 sizing_mode="stretch_width",

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import csv
 import html
+import io
 import math
 import os
 from collections.abc import Callable, Mapping, Sequence
@@ -37,7 +38,17 @@ from autobalancer.presets import load  # noqa: E402
 
 from . import figures  # noqa: E402
 
-__all__ = ["FIGURES", "FORMATS", "FigureSpec", "export", "export_papers", "write_table"]
+__all__ = [
+    "FIGURES",
+    "FORMATS",
+    "FigureSpec",
+    "export",
+    "export_papers",
+    "map_table",
+    "sweep_table",
+    "table_csv",
+    "write_table",
+]
 
 #: Output formats and the HoloViews backend that renders each.
 FORMATS = {"png": "matplotlib", "svg": "matplotlib", "html": "bokeh"}
@@ -72,7 +83,7 @@ class FigureSpec:
 # -- builders --------------------------------------------------------------------------------
 
 
-def _map_table(result, prefix: Mapping[str, float] | None = None) -> Table:
+def map_table(result, prefix: Mapping[str, float] | None = None) -> Table:
     """beta1, beta2 (rad), in_set (0/1), amplitude (m) of a map, row per grid point."""
     b1, b2 = np.meshgrid(result.beta1, result.beta2, indexing="ij")
     table: Table = {key: np.full(b1.size, value) for key, value in (prefix or {}).items()}
@@ -90,7 +101,7 @@ def _equilibrium_set(params, grid: int = 256) -> tuple[Any, Table]:
     from autobalancer.friction.viscous import viscous_equilibria
 
     result = equilibrium_set_map(params, grid)
-    return figures.equilibrium_set_figure(result, viscous_equilibria(params)), _map_table(result)
+    return figures.equilibrium_set_figure(result, viscous_equilibria(params)), map_table(result)
 
 
 def _set_layout(params, name: str, values: Sequence[float], grid: int) -> tuple[Any, Table]:
@@ -103,7 +114,7 @@ def _set_layout(params, name: str, values: Sequence[float], grid: int) -> tuple[
         result = equilibrium_set_map(p, grid)
         results.append(result)
         equilibria.append(viscous_equilibria(p))
-        tables.append(_map_table(result, {name: float(value)}))
+        tables.append(map_table(result, {name: float(value)}))
     table = {key: np.concatenate([t[key] for t in tables]) for key in tables[0]}
     cols = 2 if len(values) <= 4 else 3
     return figures.equilibrium_set_layout(results, equilibria, cols=cols), table
@@ -151,12 +162,16 @@ def _shaft_stability(params, omega_range=(10.0, 330.0, 161)) -> tuple[Any, Table
     _check_speeds(omega_range[0], omega_range[1])
     sweep = stability_sweep(params, np.linspace(*omega_range))
     first = float(natural_frequencies(params)[0])
-    table = {
+    return figures.stability_figure(sweep, first, params.omega), sweep_table(sweep)
+
+
+def sweep_table(sweep: Mapping[str, Sequence[Any]]) -> Table:
+    """omega (rad/s), max_real_eigenvalue (1/s, NaN where none), stable (0/1) of a sweep."""
+    return {
         "omega": sweep["omega"],
         "max_real_eigenvalue": [math.nan if v is None else v for v in sweep["max_real_eigenvalue"]],
         "stable": [int(s) for s in sweep["stable"]],
     }
-    return figures.stability_figure(sweep, first, params.omega), table
 
 
 def _shaft_stability_map(
@@ -347,15 +362,26 @@ def _cell(value: Any) -> str:
 
 def write_table(table: Table, path: Path) -> None:
     """Write a dict of equal-length columns as CSV with a header row."""
+    with open(path, "w", newline="", encoding="utf-8") as fh:
+        _write_csv(table, fh)
+
+
+def table_csv(table: Table) -> str:
+    """A dict of equal-length columns as CSV text with a header row."""
+    buffer = io.StringIO()
+    _write_csv(table, buffer)
+    return buffer.getvalue()
+
+
+def _write_csv(table: Table, fh) -> None:
     columns = [np.asarray(c).ravel() if not isinstance(c, list) else c for c in table.values()]
     lengths = {len(c) for c in columns}
     if len(lengths) > 1:
         raise AutobalancerError(f"data columns of unequal length {sorted(lengths)}")
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        writer = csv.writer(fh)
-        writer.writerow(table.keys())
-        for row in zip(*columns, strict=True):
-            writer.writerow([_cell(v) for v in row])
+    writer = csv.writer(fh)
+    writer.writerow(table.keys())
+    for row in zip(*columns, strict=True):
+        writer.writerow([_cell(v) for v in row])
 
 
 def _writable(path: Path) -> None:

@@ -148,3 +148,24 @@ def test_a_bad_value_shows_a_message_and_the_page_keeps_working(server, browser)
     _wait_for_title(page, "Equilibrium set at Ω = 230 rad/s")
     assert errors == []
     page.close()
+
+
+def test_downloads_give_the_parameters_and_the_map_data(server, browser, tmp_path):
+    import tomllib
+
+    page, errors = _open(browser, server)
+    _wait_for_title(page, "Equilibrium set at Ω = 216.4 rad/s")
+    with page.expect_download(timeout=30000) as info:
+        page.get_by_text("Download parameters (TOML)").first.click()
+    toml_path = tmp_path / "parameters.toml"
+    info.value.save_as(toml_path)
+    data = tomllib.loads(toml_path.read_text())
+    assert data["model"] == "friction" and data["parameters"]["omega"] == 216.4
+    with page.expect_download(timeout=30000) as info:
+        page.get_by_text("Download map data (CSV)").first.click()
+    csv_path = tmp_path / "map.csv"
+    info.value.save_as(csv_path)
+    lines = csv_path.read_text().splitlines()
+    assert lines[0] == "beta1,beta2,in_set,amplitude" and len(lines) == 1 + 256 * 256
+    assert errors == []
+    page.close()
