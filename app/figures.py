@@ -259,6 +259,33 @@ def _vline(x: float, dash: str, color: str) -> hv.VLine:
     )
 
 
+def _overlay(
+    layers: Sequence,
+    title: str,
+    width: int,
+    height: int,
+    *,
+    legend: str | None,
+    mpl_legend: str | None = None,
+) -> hv.Overlay:
+    """An overlay of ``layers`` sized ``width`` x ``height`` pixels (Bokeh; the same at
+    100 dpi for matplotlib) with a title and the legend at ``legend`` (None: no legend;
+    ``mpl_legend`` overrides the position for matplotlib)."""
+    bokeh = {"legend_position": legend} if legend else {}
+    mpl = {"legend_position": mpl_legend or legend} if legend else {"show_legend": False}
+    return (
+        hv.Overlay(list(layers))
+        .opts(title=title, width=width, height=height, **bokeh, backend="bokeh")
+        .opts(
+            title=title,
+            fig_inches=(width / 100, height / 100),
+            aspect=width / height,
+            **mpl,
+            backend="matplotlib",
+        )
+    )
+
+
 def stability_figure(
     sweep: dict,
     natural_frequency: float | None,
@@ -302,17 +329,7 @@ def stability_figure(
         layers.append(_vline(omega, "dashed", "#444444"))
         notes.append(f"ω = {omega:.4g} rad/s (dashed)")
     title = "Stability of the balanced state" + (": " + ", ".join(notes) if notes else "")
-    return (
-        hv.Overlay(layers)
-        .opts(title=title, width=width, height=height, legend_position="top_right", backend="bokeh")
-        .opts(
-            title=title,
-            fig_inches=(width / 100, height / 100),
-            aspect=width / height,
-            legend_position="top_right",
-            backend="matplotlib",
-        )
-    )
+    return _overlay(layers, title, width, height, legend="top_right")
 
 
 def stability_map_figure(
@@ -362,17 +379,7 @@ def stability_map_figure(
             .opts(marker="*", s=250, color="gold", edgecolors="black", backend="matplotlib")
         )
         title += f" (star: ω = {omega:.4g} rad/s, D = {damping:.3g} N m s)"
-    return (
-        hv.Overlay(layers)
-        .opts(title=title, width=width, height=height, backend="bokeh")
-        .opts(
-            title=title,
-            show_legend=False,
-            fig_inches=(width / 100, height / 100),
-            aspect=width / height,
-            backend="matplotlib",
-        )
-    )
+    return _overlay(layers, title, width, height, legend=None)
 
 
 def set_fraction_figure(
@@ -407,14 +414,4 @@ def set_fraction_figure(
     ]
     if title is None:
         title = "Equilibrium set against " + ("drive speed Ω" if name == "omega" else "friction μ")
-    return (
-        hv.Overlay(curves)
-        .opts(title=title, width=width, height=height, legend_position="top_left", backend="bokeh")
-        .opts(
-            title=title,
-            fig_inches=(width / 100, height / 100),
-            aspect=width / height,
-            legend_position="best",
-            backend="matplotlib",
-        )
-    )
+    return _overlay(curves, title, width, height, legend="top_left", mpl_legend="best")

@@ -540,7 +540,7 @@ def _branch_growth(params: ShaftParams, omegas: NDArray, dampings: NDArray | Non
         return growth, stable
     K, C, M = linearise(model, states[found], omegas[found])
     balls = model.ball_slice()
-    drag = model._ball_drag()
+    drag = model.ball_drag()
     for r in range(rows):
         C_r = C.copy()
         if dampings is not None:

@@ -291,7 +291,7 @@ class ShaftModel:
             out[:, :m] += (c * ((vx @ Dn) - wv * uy))[:, None] * Dn
             out[:, m : 2 * m] += (c * ((vy @ Dn) + wv * ux))[:, None] * Dn
         if self.n_balls:
-            out[:, 2 * m :] += self._ball_drag() * qd[:, 2 * m :]
+            out[:, 2 * m :] += self.ball_drag() * qd[:, 2 * m :]
         return out
 
     def _translational_dampers(self) -> list[tuple[int, float]]:
@@ -302,7 +302,8 @@ class ShaftModel:
             dampers.append((k, p.balancer_translational_damping[j]))
         return [(k, c) for k, c in dampers if c]
 
-    def _ball_drag(self) -> NDArray:
+    def ball_drag(self) -> NDArray:
+        """Fluid drag D of every ball coordinate (N m s), in ball order."""
         p = self.params
         return np.repeat(np.asarray(p.ball_damping), p.balls_per_balancer)
 
