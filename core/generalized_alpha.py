@@ -43,16 +43,16 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from typing import Any, NamedTuple
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg import lu_factor, lu_solve
 
 from autobalancer.errors import ConvergenceError, ParameterError
 
-__all__ = ["Chunk", "GeneralizedAlpha", "integrate", "stream"]
+__all__ = ["Chunk", "Compiled", "GeneralizedAlpha", "compiled_steps", "integrate", "stream"]
 
-Residual = Callable[[NDArray, NDArray, NDArray, float], NDArray]
 _STEP = 1e-30
 
 
@@ -92,21 +92,94 @@ class Chunk:
     v: NDArray
 
 
-def _jacobians(residual: Residual, x: NDArray, v: NDArray, acc: NDArray, t: float):
-    """dR/dx, dR/dv, dR/da by complex steps, each (d, d)."""
+def _batched(residual: Callable) -> tuple[Callable, Callable]:
+    """One-state residual and iteration matrix of a batched residual ``R(x, v, a, t)``."""
+
+    def one(x, v, a, t, data):
+        return residual(x[None], v[None], a[None], t)[0]
+
+    def matrix(x, v, a, t, data, kx, kv):
+        d = x.size
+        step = 1j * _STEP * np.eye(d)
+        X, V, A = (np.broadcast_to(y, (d, d)) for y in (x, v, a))
+        return residual(X + kx * step, V + kv * step, A + step, t).imag.T / _STEP
+
+    return one, matrix
+
+
+def _advance(residual, matrix, data, state, inverse, first, steps, h, coefficients, tol, max_iter):
+    """``steps`` steps from step number ``first``; updates ``state`` = (x, v, acc, a) rows and
+    ``inverse`` (of the iteration matrix) in place. Returns positions and velocities (steps, d)
+    and the number of steps done (fewer when Newton's method failed).
+
+    Plain numpy, run as it is for Python residuals and compiled by numba for numba ones.
+    """
+    am, af, g, b = coefficients
+    c = (1 - af) / (1 - am)
+    x, v, acc, a = state[0].copy(), state[1].copy(), state[2].copy(), state[3].copy()
     d = x.size
-    eye = 1j * _STEP * np.eye(d)
-    X = np.broadcast_to(x, (d, d))
-    V = np.broadcast_to(v, (d, d))
-    A = np.broadcast_to(acc, (d, d))
-    K = residual(X + eye, V, A, t).imag.T / _STEP
-    C = residual(X, V + eye, A, t).imag.T / _STEP
-    M = residual(X, V, A + eye, t).imag.T / _STEP
-    return K, C, M
+    X, V = np.empty((steps, d)), np.empty((steps, d))
+    size = max(np.max(np.abs(acc)), 1e-300)  # acceleration scale
+    for n in range(steps):
+        t1 = (first + n + 1) * h
+        acc1 = acc.copy()  # predictor: the last acceleration
+        previous = np.inf
+        done = False
+        for _ in range(max_iter):
+            a1 = (af * acc + (1 - af) * acc1 - am * a) / (1 - am)
+            x1 = x + h * v + h * h * ((0.5 - b) * a + b * a1)
+            v1 = v + h * ((1 - g) * a + g * a1)
+            r = residual(x1, v1, acc1, t1, data)
+            delta = -(inverse @ r)
+            change = np.max(np.abs(delta))
+            if change > 0.25 * previous:  # slow: refresh the matrix at this iterate
+                inverse[:, :] = np.linalg.inv(
+                    matrix(x1, v1, acc1, t1, data, b * h * h * c, g * h * c)
+                )
+                delta = -(inverse @ r)
+                change = np.max(np.abs(delta))
+            acc1 = acc1 + delta
+            previous = change
+            if change <= tol * max(size, np.max(np.abs(x) + h * np.abs(v)) / (h * h)):
+                done = True
+                break
+        if not done:
+            return X[:n], V[:n], n
+        a1 = (af * acc + (1 - af) * acc1 - am * a) / (1 - am)
+        x = x + h * v + h * h * ((0.5 - b) * a + b * a1)
+        v = v + h * ((1 - g) * a + g * a1)
+        a, acc = a1, acc1
+        size = max(size, np.max(np.abs(acc)))
+        X[n], V[n] = x, v
+        state[0], state[1], state[2], state[3] = x, v, acc, a
+    return X, V, steps
+
+
+#: The stepping loop for numba-compiled residuals. Call it from a compiled, cached function
+#: that passes the residual and the matrix in as attributes of their module
+#: (``compiled_steps(module.residual, module.matrix, ...)``): numba caches such a function,
+#: but not one that passes bare global names of compiled functions.
+compiled_steps = numba.njit(cache=True)(_advance)
+
+
+class Compiled(NamedTuple):
+    """A system compiled with numba, for :func:`stream`.
+
+    ``residual(x, v, a, t, data)`` and ``matrix(x, v, a, t, data, kx, kv)`` (= ∂R/∂a
+    + kv ∂R/∂v + kx ∂R/∂x) act on one state; ``advance(data, state, inverse, first, steps,
+    h, coefficients, tol, max_iter)`` is a compiled function that returns
+    ``compiled_steps(residual, matrix, data, state, ...)``; ``data`` holds the system's
+    arrays.
+    """
+
+    residual: Callable
+    matrix: Callable
+    advance: Callable
+    data: Any
 
 
 def stream(
-    residual: Residual,
+    residual: Callable,
     x0: NDArray,
     v0: NDArray,
     t_end: float,
@@ -118,77 +191,59 @@ def stream(
     max_iter: int = 12,
     cancelled: Callable[[], bool] | None = None,
 ) -> Iterator[Chunk]:
-    """Integrate from ``(x0, v0)`` at t = 0 to ``t_end`` with fixed steps ``h``, yielding
-    :class:`Chunk` s of ``chunk`` steps as they are computed (the first holds t = 0).
+    """Integrate from ``(x0, v0)`` at t = 0 to ``t_end``, yielding :class:`Chunk` s of
+    ``chunk`` steps as they are computed (the first also holds t = 0).
 
-    ``residual(x, v, a, t)`` takes batches (rows) of states and returns R row by row; it
-    must accept complex input. ``cancelled()`` is polled between chunks: when it returns
-    True the generator stops. Raises :class:`ConvergenceError` when Newton's method does not
-    converge within ``max_iter`` iterations.
+    The steps are equal, ``t_end / ceil(t_end / h)`` (at most ``h``). ``residual`` is
+    either a Python function ``R(x, v, a, t)`` on batches (rows) of states that accepts
+    complex input (the iteration matrix then comes from complex steps of it), or a
+    :class:`Compiled` system, whose whole stepping loop runs compiled.
+
+    ``cancelled()`` is polled between chunks: when it returns True the generator stops.
+    Raises :class:`ConvergenceError` when Newton's method does not converge within
+    ``max_iter`` iterations.
     """
     method = method or GeneralizedAlpha()
     if not (np.isfinite(h) and h > 0) or not (np.isfinite(t_end) and t_end > 0):
         raise ParameterError(f"step h and t_end must be > 0 (got h = {h!r}, t_end = {t_end!r})")
-    am, af, g, b = method.alpha_m, method.alpha_f, method.gamma, method.beta
-    c = (1 - af) / (1 - am)
+    if isinstance(residual, Compiled):
+        residual, matrix, advance, data = residual
+    else:
+        residual, matrix = _batched(residual)
+        data = None
+
+        def advance(*args):
+            return _advance(residual, matrix, *args)
+
+    steps = int(np.ceil(t_end / h - 1e-9))
+    h = t_end / steps
     x = np.asarray(x0, dtype=float).copy()
     v = np.asarray(v0, dtype=float).copy()
-    _, _, M = _jacobians(residual, x, v, np.zeros_like(x), 0.0)
-    acc = np.linalg.solve(M, -residual(x[None], v[None], np.zeros((1, x.size)), 0.0)[0])
-    a = acc.copy()
-    size = max(float(np.max(np.abs(acc))), 1e-300)  # running acceleration scale
-    factor = None  # LU of the iteration matrix, reused while Newton converges fast
-    steps = int(np.ceil(t_end / h - 1e-9))
-    ts, xs, vs = [0.0], [x.copy()], [v.copy()]
-    for n in range(steps):
-        t1 = min((n + 1) * h, t_end)
-        dt = t1 - n * h
-        acc1 = acc.copy()  # predictor: the last acceleration
-        previous = np.inf
-        for _ in range(max_iter):
-            a1 = (af * acc + (1 - af) * acc1 - am * a) / (1 - am)
-            x1 = x + dt * v + dt * dt * ((0.5 - b) * a + b * a1)
-            v1 = v + dt * ((1 - g) * a + g * a1)
-            r = residual(x1[None], v1[None], acc1[None], t1)[0]
-            if factor is None or factor[1] != dt:
-                factor = (_iteration_matrix(residual, x1, v1, acc1, t1, dt, b, g, c), dt)
-            delta = lu_solve(factor[0], -r)
-            change = float(np.max(np.abs(delta)))
-            if change > 0.25 * previous:  # slow: refresh the Jacobian at this iterate
-                factor = (_iteration_matrix(residual, x1, v1, acc1, t1, dt, b, g, c), dt)
-                delta = lu_solve(factor[0], -r)
-                change = float(np.max(np.abs(delta)))
-            acc1 = acc1 + delta
-            previous = change
-            if change <= tol * max(size, float(np.max(np.abs(x) + dt * np.abs(v))) / (dt * dt)):
-                break
-        else:
+    zero = np.zeros_like(x)
+    acc = np.linalg.solve(matrix(x, v, zero, 0.0, data, 0.0, 0.0), -residual(x, v, zero, 0.0, data))
+    state = np.stack([x, v, acc, acc])  # x, v, acceleration, auxiliary acceleration a
+    am, af, g, b = method.alpha_m, method.alpha_f, method.gamma, method.beta
+    inverse = np.linalg.inv(matrix(x, v, acc, 0.0, data, b * h * h * (1 - af) / (1 - am), 0.0))
+    coefficients = (am, af, g, b)
+    done = 0
+    while done < steps:
+        n = min(chunk, steps - done)
+        X, V, ok = advance(data, state, inverse, done, n, h, coefficients, tol, max_iter)
+        t = (done + 1 + np.arange(ok)) * h
+        if done == 0:
+            t, X, V = np.concatenate([[0.0], t]), np.vstack([x, X]), np.vstack([v, V])
+        if ok < n:
             raise ConvergenceError(
-                f"generalized-alpha: Newton did not converge at t = {t1:.6g} s "
+                f"generalized-alpha: Newton did not converge at t = {(done + ok + 1) * h:.6g} s "
                 f"in {max_iter} iterations (try a smaller step)"
             )
-        a1 = (af * acc + (1 - af) * acc1 - am * a) / (1 - am)
-        x = x + dt * v + dt * dt * ((0.5 - b) * a + b * a1)
-        v = v + dt * ((1 - g) * a + g * a1)
-        a, acc = a1, acc1
-        size = max(size, float(np.max(np.abs(acc))))
-        ts.append(t1)
-        xs.append(x.copy())
-        vs.append(v.copy())
-        if len(ts) >= chunk or n == steps - 1:
-            yield Chunk(np.asarray(ts), np.asarray(xs), np.asarray(vs))
-            ts, xs, vs = [], [], []
-            if cancelled is not None and cancelled():
-                return
+        done += n
+        yield Chunk(t, X, V)
+        if cancelled is not None and cancelled():
+            return
 
 
-def _iteration_matrix(residual, x, v, acc, t, dt, b, g, c):
-    """LU factors of S = M + hγc ∂R/∂v + h²βc ∂R/∂x at the current iterate."""
-    K, C, M = _jacobians(residual, x, v, acc, t)
-    return lu_factor(M + g * dt * c * C + b * dt * dt * c * K)
-
-
-def integrate(residual: Residual, x0: NDArray, v0: NDArray, t_end: float, h: float, **kw) -> Chunk:
+def integrate(residual: Callable, x0: NDArray, v0: NDArray, t_end: float, h: float, **kw) -> Chunk:
     """The whole response of :func:`stream` as one :class:`Chunk`."""
     parts = list(stream(residual, x0, v0, t_end, h, **kw))
     return Chunk(

@@ -155,8 +155,10 @@ def test_agrees_with_solve_ivp_on_the_flexible_shaft():
 
 def test_streaming_hands_out_chunks_and_can_be_cancelled():
     chunks = list(stream(oscillator(3.0), np.array([1.0]), np.array([0.0]), 1.0, 0.01, chunk=25))
-    assert [c.t.size for c in chunks] == [25, 25, 25, 25, 1]
-    assert chunks[0].t[0] == 0.0 and chunks[-1].t[-1] == pytest.approx(1.0)
+    assert [c.t.size for c in chunks] == [26, 25, 25, 25]  # the first also holds t = 0
+    t = np.concatenate([c.t for c in chunks])
+    np.testing.assert_allclose(np.diff(t), 0.01)
+    assert t[0] == 0.0 and t[-1] == pytest.approx(1.0)
     seen = []
     for c in stream(
         oscillator(3.0),

@@ -141,3 +141,24 @@ def test_linearisation_at_rest_gives_the_natural_frequencies(shaft):
     M = model.mass_matrix(q)[0]
     w = np.sqrt(np.clip(eigh(K, M, eigvals_only=True), 0, None))
     np.testing.assert_allclose(w, natural_frequencies(params), rtol=1e-8)
+
+
+def test_drive_acceleration_term_is_lagrange_of_the_time_dependent_frame(shaft):
+    """With ω = ω(t), d/dt(∂T/∂q') gains ω̇ ∂²T/∂ω∂q'; nothing else in R depends on ω̇."""
+    params = _undamped(shaft)
+    model = ShaftModel(params)
+    q, qd = _state(model, 9)
+    qdd = np.zeros_like(q)
+    wd, dw, hv = 250.0, 1e-2, 1e-2
+
+    def dT_dv(omega):
+        m = ShaftModel(params.replace(omega=omega))
+        T = lambda b: kinetic_energy(m, q, b[None])[0]  # noqa: E731
+        return np.array(
+            [(T(qd[0] + hv * e) - T(qd[0] - hv * e)) / (2 * hv) for e in np.eye(m.ndof)]
+        )
+
+    w = params.omega
+    want = wd * (dT_dv(w + dw) - dT_dv(w - dw)) / (2 * dw)
+    got = (model.residual(q, qd, qdd, omega_dot=np.array([wd])) - model.residual(q, qd, qdd))[0]
+    np.testing.assert_allclose(got, want, rtol=1e-5, atol=1e-6 * np.abs(want).max())

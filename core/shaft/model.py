@@ -24,7 +24,8 @@ order; the shaft itself is linear Euler-Bernoulli in these slopes). A point mass
 :math:`c` in the station plane (a ball on the race :math:`\rho(\cos\varphi, \sin\varphi, 0)`,
 an unbalance at :math:`l(\cos\gamma, \sin\gamma, 0)`, the disk's centre of mass at its
 eccentricity) sits at :math:`r = u_k + R_k c`. Its absolute acceleration in rotating
-components is :math:`a = \ddot r + 2\omega\hat z\times\dot r - \omega^2 r_\perp`. A disk
+components is :math:`a = \ddot r + 2\omega\hat z\times\dot r + \dot\omega\hat z\times r
+- \omega^2 r_\perp` (:math:`\dot\omega \ne 0` only under a drive-speed profile). A disk
 (inertia :math:`\mathrm{diag}(J_d, J_d, J_p)`, Eq. 50) turns with the body angular velocity
 
 .. math::
@@ -199,11 +200,19 @@ class ShaftModel:
         return alpha, beta, (phi, dphi, ddphi)
 
     def residual(
-        self, q: NDArray, qd: NDArray, qdd: NDArray, omega: NDArray | None = None
+        self,
+        q: NDArray,
+        qd: NDArray,
+        qdd: NDArray,
+        omega: NDArray | None = None,
+        omega_dot: NDArray | None = None,
     ) -> NDArray:
         """R(q, q', q''), generalised forces (N, N m), shape (B, ndof); zero on motions.
 
-        ``omega`` (B,) overrides the shaft speed row by row (default: ``params.omega``).
+        ``omega`` (B,) overrides the shaft speed row by row (default: ``params.omega``);
+        ``omega_dot`` (B,) is the drive's angular acceleration dω/dt (rad/s², default 0),
+        for speed profiles: it adds the Euler term ω̇ ẑ × r to every point's acceleration
+        and ω̇ Rᵀẑ to every disk's angular acceleration.
         """
         p = self.params
         if omega is None:
@@ -211,6 +220,7 @@ class ShaftModel:
         else:
             wv = np.asarray(omega, dtype=float)
             w = wv[:, None]
+        wd = 0.0 if omega_dot is None else np.asarray(omega_dot, dtype=float)[:, None]
         m = self.plane
         A = self._arrays()
         D, S = A["D"], A["S"]
@@ -244,6 +254,8 @@ class ShaftModel:
                 acc[c] = second + (ddu[c] if c < 2 else 0.0)
             acc[0] = acc[0] - 2 * w * rd[1] - w**2 * r_perp[0]
             acc[1] = acc[1] + 2 * w * rd[0] - w**2 * r_perp[1]
+        acc[0] = acc[0] - wd * r_perp[1]
+        acc[1] = acc[1] + wd * r_perp[0]
         f = [A["mass"] * a for a in acc]
         f_a = f[0] * g["a"][0] + f[1] * g["a"][1] + f[2] * g["a"][2]
         f_b = f[0] * g["b"][0] + f[1] * g["b"][1] + f[2] * g["b"][2]
@@ -261,9 +273,9 @@ class ShaftModel:
             # body angular velocity and its body-frame rate (see the module docstring)
             Om = (w * -sb * ca + cb * dal, w * sa + dbe, w * cb * ca + sb * dal)
             Om_dot = (
-                w * (sb * sa * dal - cb * ca * dbe) + cb * ddal - sb * dal * dbe,
-                w * ca * dal + ddbe,
-                w * (-cb * sa * dal - sb * ca * dbe) + sb * ddal + cb * dal * dbe,
+                w * (sb * sa * dal - cb * ca * dbe) + cb * ddal - sb * dal * dbe - wd * sb * ca,
+                w * ca * dal + ddbe + wd * sa,
+                w * (-cb * sa * dal - sb * ca * dbe) + sb * ddal + cb * dal * dbe + wd * cb * ca,
             )
             J = A["inertia"]
             JOm = (J[:, 0] * Om[0], J[:, 1] * Om[1], J[:, 2] * Om[2])

@@ -11,16 +11,45 @@ from __future__ import annotations
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from numpy.typing import NDArray
 
 from autobalancer.errors import ParameterError
-from autobalancer.generalized_alpha import Chunk, GeneralizedAlpha, stream
+from autobalancer.generalized_alpha import Chunk, Compiled, GeneralizedAlpha, compiled_steps, stream
+from autobalancer.shaft import compiled
 from autobalancer.shaft.equilibria import ball_angle_rows, station_whirl
 from autobalancer.shaft.model import ShaftModel
 from autobalancer.shaft.params import ShaftParams
 
 __all__ = ["ShaftResponse", "initial_state", "simulate", "stream_response"]
+
+
+@numba.njit(cache=True)
+def _advance(data, state, inverse, first, steps, h, coefficients, tol, max_iter):
+    """The generalized-α stepping loop compiled for the shaft's residual."""
+    return compiled_steps(
+        compiled.residual,
+        compiled.iteration_matrix,
+        data,
+        state,
+        inverse,
+        first,
+        steps,
+        h,
+        coefficients,
+        tol,
+        max_iter,
+    )
+
+
+def system(model: ShaftModel, times=(0.0,), speeds: tuple[float, ...] | None = None) -> Compiled:
+    """The compiled equations of ``model`` for :func:`~autobalancer.generalized_alpha.stream`,
+    with the drive speed ``speeds`` (rad/s) at ``times`` (s), linear in between (default:
+    the constant ω of the parameters)."""
+    return Compiled(
+        compiled.residual, compiled.iteration_matrix, _advance, compiled.pack(model, times, speeds)
+    )
 
 
 def initial_state(model: ShaftModel, deflection: float = 1e-8) -> tuple[NDArray, NDArray]:
@@ -83,7 +112,7 @@ def stream_response(
     if q0.shape != (model.ndof,) or v0.shape != (model.ndof,):
         raise ParameterError(f"initial state needs {model.ndof} coordinates (got {q0.shape})")
     yield from stream(
-        lambda q, v, a, t: model.residual(q, v, a),
+        system(model),
         q0,
         v0,
         t_end,
