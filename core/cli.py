@@ -126,12 +126,26 @@ def cmd_stability(args: argparse.Namespace) -> dict:
 
 def cmd_simulate(args: argparse.Namespace) -> dict:
 
+    from autobalancer.profiles import SpeedProfile
     from autobalancer.shaft.response import simulate
 
     params = _shaft_params(args)
-    response = simulate(params, args.t_end, h=args.h, rho_inf=args.rho_inf, balls=not args.no_balls)
+    profile = None
+    if args.ramp is not None:
+        start, duration = args.ramp
+        profile = SpeedProfile.ramp(start, params.omega, duration)
+    response = simulate(
+        params,
+        args.t_end,
+        h=args.h,
+        rho_inf=args.rho_inf,
+        balls=not args.no_balls,
+        profile=profile,
+        sample=args.sample,
+    )
     out = {
         "omega": params.omega,
+        "profile": None if profile is None else {"times": profile.times, "speeds": profile.speeds},
         "t_end": float(response.t[-1]),
         "h": args.h,
         "rho_inf": args.rho_inf,
@@ -373,6 +387,20 @@ def _positive_float(text: str) -> float:
     return value
 
 
+def _ramp(text: str) -> tuple[float, float]:
+    """OMEGA0:DURATION with OMEGA0 >= 0 rad/s and DURATION > 0 s."""
+    parts = text.split(":")
+    try:
+        start, duration = (float(x) for x in parts) if len(parts) == 2 else (None, None)
+    except ValueError:
+        start = duration = None
+    if start is None or not (math.isfinite(start) and start >= 0 and 0 < duration < math.inf):
+        raise argparse.ArgumentTypeError(
+            f"expected OMEGA0:DURATION with OMEGA0 >= 0 rad/s and DURATION > 0 s, got {text!r}"
+        )
+    return start, duration
+
+
 def _range(text: str) -> tuple[float, float, int]:
     """START:STOP:COUNT with finite START, STOP and COUNT >= 1."""
     parts = text.split(":")
@@ -433,9 +461,18 @@ def build_parser() -> argparse.ArgumentParser:
     simulate = parsers["simulate"]
     simulate.add_argument("--t-end", type=_positive_float, required=True, help="simulated time, s")
     simulate.add_argument("--no-balls", action="store_true", help="without balls")
-    simulate.add_argument("--h", type=_positive_float, default=1e-3, help="time step, s (1e-3)")
+    simulate.add_argument("--h", type=_positive_float, default=5e-5, help="time step, s (5e-5)")
     simulate.add_argument(
-        "--rho-inf", type=float, default=0.8, help="spectral radius at infinity, 0..1 (0.8)"
+        "--rho-inf", type=float, default=0.9, help="spectral radius at infinity, 0..1 (0.9)"
+    )
+    simulate.add_argument(
+        "--sample", type=_positive_float, default=2e-4, help="output interval, s (2e-4)"
+    )
+    simulate.add_argument(
+        "--ramp",
+        type=_ramp,
+        metavar="OMEGA0:DURATION",
+        help="run-up: the drive speed rises linearly from OMEGA0 (rad/s) to omega in DURATION s",
     )
     parsers["stability"].add_argument(
         "--omega", type=_range, metavar="START:STOP:COUNT", required=True, help="speeds, rad/s"

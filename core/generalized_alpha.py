@@ -54,6 +54,7 @@ from autobalancer.errors import ConvergenceError, ParameterError
 __all__ = ["Chunk", "Compiled", "GeneralizedAlpha", "compiled_steps", "integrate", "stream"]
 
 _STEP = 1e-30
+_PROBE = 16  # every so many steps Newton's contraction rate is measured again
 
 
 @dataclass(frozen=True)
@@ -107,51 +108,81 @@ def _batched(residual: Callable) -> tuple[Callable, Callable]:
     return one, matrix
 
 
-def _advance(residual, matrix, data, state, inverse, first, steps, h, coefficients, tol, max_iter):
-    """``steps`` steps from step number ``first``; updates ``state`` = (x, v, acc, a) rows and
-    ``inverse`` (of the iteration matrix) in place. Returns positions and velocities (steps, d)
-    and the number of steps done (fewer when Newton's method failed).
+def _advance(
+    residual,
+    matrix,
+    data,
+    state,
+    inverse,
+    scalars,
+    first,
+    steps,
+    stride,
+    h,
+    coefficients,
+    tol,
+    max_iter,
+):
+    """``steps`` steps from step number ``first``, keeping every ``stride``-th one.
 
-    Plain numpy, run as it is for Python residuals and compiled by numba for numba ones.
+    Updates in place ``state`` = (x, v, acc, a) rows, ``inverse`` (of the iteration
+    matrix) and ``scalars`` = (Newton's contraction rate θ, largest |acc| so far). Returns
+    positions and velocities (steps // stride, d) and the number of steps done (fewer when
+    Newton's method failed). Plain numpy: run as it is for Python residuals and compiled
+    by numba for numba ones.
     """
     am, af, g, b = coefficients
     c = (1 - af) / (1 - am)
     x, v, acc, a = state[0].copy(), state[1].copy(), state[2].copy(), state[3].copy()
     d = x.size
-    X, V = np.empty((steps, d)), np.empty((steps, d))
-    size = max(np.max(np.abs(acc)), 1e-300)  # acceleration scale
+    X, V = np.empty((steps // stride, d)), np.empty((steps // stride, d))
+    theta, largest = scalars[0], max(scalars[1], np.max(np.abs(acc)))
     for n in range(steps):
+        # below this no correction matters: rounding level of the accelerations and of the
+        # positions (an acceleration error δ moves x by about h² δ / 4)
+        floor = 1e-13 * max(largest, np.max(np.abs(x) + h * np.abs(v)) / (h * h))
         t1 = (first + n + 1) * h
         acc1 = acc.copy()  # predictor: the last acceleration
+        probe = (first + n) % _PROBE == 0  # two iterations at least: measure θ afresh
         previous = np.inf
         done = False
-        for _ in range(max_iter):
+        for k in range(max_iter):
             a1 = (af * acc + (1 - af) * acc1 - am * a) / (1 - am)
             x1 = x + h * v + h * h * ((0.5 - b) * a + b * a1)
             v1 = v + h * ((1 - g) * a + g * a1)
             r = residual(x1, v1, acc1, t1, data)
             delta = -(inverse @ r)
-            change = np.max(np.abs(delta))
-            if change > 0.25 * previous:  # slow: refresh the matrix at this iterate
-                inverse[:, :] = np.linalg.inv(
-                    matrix(x1, v1, acc1, t1, data, b * h * h * c, g * h * c)
-                )
-                delta = -(inverse @ r)
-                change = np.max(np.abs(delta))
+            # each coordinate against its own change over the step (and a floor)
+            scale = 1.0 / (tol * np.abs(acc1 + delta - acc) + floor)
+            change = np.max(np.abs(delta) * scale)
+            if k > 0:
+                rate = change / previous
+                if rate > 0.25:  # slow: refresh the matrix at this iterate
+                    inverse[:, :] = np.linalg.inv(
+                        matrix(x1, v1, acc1, t1, data, b * h * h * c, g * h * c)
+                    )
+                    delta = -(inverse @ r)
+                    change = np.max(np.abs(delta) * scale)
+                    rate = 0.9  # unknown until measured with the new matrix
+                if k == 1:  # θ of the first correction, the one most steps stop after
+                    theta = rate
             acc1 = acc1 + delta
             previous = change
-            if change <= tol * max(size, np.max(np.abs(x) + h * np.abs(v)) / (h * h)):
+            if (k > 0 or not probe) and change * theta / (1 - theta) <= 1.0:
                 done = True
                 break
         if not done:
-            return X[:n], V[:n], n
+            scalars[0], scalars[1] = theta, largest
+            return X[: n // stride], V[: n // stride], n
         a1 = (af * acc + (1 - af) * acc1 - am * a) / (1 - am)
         x = x + h * v + h * h * ((0.5 - b) * a + b * a1)
         v = v + h * ((1 - g) * a + g * a1)
         a, acc = a1, acc1
-        size = max(size, np.max(np.abs(acc)))
-        X[n], V[n] = x, v
+        largest = max(largest, np.max(np.abs(acc)))
+        if (n + 1) % stride == 0:
+            X[n // stride], V[n // stride] = x, v
         state[0], state[1], state[2], state[3] = x, v, acc, a
+    scalars[0], scalars[1] = theta, largest
     return X, V, steps
 
 
@@ -166,8 +197,9 @@ class Compiled(NamedTuple):
     """A system compiled with numba, for :func:`stream`.
 
     ``residual(x, v, a, t, data)`` and ``matrix(x, v, a, t, data, kx, kv)`` (= ∂R/∂a
-    + kv ∂R/∂v + kx ∂R/∂x) act on one state; ``advance(data, state, inverse, first, steps,
-    h, coefficients, tol, max_iter)`` is a compiled function that returns
+    + kv ∂R/∂v + kx ∂R/∂x) act on one state; ``advance(data, state, inverse, scalars,
+    first, steps, stride, h, coefficients, tol, max_iter)`` is a compiled function that
+    returns
     ``compiled_steps(residual, matrix, data, state, ...)``; ``data`` holds the system's
     arrays.
     """
@@ -186,19 +218,28 @@ def stream(
     h: float,
     *,
     method: GeneralizedAlpha | None = None,
+    stride: int = 1,
     chunk: int = 200,
-    tol: float = 1e-10,
+    tol: float = 1e-2,
     max_iter: int = 12,
     cancelled: Callable[[], bool] | None = None,
 ) -> Iterator[Chunk]:
     """Integrate from ``(x0, v0)`` at t = 0 to ``t_end``, yielding :class:`Chunk` s of
-    ``chunk`` steps as they are computed (the first also holds t = 0).
+    ``chunk`` kept steps as they are computed (the first also holds t = 0).
 
-    The steps are equal, ``t_end / ceil(t_end / h)`` (at most ``h``). ``residual`` is
-    either a Python function ``R(x, v, a, t)`` on batches (rows) of states that accepts
-    complex input (the iteration matrix then comes from complex steps of it), or a
+    The steps are equal: the largest ``h' <= h`` with ``t_end = N stride h'``; every
+    ``stride``-th step is kept (output every ``stride h'``). ``residual`` is either a
+    Python function ``R(x, v, a, t)`` on batches (rows) of states that accepts complex
+    input (the iteration matrix then comes from complex steps of it), or a
     :class:`Compiled` system, whose whole stepping loop runs compiled.
 
+    Newton's method (simplified: the iteration matrix is kept while it contracts by
+    θ < 1/4 per iteration) stops when the error left after its last correction δ,
+    estimated as θ/(1 - θ)·|δ| (Hairer & Wanner, Sec. IV.8), is below ``tol`` times the
+    change of the acceleration over the step, coordinate by coordinate (plus 1e-13 of the
+    largest acceleration so far, or of |x|/h²). The step's local error is of order h² times that
+    change, so Newton's share stays a small fraction of it at every step size; most
+    steps need one residual. θ is measured again at least every 16 steps.
     ``cancelled()`` is polled between chunks: when it returns True the generator stops.
     Raises :class:`ConvergenceError` when Newton's method does not converge within
     ``max_iter`` iterations.
@@ -215,7 +256,9 @@ def stream(
         def advance(*args):
             return _advance(residual, matrix, *args)
 
-    steps = int(np.ceil(t_end / h - 1e-9))
+    if not (isinstance(stride, int) and stride >= 1):
+        raise ParameterError(f"stride must be a positive integer (got {stride!r})")
+    steps = stride * int(np.ceil(t_end / (h * stride) - 1e-9))
     h = t_end / steps
     x = np.asarray(x0, dtype=float).copy()
     v = np.asarray(v0, dtype=float).copy()
@@ -225,11 +268,14 @@ def stream(
     am, af, g, b = method.alpha_m, method.alpha_f, method.gamma, method.beta
     inverse = np.linalg.inv(matrix(x, v, acc, 0.0, data, b * h * h * (1 - af) / (1 - am), 0.0))
     coefficients = (am, af, g, b)
+    scalars = np.array([0.9, 0.0])  # Newton's contraction rate (until measured), largest |acc|
     done = 0
     while done < steps:
-        n = min(chunk, steps - done)
-        X, V, ok = advance(data, state, inverse, done, n, h, coefficients, tol, max_iter)
-        t = (done + 1 + np.arange(ok)) * h
+        n = min(chunk * stride, steps - done)
+        X, V, ok = advance(
+            data, state, inverse, scalars, done, n, stride, h, coefficients, tol, max_iter
+        )
+        t = (done + stride * (1 + np.arange(ok // stride))) * h
         if done == 0:
             t, X, V = np.concatenate([[0.0], t]), np.vstack([x, X]), np.vstack([v, V])
         if ok < n:

@@ -157,4 +157,14 @@ def test_simulate_contract(capsys, tmp_path):
     assert isinstance(out["settled"], bool) and out["target_function_mm2"] > 0
     header = target.read_text().splitlines()[0]
     assert header == "t,rs1,rs2,rb1,rb2,rim1,phi11,phi12,phi21,phi22"
-    assert len(target.read_text().splitlines()) == 1 + 51
+    assert len(target.read_text().splitlines()) == 1 + 251  # a sample every 0.2 ms
+
+
+def test_simulate_run_up_and_bad_ramp(capsys):
+    out = run_json(capsys, "simulate", "--t-end", "0.02", "--ramp", "0:0.01", "--sample", "1e-3")
+    assert out["profile"] == {"times": [0.0, 0.01], "speeds": [0.0, 300.0]}
+    with pytest.raises(SystemExit) as exit_:
+        main(["simulate", "--t-end", "0.02", "--ramp", "0:-1"])
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err.strip().splitlines()[-1:]
+    assert len(err) == 1 and "OMEGA0:DURATION" in err[0]

@@ -1,5 +1,10 @@
 """The compiled equations and stepping loop equal the numpy model and the Python loop."""
 
+import os
+import subprocess
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -33,10 +38,11 @@ def _state(model, seed):
     return q, v, a
 
 
+@pytest.mark.parametrize("balls", [True, False])
 @pytest.mark.parametrize("overrides", LAYOUTS)
 @pytest.mark.parametrize("t", [0.0, 0.3, 2.0])
-def test_residual_equals_the_numpy_model_under_a_speed_profile(overrides, t):
-    model = ShaftModel(load("flexible-shaft").params.replace(**overrides))
+def test_residual_equals_the_numpy_model_under_a_speed_profile(overrides, t, balls):
+    model = ShaftModel(load("flexible-shaft").params.replace(**overrides), balls=balls)
     data = compiled.pack(model, times=(0.1, 1.0), speeds=(50.0, 320.0))
     w, wd = compiled.speed(t, data.times, data.speeds)
     assert (w, wd) == pytest.approx({0.0: (50, 0), 0.3: (110, 300), 2.0: (320, 0)}[t])
@@ -74,3 +80,28 @@ def test_compiled_stepping_loop_equals_the_python_loop():
     scale = np.abs(slow.x).max(axis=0)
     np.testing.assert_allclose(fast.x, slow.x, rtol=0, atol=1e-9 * scale.max())
     assert np.max(np.abs(fast.x - slow.x) / scale) < 1e-8
+
+
+def test_compiled_code_stays_inside_its_arrays(tmp_path):
+    """numba does not check indices: run every layout, with and without balls, once with
+    bounds checking on (in a fresh process with its own cache)."""
+    script = """
+import numpy as np
+from autobalancer.presets import load
+from autobalancer.shaft.response import simulate
+from tests.test_shaft_compiled import LAYOUTS
+for overrides in LAYOUTS:
+    for balls in (True, False):
+        simulate(load("flexible-shaft").params.replace(**overrides), 2e-3, h=1e-4, balls=balls)
+print("ok")
+"""
+    env = dict(os.environ, NUMBA_BOUNDSCHECK="1", NUMBA_CACHE_DIR=str(tmp_path))
+    run = subprocess.run(
+        [sys.executable, "-c", script],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+        cwd=Path(__file__).parents[1],
+    )
+    assert run.returncode == 0 and run.stdout.strip() == "ok", run.stderr[-2000:]

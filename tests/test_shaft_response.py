@@ -4,6 +4,7 @@ import numpy as np
 import pytest
 
 from autobalancer.presets import load
+from autobalancer.profiles import SpeedProfile
 from autobalancer.shaft.equilibria import equilibria
 from autobalancer.shaft.model import ShaftModel
 from autobalancer.shaft.response import initial_state, simulate
@@ -56,3 +57,51 @@ def test_table2_initial_state():
         assert x == pytest.approx(1e-8) and y == 0.0
     assert np.all(v0 == 0)
     np.testing.assert_allclose(q0[model.ball_slice()], [0.0, np.pi, 0.0, np.pi])
+
+
+def test_balls_lag_a_spin_up_as_the_closed_form_says():
+    """Balls at 0 and π on a shaft without unbalance stay opposite and the shaft stays
+    straight; each then obeys m ρ² (φ'' + ω') + D φ' = 0 under the ramp ω = ω' t."""
+    params = load("flexible-shaft").params.replace(
+        unbalance_eccentricity=0.0, balancer_eccentricity=0.0
+    )
+    model = ShaftModel(params)
+    q0, v0 = np.zeros(model.ndof), np.zeros(model.ndof)
+    q0[model.ball_slice()] = [0.0, np.pi, 0.0, np.pi]
+    rate, t_end = 100.0, 0.5  # rad/s², s
+    profile = SpeedProfile.ramp(0.0, 2 * rate * t_end, 2 * t_end)
+    r = simulate(params, t_end, initial=(q0, v0), profile=profile, h=1e-4, sample=1e-3)
+    tau = params.ball_mass[0] * params.race_radius[0] ** 2 / params.ball_damping[0]
+    t = r.t
+    want = -rate * tau * (t - tau * (1 - np.exp(-t / tau)))
+    got = r.q[:, model.ball_slice()] - q0[model.ball_slice()]
+    np.testing.assert_allclose(got, np.repeat(want[:, None], 4, 1), atol=1e-5 * np.abs(want).max())
+    assert np.abs(r.q[:, : 2 * model.plane]).max() < 1e-12
+
+
+def test_slow_run_up_follows_the_steady_whirl(fast):
+    """Without balls, a slow run-up passes through the steady whirl at each speed."""
+    params = fast.replace(omega=150.0)
+    profile = SpeedProfile.ramp(0.0, 150.0, 15.0)
+    r = simulate(params, 17.0, balls=False, profile=profile, h=5e-4, sample=1e-2)
+    for omega in (30.0, 150.0):
+        steady = equilibria(params.replace(omega=omega), balls=False)[0].amplitudes["rim1"]
+        k = min(np.searchsorted(r.t, omega / 10.0), r.t.size - 1)
+        assert r.amplitudes["rim1"][k] == pytest.approx(steady, rel=0.03)
+
+
+def test_samples_are_the_steps_of_a_full_run(fast):
+    full = simulate(fast, 0.05, h=1e-4, sample=1e-4)
+    some = simulate(fast, 0.05, h=1e-4, sample=5e-4)
+    np.testing.assert_allclose(some.t, np.arange(101) * 5e-4, atol=1e-15)
+    np.testing.assert_array_equal(some.q, full.q[::5])
+
+
+def test_extremes_are_those_of_every_step_between_samples(fast):
+    full = simulate(fast, 0.05, h=1e-4, sample=1e-4)
+    some = simulate(fast, 0.05, h=1e-4, sample=5e-4)
+    for name, radius in full.amplitudes.items():
+        lo, hi = some.extremes[name][1:].T
+        np.testing.assert_array_equal(lo, radius[1:].reshape(-1, 5).min(axis=1))
+        np.testing.assert_array_equal(hi, radius[1:].reshape(-1, 5).max(axis=1))
+        assert some.extremes[name][0].tolist() == [radius[0], radius[0]]

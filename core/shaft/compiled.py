@@ -29,24 +29,27 @@ _STEP = 1e-30  # complex step
 
 
 class ShaftData(NamedTuple):
-    """The model's constant arrays (SI units). P point masses, m masters per plane.
+    """The model's constant arrays (SI units). N nodes, P point masses, m masters per plane.
 
-    ``deflection``/``slope`` (P, m) map one plane's masters to a point's deflection and
-    slope; ``ball`` (P,) is the ball coordinate of a point or -1; ``disk_slope`` (n, m);
-    ``inertia`` (n, 3) = (J_d, J_d, J_p); ``dampers`` (k, m) deflection maps of the
-    translational dampers with coefficients ``damping`` (k,); ``drag`` the ball drag D;
-    the drive speed is ``speeds`` (rad/s) at ``times`` (s), linear in between and constant
-    outside.
+    ``deflection``/``slope`` (N, m) map one plane's masters to a node's deflection and
+    slope; every point has its ``node``, ``mass``, offset ``radius`` and the cosine and
+    sine of its fixed ``angle``; ``ball`` is a point's ball coordinate or -1; disks have a
+    ``disk_node``, ``inertia`` (n, 3) = (J_d, J_d, J_p) and ``rotational_damping``;
+    ``dampers`` are the nodes of the translational dampers with coefficients ``damping``;
+    ``drag`` the ball drag D; the drive speed is ``speeds`` (rad/s) at ``times`` (s),
+    linear in between and constant outside.
     """
 
     plane: int
     deflection: NDArray
     slope: NDArray
+    node: NDArray
     mass: NDArray
     radius: NDArray
-    angle: NDArray
+    cos_angle: NDArray
+    sin_angle: NDArray
     ball: NDArray
-    disk_slope: NDArray
+    disk_node: NDArray
     inertia: NDArray
     rotational_damping: NDArray
     stiffness: NDArray
@@ -59,26 +62,28 @@ class ShaftData(NamedTuple):
 
 def pack(model: ShaftModel, times=(0.0,), speeds: tuple[float, ...] | None = None) -> ShaftData:
     """:class:`ShaftData` of ``model``; the speed profile defaults to the constant ω."""
-    A = model._arrays()
+    beam = model.layout.beam
+    points, disks = model.points, model.disks
     dampers = model._translational_dampers()
-    D_map = model.layout.beam.deflection_map
-    m = model.plane
     speeds = (model.params.omega,) if speeds is None else speeds
+    angle = np.array([pt.angle for pt in points], dtype=float)
     return ShaftData(
-        plane=m,
-        deflection=np.ascontiguousarray(A["D"], dtype=float),
-        slope=np.ascontiguousarray(A["S"], dtype=float),
-        mass=np.asarray(A["mass"], dtype=float),
-        radius=np.asarray(A["radius"], dtype=float),
-        angle=np.asarray(A["angle"], dtype=float),
-        ball=np.asarray(A["ball"], dtype=np.int64),
-        disk_slope=np.ascontiguousarray(A["disk_S"], dtype=float).reshape(-1, m),
-        inertia=np.ascontiguousarray(A["inertia"], dtype=float).reshape(-1, 3),
-        rotational_damping=np.asarray(A["cr"], dtype=float),
-        stiffness=np.ascontiguousarray(model.layout.beam.stiffness, dtype=float),
-        dampers=np.array([D_map[k] for k, _ in dampers], dtype=float).reshape(-1, m),
+        plane=model.plane,
+        deflection=np.ascontiguousarray(beam.deflection_map, dtype=float),
+        slope=np.ascontiguousarray(beam.slope_map, dtype=float),
+        node=np.array([pt.node for pt in points], dtype=np.int64),
+        mass=np.array([pt.mass for pt in points], dtype=float),
+        radius=np.array([pt.radius for pt in points], dtype=float),
+        cos_angle=np.cos(angle),
+        sin_angle=np.sin(angle),
+        ball=np.array([-1 if pt.ball is None else pt.ball for pt in points], dtype=np.int64),
+        disk_node=np.array([d.node for d in disks], dtype=np.int64),
+        inertia=np.array([[d.diametral, d.diametral, d.polar] for d in disks]).reshape(-1, 3),
+        rotational_damping=np.array([d.rotational_damping for d in disks], dtype=float),
+        stiffness=np.ascontiguousarray(beam.stiffness, dtype=float),
+        dampers=np.array([k for k, _ in dampers], dtype=np.int64),
         damping=np.array([c for _, c in dampers], dtype=float),
-        drag=np.asarray(model.ball_drag(), dtype=float).reshape(-1),
+        drag=np.asarray(model.ball_drag() if model.n_balls else (), dtype=float).reshape(-1),
         times=np.asarray(times, dtype=float),
         speeds=np.asarray(speeds, dtype=float),
     )
@@ -86,8 +91,8 @@ def pack(model: ShaftModel, times=(0.0,), speeds: tuple[float, ...] | None = Non
 
 @numba.njit(cache=True)
 def speed(t: float, times: NDArray, speeds: NDArray) -> tuple[float, float]:
-    """ω(t) (rad/s) and dω/dt (rad/s²) of the piecewise-linear profile."""
-    if times.size == 1 or t <= times[0]:
+    """ω(t) (rad/s) and dω/dt (rad/s², right-continuous at the knots) of the profile."""
+    if times.size == 1 or t < times[0]:
         return speeds[0], 0.0
     if t >= times[-1]:
         return speeds[-1], 0.0
@@ -97,11 +102,40 @@ def speed(t: float, times: NDArray, speeds: NDArray) -> tuple[float, float]:
 
 
 @numba.njit(cache=True)
-def _dot(row, x, start):
-    s = 0.0 * x[start]
-    for i in range(row.size):
-        s += row[i] * x[start + i]
-    return s
+def _nodes(q, v, a, data):
+    """Per node: deflection x, y (0, 1), slopes β = s_x, α = -s_y (2, 3), each with its first
+    and second rates (+4, +8), and cos α, sin α, cos β, sin β (12-15); shape (N, 16)."""
+    m = data.plane
+    N = data.deflection.shape[0]
+    out = np.zeros((N, 16), dtype=q.dtype)
+    for k in range(N):
+        D, S = data.deflection[k], data.slope[k]
+        for i in range(m):
+            for r, x in ((0, q[i]), (1, v[i]), (2, a[i])):
+                out[k, 4 * r] += D[i] * x
+                out[k, 4 * r + 2] += S[i] * x
+            for r, y in ((0, q[m + i]), (1, v[m + i]), (2, a[m + i])):
+                out[k, 4 * r + 1] += D[i] * y
+                out[k, 4 * r + 3] -= S[i] * y
+        out[k, 12], out[k, 13] = np.cos(out[k, 3]), np.sin(out[k, 3])
+        out[k, 14], out[k, 15] = np.cos(out[k, 2]), np.sin(out[k, 2])
+    return out
+
+
+@numba.njit(cache=True, inline="always")
+def _second(g, rates, c):
+    """Component c of the offset's acceleration at fixed node motion: g_i r̈_i + g_ij ṙ_i ṙ_j."""
+    ga, gb, gp, gaa, gbb, gpp, gab, gap, gbp = g
+    dal, dbe, dph, ddal, ddbe, ddph = rates
+    return (
+        ga[c] * ddal
+        + gb[c] * ddbe
+        + gp[c] * ddph
+        + gaa[c] * dal * dal
+        + gbb[c] * dbe * dbe
+        + gpp[c] * dph * dph
+        + 2.0 * (gab[c] * dal * dbe + gap[c] * dal * dph + gbp[c] * dbe * dph)
+    )
 
 
 @numba.njit(cache=True)
@@ -109,60 +143,59 @@ def residual(q, v, a, t, data):
     r"""R(q, q', q'', t) of one state (N, N m), float or complex; see the module doc."""
     m = data.plane
     w, wd = speed(t, data.times, data.speeds)
+    nodes = _nodes(q, v, a, data)
+    # generalised forces per node: on the deflections (0, 1) and on the slopes s_x, s_y (2, 3)
+    force = np.zeros((nodes.shape[0], 4), dtype=q.dtype)
     out = np.zeros(q.size, dtype=q.dtype)
+    zero = 0.0 * q[0]
     for p in range(data.mass.size):
-        D, S = data.deflection[p], data.slope[p]
-        be, dbe, ddbe = _dot(S, q, 0), _dot(S, v, 0), _dot(S, a, 0)
-        al, dal, ddal = -_dot(S, q, m), -_dot(S, v, m), -_dot(S, a, m)
-        b = data.ball[p]
+        k, mass, radius, b = data.node[p], data.mass[p], data.radius[p], data.ball[p]
+        n = nodes[k]
+        ux, uy = n[0], n[1]
+        if radius == 0.0:  # a point on the axis: no offset, no tilt terms
+            ax = n[8] - 2.0 * w * n[5] - w * w * ux - wd * uy
+            ay = n[9] + 2.0 * w * n[4] - w * w * uy + wd * ux
+            force[k, 0] += mass * ax
+            force[k, 1] += mass * ay
+            continue
+        be, dbe, ddbe, al, dal, ddal = n[2], n[6], n[10], n[3], n[7], n[11]
+        ca, sa, cb, sb = n[12], n[13], n[14], n[15]
         if b >= 0:
             ph, dph, ddph = q[2 * m + b], v[2 * m + b], a[2 * m + b]
+            X, Y = radius * np.cos(ph), radius * np.sin(ph)
         else:
-            ph, dph, ddph = data.angle[p] + 0.0 * q[0], 0.0 * q[0], 0.0 * q[0]
-        ca, sa, cb, sb = np.cos(al), np.sin(al), np.cos(be), np.sin(be)
-        X, Y = data.radius[p] * np.cos(ph), data.radius[p] * np.sin(ph)
+            dph, ddph = zero, zero
+            X, Y = radius * data.cos_angle[p] + zero, radius * data.sin_angle[p] + zero
         # g = X f1(α, β) + Y f2(α) and its partial derivatives (model._offset_derivatives)
         g0 = (X * cb, X * sa * sb + Y * ca, -X * ca * sb + Y * sa)
-        ga = (0.0 * X, X * ca * sb - Y * sa, X * sa * sb + Y * ca)
+        ga = (zero, X * ca * sb - Y * sa, X * sa * sb + Y * ca)
         gb = (-X * sb, X * sa * cb, -X * ca * cb)
         gp = (-Y * cb, -Y * sa * sb + X * ca, Y * ca * sb + X * sa)
-        gaa = (0.0 * X, -X * sa * sb - Y * ca, X * ca * sb - Y * sa)
-        gab = (0.0 * X, X * ca * cb, X * sa * cb)
-        gap = (0.0 * X, -Y * ca * sb - X * sa, -Y * sa * sb + X * ca)
+        gaa = (zero, -X * sa * sb - Y * ca, X * ca * sb - Y * sa)
+        gab = (zero, X * ca * cb, X * sa * cb)
+        gap = (zero, -Y * ca * sb - X * sa, -Y * sa * sb + X * ca)
         gbb = (-X * cb, -X * sa * sb, X * ca * sb)
         gbp = (Y * sb, -Y * sa * cb, Y * ca * cb)
         gpp = (-X * cb, -X * sa * sb - Y * ca, X * ca * sb - Y * sa)
-        ux, uy = _dot(D, q, 0) + g0[0], _dot(D, q, m) + g0[1]
-        rd = (
-            _dot(D, v, 0) + ga[0] * dal + gb[0] * dbe + gp[0] * dph,
-            _dot(D, v, m) + ga[1] * dal + gb[1] * dbe + gp[1] * dph,
-        )
-        acc = [0.0 * X, 0.0 * X, 0.0 * X]
-        for c in range(3):
-            acc[c] = (
-                ga[c] * ddal
-                + gb[c] * ddbe
-                + gp[c] * ddph
-                + gaa[c] * dal * dal
-                + gbb[c] * dbe * dbe
-                + gpp[c] * dph * dph
-                + 2.0 * (gab[c] * dal * dbe + gap[c] * dal * dph + gbp[c] * dbe * dph)
-            )
-        acc[0] += _dot(D, a, 0) - 2.0 * w * rd[1] - w * w * ux - wd * uy
-        acc[1] += _dot(D, a, m) + 2.0 * w * rd[0] - w * w * uy + wd * ux
-        f0, f1, f2 = data.mass[p] * acc[0], data.mass[p] * acc[1], data.mass[p] * acc[2]
-        f_a = f0 * ga[0] + f1 * ga[1] + f2 * ga[2]
-        f_b = f0 * gb[0] + f1 * gb[1] + f2 * gb[2]
-        for i in range(m):
-            out[i] += f0 * D[i] + f_b * S[i]
-            out[m + i] += f1 * D[i] - f_a * S[i]
+        rx, ry = ux + g0[0], uy + g0[1]
+        vx = n[4] + ga[0] * dal + gb[0] * dbe + gp[0] * dph
+        vy = n[5] + ga[1] * dal + gb[1] * dbe + gp[1] * dph
+        rates = (dal, dbe, dph, ddal, ddbe, ddph)
+        g = (ga, gb, gp, gaa, gbb, gpp, gab, gap, gbp)
+        ax = _second(g, rates, 0) + n[8] - 2.0 * w * vy - w * w * rx - wd * ry
+        ay = _second(g, rates, 1) + n[9] + 2.0 * w * vx - w * w * ry + wd * rx
+        f0, f1, f2 = mass * ax, mass * ay, mass * _second(g, rates, 2)
+        force[k, 0] += f0
+        force[k, 1] += f1
+        force[k, 2] += f0 * gb[0] + f1 * gb[1] + f2 * gb[2]  # on s_x = β
+        force[k, 3] -= f0 * ga[0] + f1 * ga[1] + f2 * ga[2]  # on s_y = -α
         if b >= 0:
             out[2 * m + b] += f0 * gp[0] + f1 * gp[1] + f2 * gp[2]
-    for j in range(data.inertia.shape[0]):
-        Sd, J = data.disk_slope[j], data.inertia[j]
-        be, dbe, ddbe = _dot(Sd, q, 0), _dot(Sd, v, 0), _dot(Sd, a, 0)
-        al, dal, ddal = -_dot(Sd, q, m), -_dot(Sd, v, m), -_dot(Sd, a, m)
-        ca, sa, cb, sb = np.cos(al), np.sin(al), np.cos(be), np.sin(be)
+    for j in range(data.disk_node.size):
+        k, J = data.disk_node[j], data.inertia[j]
+        n = nodes[k]
+        be, dbe, ddbe, al, dal, ddal = n[2], n[6], n[10], n[3], n[7], n[11]
+        ca, sa, cb, sb = n[12], n[13], n[14], n[15]
         O0, O1, O2 = w * -sb * ca + cb * dal, w * sa + dbe, w * cb * ca + sb * dal
         D0 = w * (sb * sa * dal - cb * ca * dbe) + cb * ddal - sb * dal * dbe - wd * sb * ca
         D1 = w * ca * dal + ddbe + wd * sa
@@ -170,29 +203,24 @@ def residual(q, v, a, t, data):
         T0 = J[0] * D0 + O1 * J[2] * O2 - O2 * J[1] * O1
         T1 = J[1] * D1 + O2 * J[0] * O0 - O0 * J[2] * O2
         T2 = J[2] * D2 + O0 * J[1] * O1 - O1 * J[0] * O0
-        t_alpha = T0 * cb + T2 * sb
         cr = data.rotational_damping[j]
-        tx = T1 + cr * (dbe + w * al)  # cr (ṡx - ω sy) with sy = -α
-        ty = -t_alpha + cr * (-dal + w * be)  # cr (ṡy + ω sx)
+        force[k, 2] += T1 + cr * (dbe + w * al)  # cr (ṡx - ω sy) with sy = -α
+        force[k, 3] += -(T0 * cb + T2 * sb) + cr * (-dal + w * be)  # cr (ṡy + ω sx)
+    for i in range(data.damping.size):
+        k, c = data.dampers[i], data.damping[i]
+        n = nodes[k]
+        force[k, 0] += c * (n[4] - w * n[1])
+        force[k, 1] += c * (n[5] + w * n[0])
+    for k in range(nodes.shape[0]):
+        D, S = data.deflection[k], data.slope[k]
         for i in range(m):
-            out[i] += tx * Sd[i]
-            out[m + i] += ty * Sd[i]
+            out[i] += force[k, 0] * D[i] + force[k, 2] * S[i]
+            out[m + i] += force[k, 1] * D[i] + force[k, 3] * S[i]
     K = data.stiffness
     for i in range(m):
-        sx = 0.0 * q[0]
-        sy = 0.0 * q[0]
         for k in range(m):
-            sx += q[k] * K[k, i]
-            sy += q[m + k] * K[k, i]
-        out[i] += sx
-        out[m + i] += sy
-    for k in range(data.damping.size):
-        Dn, c = data.dampers[k], data.damping[k]
-        fx = c * (_dot(Dn, v, 0) - w * _dot(Dn, q, m))
-        fy = c * (_dot(Dn, v, m) + w * _dot(Dn, q, 0))
-        for i in range(m):
-            out[i] += fx * Dn[i]
-            out[m + i] += fy * Dn[i]
+            out[i] += q[k] * K[k, i]
+            out[m + i] += q[m + k] * K[k, i]
     for b in range(data.drag.size):
         out[2 * m + b] += data.drag[b] * v[2 * m + b]
     return out

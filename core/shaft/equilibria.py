@@ -213,16 +213,18 @@ def _neutral_tolerance(eigenvalues: NDArray) -> float:
 def station_whirl(model: ShaftModel, q: NDArray) -> dict[str, NDArray]:
     """Whirl radius (m) of every station, rs1, rs2, rb1.., rim1.., for states q (B, ndof)."""
     lay = model.layout
-    out = {}
-    for name, nodes in (
+    names, nodes = [], []
+    for name, where in (
         ("rs", lay.support_node),
         ("rb", lay.balancer_node),
         ("rim", lay.unbalance_node),
     ):
-        for i, k in enumerate(nodes):
-            d = model.deflection(q, k)
-            out[f"{name}{i + 1}"] = np.hypot(d[:, 0], d[:, 1])
-    return out
+        names += [f"{name}{i + 1}" for i in range(len(where))]
+        nodes += list(where)
+    m = model.plane
+    D = lay.beam.deflection_map[nodes].T  # (m, stations)
+    radius = np.hypot(q[:, :m] @ D, q[:, m : 2 * m] @ D)
+    return {name: radius[:, i] for i, name in enumerate(names)}
 
 
 def ball_angle_rows(model: ShaftModel, q: NDArray) -> NDArray:
@@ -231,7 +233,7 @@ def ball_angle_rows(model: ShaftModel, q: NDArray) -> NDArray:
     if not model.n_balls:
         return np.zeros((q.shape[0], 0, 0))
     ref = p.unbalance_angle[0] if p.unbalances else 0.0
-    phi = np.angle(np.exp(1j * (q[:, model.ball_slice()] - ref)))
+    phi = np.pi - np.mod(np.pi - (q[:, model.ball_slice()] - ref), 2 * np.pi)
     return phi.reshape(q.shape[0], p.balancers, p.balls_per_balancer)
 
 
