@@ -159,10 +159,11 @@ def cmd_simulate(args: argparse.Namespace) -> dict:
         angles = response.ball_angles.reshape(response.t.size, -1)
         per = params.balls_per_balancer
         angle_names = [f"phi{j // per + 1}{j % per + 1}" for j in range(angles.shape[1])]
+        extremes = [response.extremes[k][:, j] for k in names for j in (0, 1)]
         _write_csv(
             args.out,
-            ["t", *names, *angle_names],
-            [response.t, *(response.amplitudes[k] for k in names), *angles.T],
+            ["t", *names, *angle_names, *(f"{k}_{e}" for k in names for e in ("min", "max"))],
+            [response.t, *(response.amplitudes[k] for k in names), *angles.T, *extremes],
         )
         out["csv"] = args.out
     return out

@@ -24,7 +24,8 @@ spectral radius at infinite frequency :math:`\rho_\infty \in [0, 1]`:
 
 :math:`\rho_\infty = 1` gives no numerical damping (the trapezoidal rule);
 smaller values damp the high frequencies that a step cannot resolve. Each step solves
-for :math:`\ddot x_{n+1}` by Newton's method with the consistent Jacobian
+for :math:`\ddot x_{n+1}` by a simplified Newton method with the consistent iteration
+matrix
 
 .. math::
 
@@ -32,11 +33,14 @@ for :math:`\ddot x_{n+1}` by Newton's method with the consistent Jacobian
       + h^2\beta c\,\frac{\partial R}{\partial x}, \qquad
     c = \frac{1 - \alpha_f}{1 - \alpha_m},
 
-where :math:`R(x, \dot x, \ddot x, t) = M(x)\ddot x + N(x, \dot x, t)`; by default all three
-derivatives come from complex-step differentiation of R (exact, no step-size error).
+where :math:`R(x, \dot x, \ddot x, t) = M(x)\ddot x + N(x, \dot x, t)`, renewed when Newton
+slows down; its columns are complex-step derivatives of R (exact, no step-size error).
+The stopping rule is in :func:`stream`.
 
-Results can be streamed in chunks (:func:`stream`) and a run can be cancelled between
-steps.
+The stepping loop is written once in plain numpy: it runs as it is for a Python
+residual, and compiled by numba, whole, for a :class:`Compiled` system (the flexible
+shaft: :mod:`autobalancer.shaft.response`). Results are streamed in chunks
+(:func:`stream`) and a run can be cancelled between chunks.
 """
 
 from __future__ import annotations

@@ -156,7 +156,11 @@ def test_simulate_contract(capsys, tmp_path):
     assert len(out["converged"]["ball_angles"]) == 2
     assert isinstance(out["settled"], bool) and out["target_function_mm2"] > 0
     header = target.read_text().splitlines()[0]
-    assert header == "t,rs1,rs2,rb1,rb2,rim1,phi11,phi12,phi21,phi22"
+    stations = ("rs1", "rs2", "rb1", "rb2", "rim1")
+    extremes = [f"{k}_{e}" for k in stations for e in ("min", "max")]
+    assert header.split(",") == ["t", *stations, "phi11", "phi12", "phi21", "phi22", *extremes]
+    rows = list(csv.DictReader(target.read_text().splitlines()))
+    assert all(float(r["rb1_min"]) <= float(r["rb1"]) <= float(r["rb1_max"]) for r in rows)
     assert len(target.read_text().splitlines()) == 1 + 251  # a sample every 0.2 ms
 
 

@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from autobalancer import generalized_alpha
 from autobalancer.errors import ParameterError
-from autobalancer.generalized_alpha import Chunk, Compiled, GeneralizedAlpha, compiled_steps, stream
+from autobalancer.generalized_alpha import Compiled, GeneralizedAlpha, compiled_steps, stream
 from autobalancer.profiles import SpeedProfile
 from autobalancer.shaft import compiled
 from autobalancer.shaft.equilibria import ball_angle_rows, station_whirl
@@ -146,6 +146,20 @@ class ShaftResponse:
         )
 
 
+@dataclass(frozen=True)
+class Samples:
+    """Part of a response: sample times ``t`` (s), states ``x``, ``v``; whirl radii (m) of
+    every station at the samples and their ``extremes`` (samples, 2) over the steps since
+    the previous sample; ball angles (rad, from the first unbalance)."""
+
+    t: NDArray
+    x: NDArray
+    v: NDArray
+    amplitudes: dict[str, NDArray]
+    extremes: dict[str, NDArray]
+    ball_angles: NDArray
+
+
 def stream_response(
     params: ShaftParams,
     t_end: float,
@@ -158,31 +172,54 @@ def stream_response(
     sample: float = SAMPLE,
     chunk: int = 500,
     cancelled: Callable[[], bool] | None = None,
-) -> Iterator[Chunk]:
-    """The response in chunks of ``chunk`` samples as it is computed (see
-    :func:`generalized_alpha.stream`): steps of at most ``h`` (s), a sample every
-    ``sample`` s (rounded to a whole number of steps).
+) -> Iterator[Samples]:
+    """The response in :class:`Samples` of ``chunk`` samples as it is computed (see
+    :func:`generalized_alpha.stream`; the first also holds t = 0): steps of at most ``h``
+    (s), a sample every ``sample`` s, a whole number k of steps (the steps shrink a little
+    so that k steps fit ``t_end`` exactly).
 
     ``profile`` drives the shaft at ω(t) instead of the constant ``params.omega``.
+    ``cancelled()`` is polled between chunks.
     """
-    if not (np.isfinite(sample) and sample > 0):
-        raise ParameterError(f"sample interval must be > 0 s (got {sample!r})")
+    if not (np.isfinite(sample) and sample > 0) or not (np.isfinite(h) and h > 0):
+        raise ParameterError(f"step and sample must be > 0 s (got h = {h!r}, sample = {sample!r})")
+    if not (np.isfinite(t_end) and t_end > 0):
+        raise ParameterError(f"t_end must be > 0 s (got {t_end!r})")
     model = ShaftModel(params, balls=balls)
     q0, v0 = initial if initial is not None else initial_state(model)
     if q0.shape != (model.ndof,) or v0.shape != (model.ndof,):
         raise ParameterError(f"initial state needs {model.ndof} coordinates (got {q0.shape})")
     speeds = (profile.times, profile.speeds) if profile is not None else ((0.0,), None)
-    yield from stream(
+    k = max(1, round(sample / h))
+    step = t_end / (k * int(np.ceil(t_end / (h * k) - 1e-9)))
+    first = True
+    for part in stream(
         system(model, *speeds),
         q0,
         v0,
         t_end,
-        h,
+        step,
         method=GeneralizedAlpha(rho_inf),
-        stride=max(1, round(sample / h)),
-        chunk=chunk,
+        chunk=chunk * k,
         cancelled=cancelled,
-    )
+    ):
+        whirl = station_whirl(model, part.x)
+        radii = np.stack(list(whirl.values()), -1)
+        start = 1 if first else 0  # the first chunk also holds t = 0, a sample of its own
+        intervals = radii[start:].reshape(-1, k, radii.shape[1])
+        bands = np.stack([intervals.min(axis=1), intervals.max(axis=1)], -1)
+        if first:
+            bands = np.concatenate([np.stack([radii[:1], radii[:1]], -1), bands])
+        keep = slice(0 if first else k - 1, None, k)
+        first = False
+        yield Samples(
+            part.t[keep],
+            part.x[keep],
+            part.v[keep],
+            {name: r[keep] for name, r in whirl.items()},
+            {name: bands[:, i] for i, name in enumerate(whirl)},
+            ball_angle_rows(model, part.x[keep]),
+        )
 
 
 def simulate(
@@ -198,48 +235,35 @@ def simulate(
     settle_rtol: float = 1e-3,
 ) -> ShaftResponse:
     """Integrate to ``t_end`` (s) with steps of at most ``h`` (s), keep a sample every
-    ``sample`` s (a whole number k of steps) with the extremes of the whirl radii in
-    between, and summarise the response (``profile``: a drive speed ω(t) instead of the
-    constant ``params.omega``).
+    ``sample`` s with the extremes of the whirl radii in between (see
+    :func:`stream_response`), and summarise the response (``profile``: a drive speed ω(t)
+    instead of the constant ``params.omega``).
 
     Settled: over the last tenth of the run every station whirl radius changes by less
     than ``settle_rtol`` of the largest one, and no ball moves faster than 1e-3 rad/s.
     """
-    if not (np.isfinite(sample) and sample > 0) or not (np.isfinite(h) and h > 0):
-        raise ParameterError(f"step and sample must be > 0 s (got h = {h!r}, sample = {sample!r})")
-    if not (np.isfinite(t_end) and t_end > 0):
-        raise ParameterError(f"t_end must be > 0 s (got {t_end!r})")
     model = ShaftModel(params, balls=balls)
-    k = max(1, round(sample / h))
-    step = t_end / (k * int(np.ceil(t_end / (h * k) - 1e-9)))  # k steps per sample exactly
-    ts, qs, vs, extremes = [], [], [], []
-    for part in stream_response(
-        params,
-        t_end,
-        h=step,
-        rho_inf=rho_inf,
-        balls=balls,
-        initial=initial,
-        profile=profile,
-        sample=step,
-        chunk=500 * k,
-    ):
-        t, x, v = part.t, part.x, part.v
-        whirl = np.stack(list(station_whirl(model, x).values()), -1)
-        if not ts:  # the first chunk also holds t = 0
-            ts.append(t[:1]), qs.append(x[:1]), vs.append(v[:1])
-            extremes.append(np.stack([whirl[:1], whirl[:1]], -1))
-            t, x, v, whirl = t[1:], x[1:], v[1:], whirl[1:]
-        intervals = whirl.reshape(-1, k, whirl.shape[1])
-        extremes.append(np.stack([intervals.min(axis=1), intervals.max(axis=1)], -1))
-        ts.append(t[k - 1 :: k]), qs.append(x[k - 1 :: k]), vs.append(v[k - 1 :: k])
-    t, q, v = np.concatenate(ts), np.concatenate(qs), np.concatenate(vs)
-    amplitudes, angles = station_whirl(model, q), ball_angle_rows(model, q)
-    bands = np.concatenate(extremes)
-    extreme = {name: bands[:, i] for i, name in enumerate(amplitudes)}
+    parts = list(
+        stream_response(
+            params,
+            t_end,
+            h=h,
+            rho_inf=rho_inf,
+            balls=balls,
+            initial=initial,
+            profile=profile,
+            sample=sample,
+        )
+    )
+    t = np.concatenate([p.t for p in parts])
+    q = np.concatenate([p.x for p in parts])
+    v = np.concatenate([p.v for p in parts])
+    amplitudes = {k: np.concatenate([p.amplitudes[k] for p in parts]) for k in parts[0].amplitudes}
+    extremes = {k: np.concatenate([p.extremes[k] for p in parts]) for k in amplitudes}
+    angles = np.concatenate([p.ball_angles for p in parts])
     tail = t >= 0.9 * t[-1]
-    scale = max(float(bands.max()), 1e-300)
+    scale = max(max(float(e.max()) for e in extremes.values()), 1e-300)
     steady = all(float(np.ptp(a[tail])) <= settle_rtol * scale for a in amplitudes.values())
     if model.n_balls:
         steady = steady and float(np.max(np.abs(v[tail][:, model.ball_slice()]))) < 1e-3
-    return ShaftResponse(t, q, v, amplitudes, extreme, angles, bool(steady))
+    return ShaftResponse(t, q, v, amplitudes, extremes, angles, bool(steady))
