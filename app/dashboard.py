@@ -4,9 +4,10 @@
 per browser session. The page holds sliders for the drive speed Ω, the Coulomb
 coefficient μ and the ball damping c of the viscous variant, the (β1, β2) map of
 :func:`autobalancer.app.figures.equilibrium_set_figure` and its scalar results. The map
-recomputes when a slider is released or a value is typed (``value_throttled``); results are
-cached on the (hashable) parameter set. An invalid value shows an alert and keeps the last
-valid map.
+recomputes when a slider is released or a value is typed (``value_throttled``), on a worker
+thread (:mod:`autobalancer.app.background`: a progress bar shows while it runs, a newer input
+supersedes it); results are cached on the (hashable) parameter set. An invalid value shows
+an alert and keeps the last valid map.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from autobalancer.shaft.equilibria import ShaftEquilibrium, balanced_equilibrium
 from autobalancer.shaft.frequencies import natural_frequencies
 from autobalancer.shaft.params import ShaftParams
 
+from .background import Job
 from .export import map_table, sweep_table, table_csv
 from .figures import UM_PER_M, equilibrium_set_figure, stability_figure
 
@@ -161,6 +163,8 @@ class Dashboard:
         self.summary = pn.pane.Markdown("", sizing_mode="stretch_width")
         self.help = pn.pane.Markdown(HOW_TO_READ, sizing_mode="stretch_width")
 
+        self.job = Job(self._show, self._invalid)
+
         pn.bind(
             self.update,
             omega=self.omega.param.value_throttled,
@@ -168,25 +172,39 @@ class Dashboard:
             ball_damping=self.ball_damping.param.value_throttled,
             watch=True,
         )
-        self.update(self.omega.value, self.mu.value, self.ball_damping.value)
+        self._show(self._compute(base))  # the first page arrives complete
 
     def update(self, omega: float | None, mu: float | None, ball_damping: float | None) -> bool:
-        """Recompute the page for these inputs; False (and the alert shown) if invalid."""
+        """Check these inputs and recompute the page off the event loop.
+
+        Returns False (and shows the alert, keeping the last valid map) if they are invalid;
+        otherwise the map follows when :attr:`job` delivers.
+        """
         try:
             params = self.base.replace(omega=omega, mu=mu, ball_damping=ball_damping)
-            result = cached_map(params, self.grid)
-            equilibria = cached_equilibria(params)
         except AutobalancerError as exc:
-            kept = "" if self.result is None else " The map still shows the last valid values."
-            self.alert.object = f"**Invalid input:** {exc}.{kept}"
-            self.alert.visible = True
+            self._invalid(exc)
             return False
-        self.params, self.result, self.equilibria = params, result, equilibria
-        self.plot.object = equilibrium_set_figure(result, equilibria)
-        self.summary.object = summary_markdown(params, result, equilibria)
         self.alert.visible = False
-        self.alert.object = ""
+        self.job.start(lambda _emit, _cancelled: self._compute(params))
         return True
+
+    def _compute(self, params: FrictionParams) -> tuple:
+        """Map, viscous equilibria and figure of ``params`` (runs on a worker thread)."""
+        result = cached_map(params, self.grid)
+        equilibria = cached_equilibria(params)
+        return params, result, equilibria, equilibrium_set_figure(result, equilibria)
+
+    def _show(self, computed: tuple) -> None:
+        params, result, equilibria, figure = computed
+        self.params, self.result, self.equilibria = params, result, equilibria
+        self.plot.object = figure
+        self.summary.object = summary_markdown(params, result, equilibria)
+
+    def _invalid(self, exc: AutobalancerError) -> None:
+        kept = "" if self.result is None else " The map still shows the last valid values."
+        self.alert.object = f"**Invalid input:** {exc}.{kept}"
+        self.alert.visible = True
 
     def reset_inputs(self) -> None:
         """Put every input back to the preset value (recomputes the map)."""
@@ -205,6 +223,7 @@ class Dashboard:
             self.omega,
             self.mu,
             self.ball_damping,
+            self.job.progress,
             self.reset,
             self.download_parameters,
             self.download_data,
@@ -322,24 +341,36 @@ class ShaftSection:
             z2=self.z2.param.value_throttled,
             watch=True,
         )
-        self.update(self.omega.value, self.damping.value, self.z1.value, self.z2.value)
+        self.job = Job(self._show, self._invalid)
+        self._show(self._compute(base))  # the first page arrives complete
 
     def update(self, omega: float, damping: float, z1: float, z2: float) -> bool:
-        """Recompute for these inputs; False (and the alert shown) if invalid."""
+        """Check these inputs and recompute off the event loop; False (alert shown) if invalid."""
         try:
             params = self.base.replace(omega=omega, ball_damping=damping, balancer_z=(z1, z2))
-            sweep = cached_sweep(params.replace(omega=self.base.omega))
-            balanced = cached_balanced(params)
-            w1 = float(natural_frequencies(params)[0])
         except AutobalancerError as exc:
-            self.alert.object = f"**Invalid input:** {exc}."
-            self.alert.visible = True
+            self._invalid(exc)
             return False
-        self.params, self.sweep = params, sweep
-        self.plot.object = stability_figure(sweep, w1, params.omega)
-        self.summary.object = shaft_summary(params, balanced, w1)
         self.alert.visible = False
+        self.job.start(lambda _emit, _cancelled: self._compute(params))
         return True
+
+    def _compute(self, params: ShaftParams) -> tuple:
+        """Sweep, balanced state and figure of ``params`` (runs on a worker thread)."""
+        sweep = cached_sweep(params.replace(omega=self.base.omega))
+        balanced = cached_balanced(params)
+        w1 = float(natural_frequencies(params)[0])
+        return params, sweep, balanced, w1, stability_figure(sweep, w1, params.omega)
+
+    def _show(self, computed: tuple) -> None:
+        params, sweep, balanced, w1, figure = computed
+        self.params, self.sweep = params, sweep
+        self.plot.object = figure
+        self.summary.object = shaft_summary(params, balanced, w1)
+
+    def _invalid(self, exc: AutobalancerError) -> None:
+        self.alert.object = f"**Invalid input:** {exc}."
+        self.alert.visible = True
 
     def panel(self) -> pn.Column:
         return pn.Column(
@@ -351,6 +382,7 @@ class ShaftSection:
                     self.damping,
                     self.z1,
                     self.z2,
+                    self.job.progress,
                     self.download_parameters,
                     self.download_data,
                     width=320,

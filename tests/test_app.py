@@ -48,10 +48,12 @@ def dash() -> Dashboard:
     return Dashboard(grid=GRID)
 
 
-def release(widget, value) -> None:
-    """What the browser does when a slider is released or a typed value is entered."""
+def release(section, widget, value) -> None:
+    """What the browser does when a slider is released or a typed value is entered; then
+    wait until ``section`` has shown the result (its computation runs on a worker thread)."""
     with param.edit_constant(widget):
         widget.param.update(value=value, value_throttled=value)
+    section.job.wait()
 
 
 def image_of(overlay: hv.Overlay) -> hv.Image:
@@ -192,7 +194,7 @@ def test_dashboard_starts_from_the_preset(dash, params):
 def test_releasing_a_slider_changes_the_map(dash):
     before = image_of(dash.plot.object).dimension_values(2)
     summary = dash.summary.object
-    release(dash.omega, 400.0)
+    release(dash, dash.omega, 400.0)
     assert dash.params.omega == 400.0
     after = image_of(dash.plot.object).dimension_values(2)
     assert not np.array_equal(before, after, equal_nan=True)
@@ -200,7 +202,7 @@ def test_releasing_a_slider_changes_the_map(dash):
     assert dash.summary.object != summary
 
     fraction = dash.result.fraction_in_set
-    release(dash.mu, 0.0005)
+    release(dash, dash.mu, 0.0005)
     assert dash.params.mu == (0.0005, 0.0005)
     assert dash.result.fraction_in_set < fraction
 
@@ -213,7 +215,7 @@ def test_dragging_without_release_does_not_recompute(dash, params):
 
 def test_ball_damping_changes_the_viscous_equilibria(dash):
     assert sum(e.stable for e in dash.equilibria) == 2
-    release(dash.ball_damping, 0.0)
+    release(dash, dash.ball_damping, 0.0)
     assert dash.params.ball_damping == (0.0, 0.0)
     assert not any(e.stable for e in dash.equilibria)
     points = [el for el in dash.plot.object if isinstance(el, hv.Points)]
@@ -222,31 +224,32 @@ def test_ball_damping_changes_the_viscous_equilibria(dash):
 
 def test_invalid_value_shows_alert_and_a_valid_one_clears_it(dash, params):
     plot, result = dash.plot.object, dash.result
-    release(dash.omega, -5.0)
+    release(dash, dash.omega, -5.0)
     assert dash.alert.visible
     assert "omega" in dash.alert.object and "> 0" in dash.alert.object
     assert dash.plot.object is plot and dash.result is result  # last valid map kept
 
-    release(dash.omega, 300.0)
+    release(dash, dash.omega, 300.0)
     assert not dash.alert.visible
     assert dash.params.omega == 300.0 and dash.plot.object is not plot
 
 
 def test_empty_or_out_of_range_inputs_are_reported(dash):
-    release(dash.mu, None)  # an emptied input box
+    release(dash, dash.mu, None)  # an emptied input box
     assert dash.alert.visible and "mu" in dash.alert.object
-    release(dash.mu, 2.0)
+    release(dash, dash.mu, 2.0)
     assert dash.alert.visible and "<= 1" in dash.alert.object
     assert dash.update(omega=250.0, mu=0.002, ball_damping=-1.0) is False
     assert "ball_damping" in dash.alert.object
-    release(dash.mu, 0.002)
+    release(dash, dash.mu, 0.002)
     assert not dash.alert.visible
 
 
 def test_reset_restores_the_preset(dash, params):
-    release(dash.omega, 650.0)
-    release(dash.mu, -1.0)
+    release(dash, dash.omega, 650.0)
+    release(dash, dash.mu, -1.0)
     dash.reset_inputs()
+    dash.job.wait()
     assert dash.params == params and not dash.alert.visible
     assert dash.omega.value == params.omega
 
@@ -320,9 +323,74 @@ def test_shaft_section_updates_and_reports_bad_positions():
     first = section.plot.object
     assert "stable" in section.summary.object
     assert section.update(300.0, 0.0, 0.5, 1.5)  # no fluid drag: never stable
+    section.job.wait()
     assert section.plot.object is not first
     assert "unstable" in section.summary.object or "No balanced" in section.summary.object
     assert not section.update(300.0, 3.6, 0.5, 2.5)
     assert section.alert.visible and "must lie on the shaft" in section.alert.object
     assert section.update(300.0, 3.6, 0.7, 1.3)
+    section.job.wait()
     assert not section.alert.visible
+
+
+# -- background jobs -------------------------------------------------------------------------
+
+
+def test_a_new_start_supersedes_the_running_job_and_drops_its_results():
+    import threading
+
+    from autobalancer.app.background import Job
+
+    done, partial, errors = [], [], []
+    job = Job(done.append, errors.append, partial.append)
+    started, stopped = threading.Event(), threading.Event()
+
+    def slow(emit, cancelled):
+        started.set()
+        while not cancelled():
+            emit("old", 0.5)
+            time.sleep(0.005)
+        stopped.set()
+        return "old result"
+
+    first = job.start(slow)
+    assert started.wait(10) and job.running
+    job.start(lambda emit, cancelled: emit("new", 0.25) or "new result")
+    job.wait()
+    first.result(10)
+    assert stopped.is_set()  # the old work saw cancelled() and returned
+    assert done == ["new result"] and errors == []
+    assert partial[-1] == "new" and partial.count("new") == 1
+    assert not job.running and job.progress.value == -1
+
+
+def test_a_job_reports_progress_and_errors():
+    from autobalancer.app.background import Job
+    from autobalancer.errors import ParameterError
+
+    done, errors = [], []
+    job = Job(done.append, errors.append)
+    seen = []
+
+    def work(emit, cancelled):
+        emit(None, 0.4)
+        seen.append((job.running, job.progress.value))
+        raise ParameterError("bad value")
+
+    job.start(work)
+    job.wait()
+    assert seen == [(True, 40)]
+    assert done == [] and [str(e) for e in errors] == ["bad value"]
+    assert not job.running and not job.progress.visible
+
+
+def test_updates_run_off_the_calling_thread(dash):
+    import threading
+
+    caller = threading.get_ident()
+    threads = []
+    original = dash._compute
+    dash._compute = lambda p: threads.append(threading.get_ident()) or original(p)
+    release(dash, dash.omega, 420.0)
+    assert threads and threads[0] != caller
+    assert dash.params.omega == 420.0
