@@ -24,6 +24,7 @@ from __future__ import annotations
 import logging
 import os
 import threading
+import weakref
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
@@ -33,7 +34,7 @@ from panel.io.state import set_curdoc
 
 from autobalancer.errors import AutobalancerError
 
-__all__ = ["EXECUTOR", "Emit", "Job", "Work"]
+__all__ = ["EXECUTOR", "Emit", "Job", "Work", "cancel_all"]
 
 _log = logging.getLogger(__name__)
 
@@ -47,6 +48,17 @@ EXECUTOR = ThreadPoolExecutor(
 Emit = Callable[[Any, "float | None"], None]
 #: ``work(emit, cancelled) -> result``, run on a worker thread.
 Work = Callable[[Emit, Callable[[], bool]], Any]
+
+
+#: Every live job of the process, for :func:`cancel_all`.
+_JOBS: weakref.WeakSet[Job] = weakref.WeakSet()
+
+
+def cancel_all() -> None:
+    """Cancel every job's computation (the server calls this when it stops, so that the
+    process exits without waiting for the worker threads to finish their work)."""
+    for job in list(_JOBS):
+        job.cancel()
 
 
 class Job:
@@ -72,6 +84,7 @@ class Job:
         self._lock = threading.Lock()
         self._future: Future | None = None
         self._watched_doc = None
+        _JOBS.add(self)
 
     @property
     def running(self) -> bool:

@@ -13,8 +13,15 @@ an alert and keeps the last valid map.
 from __future__ import annotations
 
 import io
+import math
+import threading
+import time
+from collections import OrderedDict
 from functools import lru_cache
 
+import holoviews as hv
+import numpy as np
+import pandas as pd
 import panel as pn
 import param
 from panel.template.base import BaseTemplate
@@ -24,13 +31,35 @@ from autobalancer.friction.equilibrium_set import EquilibriumSetMap, equilibrium
 from autobalancer.friction.params import FrictionParams
 from autobalancer.friction.viscous import ViscousEquilibrium, viscous_equilibria
 from autobalancer.presets import load
-from autobalancer.shaft.equilibria import ShaftEquilibrium, balanced_equilibrium, stability_sweep
+from autobalancer.shaft.equilibria import (
+    ShaftEquilibrium,
+    balanced_equilibrium,
+    stability_map,
+    stability_sweep,
+)
 from autobalancer.shaft.frequencies import natural_frequencies
 from autobalancer.shaft.params import ShaftParams
 
 from .background import Job
-from .export import map_table, sweep_table, table_csv
-from .figures import UM_PER_M, equilibrium_set_figure, stability_figure
+from .export import (
+    RESPONSE_STATIONS,
+    Table,
+    concat_tables,
+    map_table,
+    response_blocks,
+    response_columns,
+    sweep_table,
+    table_csv,
+)
+from .figures import (
+    UM_PER_M,
+    ball_angle_figure,
+    equilibrium_set_figure,
+    shaft_whirl_figure,
+    stability_figure,
+    stability_map_figure,
+    target_function_mm2,
+)
 
 __all__ = [
     "DEFAULT_GRID",
@@ -41,8 +70,10 @@ __all__ = [
     "cached_balanced",
     "cached_equilibria",
     "cached_map",
+    "cached_stability_map",
     "cached_sweep",
     "create_app",
+    "response_summary",
     "summary_markdown",
 ]
 
@@ -247,6 +278,31 @@ class Dashboard:
         )
 
 
+SHAFT_MAP_HOW_TO_READ = """\
+**How to read the map.** The same largest real part of the eigenvalues, now over the \
+shaft speed ω and the fluid drag D on each ball: blue points are stable, red unstable, grey \
+where no balanced state exists (below the first critical speed). The star is the current \
+(ω, D). Paper 000 finds a stable band above the critical speeds that needs some drag but not \
+too much: with too little the balls overshoot and keep moving, with too much they lag behind \
+the shaft and cannot find the balancing position.
+"""
+
+RESPONSE_HOW_TO_READ = """\
+**How to read the time responses.** The shaft starts nearly straight (Table 2 of paper \
+000) and runs up at the constant speed ω from the first instant. Solid lines are the whirl \
+radii at the left support (rs1), at balancer 1 (rb1) and at the unbalance (rim1) with the \
+balls, dashed lines the same rotor without balls. The lower plot shows where the balls go, \
+measured from the unbalance. When the balanced state is stable the balls move to the side \
+opposite the unbalance and the solid lines shrink well below the dashed ones; the target \
+function rs1² + rb1² + rim1² at the end compares both runs in one number.
+"""
+
+RESPONSE_PROMPT = (
+    "Press **Run the time responses** to integrate the equations of motion from rest, with "
+    "and without balls; the curves grow while they are computed and follow every later "
+    "change of the inputs."
+)
+
 SHAFT_HOW_TO_READ = """\
 **How to read the diagram.** The curve is the largest real part of the eigenvalues of the \
 balanced state of the flexible shaft, linearised, against the drive speed: below the \
@@ -260,14 +316,34 @@ balancers towards the unbalance (at mid-span) to see the whirl shrink.
 #: Speeds of the shaft's stability diagram, rad/s.
 SHAFT_SPEEDS = (10.0, 330.0, 161)
 
+#: Simulated time of the time responses: default and largest value, s.
+DEFAULT_T_END = 2.0
+MAX_T_END = 20.0
+
+#: Wall-clock time between two updates of the streamed time responses, s.
+EMIT_INTERVAL = 0.25
+
+#: Rows the streamed time responses keep (t_end / h + 1 at MAX_T_END and h = 1 ms).
+BUFFER_ROWS = 20001
+
 
 @lru_cache(maxsize=32)
 def cached_sweep(params: ShaftParams) -> dict:
     """:func:`stability_sweep` over :data:`SHAFT_SPEEDS`, cached; the speed is irrelevant."""
     start, stop, count = SHAFT_SPEEDS
-    import numpy as np
-
     return stability_sweep(params, np.linspace(start, stop, count))
+
+
+#: Speeds and ball drags of the (ω, D) stability map: (start, stop, count), rad/s and N m s.
+SHAFT_MAP_SPEEDS = (20.0, 330.0, 40)
+SHAFT_MAP_DAMPINGS = (0.0, 10.0, 40)
+
+
+@lru_cache(maxsize=16)
+def cached_stability_map(params: ShaftParams) -> dict:
+    """:func:`stability_map` over :data:`SHAFT_MAP_SPEEDS` x :data:`SHAFT_MAP_DAMPINGS`,
+    cached; ω and D of ``params`` are irrelevant (pass the preset's to share the cache)."""
+    return stability_map(params, np.linspace(*SHAFT_MAP_SPEEDS), np.linspace(*SHAFT_MAP_DAMPINGS))
 
 
 @lru_cache(maxsize=64)
@@ -277,9 +353,27 @@ def cached_balanced(params: ShaftParams) -> ShaftEquilibrium | None:
 
 
 class ShaftSection:
-    """The flexible-shaft part of the page: stability diagram and the balanced state."""
+    """The flexible-shaft part of the page: stability diagram and map, the balanced state and
+    the time responses with and without balls.
 
-    def __init__(self, preset: str = "flexible-shaft") -> None:
+    Attributes
+    ----------
+    omega, damping, z1, z2 : pn.widgets.EditableFloatSlider
+        Inputs (ω rad/s, D N m s, balancer positions m); the results follow ``value_throttled``.
+    t_end : pn.widgets.FloatInput
+        Simulated time of the responses, s (0 < t_end <= :data:`MAX_T_END`).
+    run : pn.widgets.Button
+        Starts the time responses (:meth:`run_responses`); they are not computed for every
+        visitor of the page, only on request (or shown at once from the cache).
+    plot, map_plot : pn.pane.HoloViews
+        max Re λ against ω, and over (ω, D) with the current point starred.
+    whirl_plot, angle_plot : pn.pane.HoloViews
+        The time responses; they grow while :attr:`response_job` streams them.
+    job, response_job : Job
+        The stability computations and the time responses, each off the event loop.
+    """
+
+    def __init__(self, preset: str = "flexible-shaft", t_end: float = DEFAULT_T_END) -> None:
         base = load(preset).params
         if not isinstance(base, ShaftParams):
             raise ParameterError(
@@ -319,10 +413,20 @@ class ShaftSection:
             value=base.balancer_z[-1],
             sizing_mode="stretch_width",
         )
+        self.t_end = pn.widgets.FloatInput(
+            **_label(f"t_end, simulated time of the responses (s, at most {MAX_T_END:g})"),
+            value=_checked_t_end(t_end),
+            step=0.5,
+            sizing_mode="stretch_width",
+        )
         self.alert = pn.pane.Alert("", alert_type="danger", visible=False)
         self.plot = pn.pane.HoloViews(None, linked_axes=False)
+        self.map_plot = pn.pane.HoloViews(None, linked_axes=False)
         self.summary = pn.pane.Markdown("", sizing_mode="stretch_width")
         self.help = pn.pane.Markdown(SHAFT_HOW_TO_READ, sizing_mode="stretch_width")
+        self.map_help = pn.pane.Markdown(SHAFT_MAP_HOW_TO_READ, sizing_mode="stretch_width")
+        self.response_help = pn.pane.Markdown(RESPONSE_HOW_TO_READ, sizing_mode="stretch_width")
+        self.response_summary = pn.pane.Markdown("", sizing_mode="stretch_width")
         self.download_parameters = pn.widgets.FileDownload(
             callback=lambda: io.StringIO(self.params.to_toml("dashboard: flexible shaft")),
             filename="shaft-parameters.toml",
@@ -333,6 +437,31 @@ class ShaftSection:
             filename="shaft-stability.csv",
             label="Download diagram data (CSV)",
         )
+        self.response: Table = {}
+        self.buffer = hv.streams.Buffer(
+            pd.DataFrame({k: np.zeros(0) for k in response_columns(base)}),
+            length=BUFFER_ROWS,
+            index=False,
+        )
+        self._shown_t_end = self.t_end.value
+        self.whirl_plot = pn.pane.HoloViews(
+            hv.DynamicMap(
+                lambda data: _framewise(shaft_whirl_figure(data, self._shown_t_end)),
+                streams=[self.buffer],
+            ),
+            linked_axes=False,
+        )
+        self.angle_plot = pn.pane.HoloViews(
+            hv.DynamicMap(
+                lambda data: _framewise(ball_angle_figure(data, self._shown_t_end)),
+                streams=[self.buffer],
+            ),
+            linked_axes=False,
+        )
+        self.run = pn.widgets.Button(**_label("Run the time responses"))
+        self.run.on_click(lambda _event: self.run_responses())
+        self.responses_on = False  # after the first run, new inputs restart the responses
+        self.requested: ShaftParams = base  # the latest valid inputs
         pn.bind(
             self.update,
             omega=self.omega.param.value_throttled,
@@ -341,64 +470,209 @@ class ShaftSection:
             z2=self.z2.param.value_throttled,
             watch=True,
         )
+        self.t_end.param.watch(lambda _event: self._restart_responses(), "value")
         self.job = Job(self._show, self._invalid)
-        self._show(self._compute(base))  # the first page arrives complete
+        self.response_job = Job(self._response_done, self._invalid, self._response_partial)
+        self._show(self._compute(base))  # the first page arrives with the diagrams
+        cached = _cached_response(base, self.t_end.value)
+        if cached is None:
+            self.response_summary.object = RESPONSE_PROMPT
+        else:
+            self._response_done(cached)
 
     def update(self, omega: float, damping: float, z1: float, z2: float) -> bool:
-        """Check these inputs and recompute off the event loop; False (alert shown) if invalid."""
+        """Check these inputs, then recompute the diagrams (and, once run, the time responses)
+        off the event loop; False (and the alert shown) if an input is invalid."""
         try:
             params = self.base.replace(omega=omega, ball_damping=damping, balancer_z=(z1, z2))
         except AutobalancerError as exc:
             self._invalid(exc)
             return False
         self.alert.visible = False
+        self.requested = params
         self.job.start(lambda _emit, _cancelled: self._compute(params))
+        self._restart_responses()
+        return True
+
+    def run_responses(self) -> bool:
+        """Stream the time responses of the current inputs (the Run button); from now on a
+        change of the inputs restarts them. False (alert shown) if t_end is invalid."""
+        self.responses_on = True
+        return self._restart_responses()
+
+    def _restart_responses(self) -> bool:
+        if not self.responses_on:
+            return True
+        try:
+            t_end = _checked_t_end(self.t_end.value)
+        except AutobalancerError as exc:
+            self._invalid(exc)
+            return False
+        self.alert.visible = False
+        self._start_response(self.requested, t_end)
         return True
 
     def _compute(self, params: ShaftParams) -> tuple:
-        """Sweep, balanced state and figure of ``params`` (runs on a worker thread)."""
+        """Sweep, map, balanced state and figures of ``params`` (runs on a worker thread)."""
         sweep = cached_sweep(params.replace(omega=self.base.omega))
+        damping = float(params.ball_damping[0])
+        stability = cached_stability_map(
+            params.replace(omega=self.base.omega, ball_damping=self.base.ball_damping)
+        )
         balanced = cached_balanced(params)
         w1 = float(natural_frequencies(params)[0])
-        return params, sweep, balanced, w1, stability_figure(sweep, w1, params.omega)
+        figure = stability_figure(sweep, w1, params.omega)
+        map_figure = stability_map_figure(stability, params.omega, damping)
+        return params, sweep, balanced, w1, figure, map_figure
 
     def _show(self, computed: tuple) -> None:
-        params, sweep, balanced, w1, figure = computed
+        params, sweep, balanced, w1, figure, map_figure = computed
         self.params, self.sweep = params, sweep
         self.plot.object = figure
+        self.map_plot.object = map_figure
         self.summary.object = shaft_summary(params, balanced, w1)
 
     def _invalid(self, exc: AutobalancerError) -> None:
         self.alert.object = f"**Invalid input:** {exc}."
         self.alert.visible = True
 
+    # -- time responses ----------------------------------------------------------------------
+
+    def _start_response(self, params: ShaftParams, t_end: float) -> None:
+        """Clear the response plots and stream the responses of ``params`` up to ``t_end`` s."""
+        self.response = {}
+        self._shown_t_end = t_end
+        self.buffer.clear()
+        self.response_summary.object = f"Computing the time responses up to t = {t_end:g} s …"
+        self.response_job.start(lambda emit, cancelled: _responses(params, t_end, emit, cancelled))
+
+    def _response_partial(self, block: Table) -> None:
+        self.buffer.send(pd.DataFrame(block))
+
+    def _response_done(self, table: Table) -> None:
+        if len(self.buffer.data) != len(table["t"]):  # from the cache: nothing was streamed
+            self.buffer.clear()
+            self.buffer.send(pd.DataFrame(table))
+        self.response = table
+        self.response_summary.object = response_summary(table)
+
     def panel(self) -> pn.Column:
+        controls = pn.Column(
+            self.omega,
+            self.damping,
+            self.z1,
+            self.z2,
+            self.t_end,
+            self.run,
+            self.job.progress,
+            self.download_parameters,
+            self.download_data,
+            width=320,
+        )
         return pn.Column(
             pn.pane.Markdown("## Flexible shaft with two ball balancers (paper 000)"),
             self.alert,
             pn.Row(
-                pn.Column(
-                    self.omega,
-                    self.damping,
-                    self.z1,
-                    self.z2,
-                    self.job.progress,
-                    self.download_parameters,
-                    self.download_data,
-                    width=320,
-                ),
+                controls,
                 self.plot,
                 pn.Column(self.summary, self.help, sizing_mode="stretch_width", min_width=280),
+                sizing_mode="stretch_width",
+            ),
+            pn.Row(
+                self.map_plot,
+                pn.Column(self.map_help, sizing_mode="stretch_width", min_width=280),
+                sizing_mode="stretch_width",
+            ),
+            pn.pane.Markdown("### Time responses"),
+            self.response_job.progress,
+            pn.Row(
+                pn.Column(self.whirl_plot, self.angle_plot),
+                pn.Column(
+                    self.response_summary,
+                    self.response_help,
+                    sizing_mode="stretch_width",
+                    min_width=280,
+                ),
                 sizing_mode="stretch_width",
             ),
             sizing_mode="stretch_width",
         )
 
 
+def _framewise(figure: hv.Overlay) -> hv.Overlay:
+    """Axis ranges follow each update of a streamed figure (the curves grow into them)."""
+    return figure.map(lambda curve: curve.opts(framewise=True), hv.Curve)
+
+
+def _checked_t_end(t_end: float | None) -> float:
+    if t_end is None or not (math.isfinite(t_end) and 0 < t_end <= MAX_T_END):
+        raise ParameterError(f"t_end must be > 0 s and <= {MAX_T_END:g} s (got {t_end!r})")
+    return float(t_end)
+
+
+#: Finished time responses by (parameters, t_end); the oldest goes beyond 16.
+_RESPONSES: OrderedDict[tuple[ShaftParams, float], Table] = OrderedDict()
+_RESPONSES_LOCK = threading.Lock()
+
+
+def _cached_response(params: ShaftParams, t_end: float) -> Table | None:
+    """The finished time responses of ``params`` up to ``t_end`` s, if computed before."""
+    with _RESPONSES_LOCK:
+        if (params, t_end) in _RESPONSES:
+            _RESPONSES.move_to_end((params, t_end))
+            return _RESPONSES[params, t_end]
+    return None
+
+
+def _responses(params: ShaftParams, t_end: float, emit, cancelled) -> Table | None:
+    """The responses with and without balls (:func:`response_blocks`), emitted in blocks at
+    most every :data:`EMIT_INTERVAL` s, and cached once complete (None when cancelled)."""
+    cached = _cached_response(params, t_end)
+    if cached is not None:
+        return cached
+    blocks: list[Table] = []
+    pending: list[Table] = []
+    sent = time.monotonic()
+    for block in response_blocks(params, t_end, cancelled=cancelled):
+        blocks.append(block)
+        pending.append(block)
+        if time.monotonic() - sent >= EMIT_INTERVAL:
+            emit(concat_tables(pending), float(block["t"][-1]) / t_end)
+            pending, sent = [], time.monotonic()
+    if cancelled() or not blocks:
+        return None
+    if pending:
+        emit(concat_tables(pending), 1.0)
+    table = concat_tables(blocks)
+    with _RESPONSES_LOCK:
+        _RESPONSES[params, t_end] = table
+        while len(_RESPONSES) > 16:
+            _RESPONSES.popitem(last=False)
+    return table
+
+
+def response_summary(table: Table) -> str:
+    """The end of the time responses as a Markdown table (mm, mm², deg)."""
+    end = {k: float(np.asarray(v)[-1]) for k, v in table.items()}
+    rows = [("at t", f"{end['t']:.3g} s")]
+    for suffix, label in (("", "with balls"), ("_free", "without balls")):
+        radii = ", ".join(f"{end[k + suffix] * 1e3:.3g}" for k in RESPONSE_STATIONS)
+        rows.append((f"rs1, rb1, rim1 {label}", f"{radii} mm"))
+        rows.append((f"target function {label}", f"{target_function_mm2(table, suffix):.4g} mm²"))
+    angles = [k for k in table if k.startswith("phi")]
+    rows.append(
+        (
+            "ball angles φ",
+            ", ".join(f"{np.degrees(math.remainder(end[k], 2 * math.pi)):.0f}°" for k in angles),
+        )
+    )
+    return "\n".join(
+        ["| end of the run | value |", "|:--|--:|", *(f"| {n} | {v} |" for n, v in rows)]
+    )
+
+
 def shaft_summary(params: ShaftParams, balanced: ShaftEquilibrium | None, w1: float) -> str:
     """The balanced state at the current speed as a Markdown table (mm, deg, rad/s)."""
-    import numpy as np
-
     if balanced is None:
         return f"No balanced equilibrium at ω = {params.omega:.4g} rad/s (ω₁ = {w1:.4g} rad/s)."
     a = balanced.amplitudes

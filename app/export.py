@@ -19,7 +19,7 @@ import html
 import io
 import math
 import os
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -42,9 +42,12 @@ __all__ = [
     "FIGURES",
     "FORMATS",
     "FigureSpec",
+    "concat_tables",
     "export",
     "export_papers",
     "map_table",
+    "response_blocks",
+    "response_columns",
     "sweep_table",
     "table_csv",
     "write_table",
@@ -194,6 +197,81 @@ def _shaft_stability_map(
     return figure, table
 
 
+#: Stations whose whirl radii the time responses show (paper 000's target function).
+RESPONSE_STATIONS = ("rs1", "rb1", "rim1")
+
+
+def response_columns(params) -> list[str]:
+    """The columns of :func:`response_blocks` for these shaft parameters."""
+    per = params.balls_per_balancer
+    return [
+        "t",
+        *RESPONSE_STATIONS,
+        *(f"{k}_free" for k in RESPONSE_STATIONS),
+        *(f"phi{b + 1}{j + 1}" for b in range(params.balancers) for j in range(per)),
+    ]
+
+
+def response_blocks(
+    params, t_end: float, *, chunk: int = 100, cancelled: Callable[[], bool] | None = None
+) -> Iterator[Table]:
+    """The time response of the shaft with and without balls, side by side, in blocks of
+    rows as they are computed (both runs share the time grid).
+
+    Columns (:func:`response_columns`): ``t`` (s); ``rs1``, ``rb1``, ``rim1`` with balls
+    and ``rs1_free``, ``rb1_free``, ``rim1_free`` without (m); ``phi11``, ``phi12``, ... the
+    ball angles (balancer, ball) from the first unbalance (rad, continuous over time,
+    starting in (-π, π]). Stops early when ``cancelled()`` returns True.
+    """
+    from autobalancer.shaft.equilibria import ball_angle_rows, station_whirl
+    from autobalancer.shaft.model import ShaftModel
+    from autobalancer.shaft.response import stream_response
+
+    if not (math.isfinite(t_end) and t_end > 0):
+        raise ParameterError(f"t_end must be > 0 s (got {t_end!r})")
+    with_balls, free = ShaftModel(params, balls=True), ShaftModel(params, balls=False)
+    options = {"chunk": chunk, "cancelled": cancelled}
+    runs = zip(
+        stream_response(params, t_end, balls=True, **options),
+        stream_response(params, t_end, balls=False, **options),
+        strict=False,  # a cancelled pair may stop one block apart
+    )
+    per = params.balls_per_balancer
+    last = None  # the previous block's last angles, to continue them without jumps
+    for part, part_free in runs:
+        table: Table = {"t": part.t}
+        table.update(
+            {k: v for k, v in station_whirl(with_balls, part.x).items() if k in RESPONSE_STATIONS}
+        )
+        table.update(
+            {
+                f"{k}_free": v
+                for k, v in station_whirl(free, part_free.x).items()
+                if k in RESPONSE_STATIONS
+            }
+        )
+        phi = ball_angle_rows(with_balls, part.x).reshape(part.t.size, -1)
+        if last is not None:
+            phi = np.unwrap(np.vstack([last, phi]), axis=0)[1:]
+        else:
+            phi = np.unwrap(phi, axis=0)
+        last = phi[-1]
+        for j in range(phi.shape[1]):
+            table[f"phi{j // per + 1}{j % per + 1}"] = phi[:, j]
+        yield table
+
+
+def concat_tables(tables: Iterable[Table]) -> Table:
+    """Blocks of rows with the same columns, as one table."""
+    tables = list(tables)
+    return {key: np.concatenate([np.asarray(t[key]) for t in tables]) for key in tables[0]}
+
+
+def _shaft_response(params, t_end: float = 2.0) -> tuple[Any, Table]:
+    table = concat_tables(response_blocks(params, t_end, chunk=500))
+    return figures.shaft_response_figure(table, t_end), table
+
+
 def _resting_points(
     params, runs: int = 64, seed: int = 1, t_end: float = 6.0, grid: int = 256
 ) -> tuple[Any, Table]:
@@ -286,6 +364,15 @@ FIGURES: dict[str, FigureSpec] = {
             "unstable, grey: no balanced state. Star: the preset's point.",
             _shaft_stability_map,
             {"omega_range": (20.0, 330.0, 40), "damping_range": (0.0, 10.0, 40)},
+        ),
+        FigureSpec(
+            "shaft-response",
+            "flexible-shaft",
+            "Time response of the flexible shaft from the initial state of paper 000, Table 2: "
+            "whirl radii rs1, rb1, rim1 (mm) with balls (solid) and without (dashed), and the "
+            "ball angles φ (deg, from the unbalance) over time t (s).",
+            _shaft_response,
+            {"t_end": 2.0},
         ),
     )
 }

@@ -7,7 +7,8 @@ Every function here is pure: it takes results of :mod:`autobalancer.friction` or
 creates widgets or imports Panel, so the same functions serve the dashboard and headless
 exporters (``holoviews.save(figure, "map.html")``).
 
-Units on the figures: angles in degrees, whirl amplitudes in micrometres, speeds in rad/s,
+Units on the figures: angles in degrees, whirl amplitudes of the dry-friction balancer in
+micrometres and whirl radii of the flexible shaft in millimetres, speeds in rad/s, time in s,
 eigenvalues in 1/s, ball drag in N m s.
 """
 
@@ -30,6 +31,7 @@ __all__ = [
     "AMPLITUDE",
     "BETA1",
     "BETA2",
+    "ball_angle_figure",
     "equilibria_points",
     "equilibrium_set_figure",
     "equilibrium_set_layout",
@@ -37,8 +39,11 @@ __all__ = [
     "no_balancer_contour",
     "resting_points",
     "set_fraction_figure",
+    "shaft_response_figure",
+    "shaft_whirl_figure",
     "stability_figure",
     "stability_map_figure",
+    "target_function_mm2",
 ]
 
 #: Micrometres per metre.
@@ -415,3 +420,121 @@ def set_fraction_figure(
     if title is None:
         title = "Equilibrium set against " + ("drive speed Ω" if name == "omega" else "friction μ")
     return _overlay(curves, title, width, height, legend="top_left", mpl_legend="best")
+
+
+#: Millimetres per metre.
+MM_PER_M = 1e3
+
+TIME = hv.Dimension("t", label="t, time", unit="s")
+WHIRL = hv.Dimension("whirl", label="whirl radius", unit="mm")
+BALL_ANGLE = hv.Dimension("phi", label="φ, ball angle", unit="deg")
+
+#: Colour per station of the time responses (the without-balls run is dashed).
+STATION_COLORS = {"rs1": "#1f77b4", "rb1": "#2ca02c", "rim1": "#d62728"}
+
+
+def _wrapped(angle: float) -> float:
+    """An angle (rad) in [-π, π]."""
+    return math.remainder(float(angle), 2 * math.pi)
+
+
+def _response_columns(table: dict, prefix: str) -> list[str]:
+    return sorted(k for k in table if k.startswith(prefix) and k[len(prefix) :].isdigit())
+
+
+def target_function_mm2(table: dict, suffix: str = "") -> float:
+    """rs1² + rb1² + rim1² (mm²) at the last row of a time-response table (NaN if empty)."""
+    if len(table["t"]) == 0:
+        return math.nan
+    return sum(
+        (float(np.asarray(table[k + suffix])[-1]) * MM_PER_M) ** 2
+        for k in STATION_COLORS
+        if k + suffix in table
+    )
+
+
+def shaft_whirl_figure(
+    table: dict, t_end: float, *, width: int = 720, height: int = 380
+) -> hv.Overlay:
+    """Whirl radii rs1, rb1, rim1 (mm) against time (s), with balls (solid) and without
+    (dashed), from a table of :func:`autobalancer.app.export.response_blocks` (SI units).
+
+    The time axis spans [0, ``t_end``] s, so a response that is still being computed grows
+    into it; once the table reaches ``t_end`` the title gives the target function
+    rs1² + rb1² + rim1² at the end with and without balls.
+    """
+    t = np.asarray(table["t"], dtype=float)
+    curves = []
+    for suffix, dash, label in (("", "solid", "with balls"), ("_free", "dashed", "without balls")):
+        for station, color in STATION_COLORS.items():
+            values = np.asarray(table.get(station + suffix, np.zeros(t.size)), dtype=float)
+            curves.append(
+                hv.Curve((t, values * MM_PER_M), kdims=[TIME], vdims=[WHIRL])
+                .relabel(f"{station} {label}")
+                .opts(color=color, line_width=1.5, line_dash=dash, backend="bokeh")
+                .opts(color=color, linewidth=1.2, linestyle=dash, backend="matplotlib")
+            )
+    title = "Whirl radii over time"
+    if t.size and t[-1] >= t_end * (1 - 1e-9):
+        title += (
+            f": at t = {t[-1]:.3g} s, rs1² + rb1² + rim1² = "
+            f"{target_function_mm2(table):.4g} mm² with balls, "
+            f"{target_function_mm2(table, '_free'):.4g} mm² without"
+        )
+    return (
+        _overlay(curves, title, width, height, legend="right")
+        .opts(xlim=(0.0, t_end), backend="bokeh")
+        .opts(xlim=(0.0, t_end), backend="matplotlib")
+    )
+
+
+def ball_angle_figure(
+    table: dict, t_end: float, *, width: int = 720, height: int = 320
+) -> hv.Overlay:
+    """Ball angles φ (deg, from the first unbalance) against time (s), one curve per ball,
+    from a table of :func:`autobalancer.app.export.response_blocks`; time axis [0, ``t_end``]."""
+    t = np.asarray(table["t"], dtype=float)
+    names = _response_columns(table, "phi") or ["phi11"]
+    curves = [
+        hv.Curve(
+            (t, np.degrees(np.asarray(table.get(name, np.zeros(t.size)), dtype=float))),
+            kdims=[TIME],
+            vdims=[BALL_ANGLE],
+        )
+        .relabel(f"φ{name[3:]}")
+        .opts(line_width=1.5, backend="bokeh")
+        .opts(linewidth=1.2, backend="matplotlib")
+        for name in names
+    ]
+    title = "Ball angles over time (balancer, ball)"
+    if t.size and t[-1] >= t_end * (1 - 1e-9):
+        final = ", ".join(
+            f"φ{n[3:]} = {math.degrees(_wrapped(np.asarray(table[n])[-1])):.0f}°" for n in names
+        )
+        title += f": at the end {final}"
+    return (
+        _overlay(curves, title, width, height, legend="right")
+        .opts(xlim=(0.0, t_end), backend="bokeh")
+        .opts(xlim=(0.0, t_end), backend="matplotlib")
+    )
+
+
+def shaft_response_figure(table: dict, t_end: float, *, width: int = 720) -> hv.Layout:
+    """:func:`shaft_whirl_figure` above :func:`ball_angle_figure` (paper 000, Figs. 6-10)."""
+    return (
+        hv.Layout(
+            [
+                shaft_whirl_figure(table, t_end, width=width),
+                ball_angle_figure(table, t_end, width=width),
+            ]
+        )
+        .cols(1)
+        .opts(shared_axes=False, backend="bokeh")
+        .opts(
+            sublabel_format="",
+            shared_axes=False,
+            fig_inches=(width / 100, 2 * width / 100),
+            vspace=0.4,
+            backend="matplotlib",
+        )
+    )

@@ -232,6 +232,7 @@ def serve(
     import panel as pn
     from tornado.ioloop import PeriodicCallback
 
+    from .background import cancel_all
     from .dashboard import create_app
 
     _use_thread_pool(options.num_threads)
@@ -276,6 +277,7 @@ def serve(
             server.io_loop.start()
         finally:
             server.stop()
+            cancel_all()  # the worker threads stop at their next cancelled() check
     finally:
         if previous is not None:
             _on_sigterm(previous)

@@ -301,8 +301,12 @@ def test_server_serves_the_page(tmp_path: Path):
             doc = session.document
             assert doc.title == "autobalancer"
             titles = [m.title.text for m in doc.models if isinstance(m, figure)]
-            assert sorted(titles) == [
+            responses = [t for t in titles if t.startswith(("Whirl radii", "Ball angles"))]
+            assert len(responses) == 2  # being computed: the titles change when done
+            assert sorted(set(titles) - set(responses)) == [
                 "Equilibrium set at Ω = 216.4 rad/s, μ = 0.00275",
+                "Stability of the balanced state over speed ω and ball drag D "
+                "(star: ω = 300 rad/s, D = 3.6 N m s)",
                 "Stability of the balanced state: ω₁ = 52.55 rad/s (dotted), "
                 "ω = 300 rad/s (dashed)",
             ]
@@ -316,10 +320,20 @@ def test_server_serves_the_page(tmp_path: Path):
     assert "Traceback" not in log.read_text()
 
 
-def test_shaft_section_updates_and_reports_bad_positions():
+@pytest.fixture(scope="module")
+def shaft():
+    """A flexible-shaft section with short time responses (0.1 s), settled."""
     from autobalancer.app.dashboard import ShaftSection
 
-    section = ShaftSection()
+    section = ShaftSection(t_end=0.1)
+    assert section.response == {} and "Press **Run" in section.response_summary.object
+    assert section.run_responses()
+    section.response_job.wait()
+    return section
+
+
+def test_shaft_section_updates_and_reports_bad_positions(shaft):
+    section = shaft
     first = section.plot.object
     assert "stable" in section.summary.object
     assert section.update(300.0, 0.0, 0.5, 1.5)  # no fluid drag: never stable
@@ -331,6 +345,73 @@ def test_shaft_section_updates_and_reports_bad_positions():
     assert section.update(300.0, 3.6, 0.7, 1.3)
     section.job.wait()
     assert not section.alert.visible
+    section.response_job.wait()
+
+
+def test_shaft_map_marks_the_current_point(shaft):
+    release(shaft, shaft.damping, 5.0)
+    fig = render(shaft.map_plot.object)
+    assert "ω = 300 rad/s, D = 5 N m s" in fig.title.text
+    (star,) = [r for r in fig.renderers if isinstance(r.glyph, Scatter)]
+    assert list(star.data_source.data["omega"]) == [300.0]
+    assert list(star.data_source.data["ball_damping"]) == [5.0]
+    before = shaft.map_plot.object
+    release(shaft, shaft.damping, 3.6)
+    assert shaft.map_plot.object is not before
+    shaft.response_job.wait()
+
+
+def test_shaft_time_responses_stream_and_end_with_the_target_function(shaft):
+    table = shaft.response
+    assert len(table["t"]) == 101 and table["t"][-1] == pytest.approx(0.1)
+    assert len(shaft.buffer.data) == 101
+    assert "target function with balls" in shaft.response_summary.object
+    whirl = render(shaft.whirl_plot.object)
+    assert "mm² with balls" in whirl.title.text and "t = 0.1 s" in whirl.title.text
+    assert whirl.xaxis[0].axis_label == "t, time (s)"
+    assert whirl.yaxis[0].axis_label == "whirl radius (mm)"
+    lines = [r for r in whirl.renderers if len(r.data_source.data.get("t", [])) == 101]
+    assert len(lines) == 6  # rs1, rb1, rim1 with and without balls
+    angles = render(shaft.angle_plot.object)
+    assert angles.yaxis[0].axis_label == "φ, ball angle (deg)"
+
+    # A longer run streams: the buffer grows in blocks before the end arrives.
+    sizes = []
+    shaft.response_job.on_partial = lambda block: (
+        shaft._response_partial(block),
+        sizes.append(len(shaft.buffer.data)),
+    )
+    try:
+        shaft.t_end.value = 0.6
+        shaft.response_job.wait()
+    finally:
+        shaft.response_job.on_partial = shaft._response_partial
+    assert len(sizes) >= 2 and sizes == sorted(sizes) and sizes[-1] == 601
+    assert len(shaft.response["t"]) == 601
+    shaft.t_end.value = 0.1  # from the cache: shown at once
+    shaft.response_job.wait()
+    assert len(shaft.buffer.data) == 101
+
+
+def test_a_bad_simulated_time_shows_the_alert(shaft):
+    shaft.t_end.value = 50.0
+    assert shaft.alert.visible and "t_end" in shaft.alert.object and "<= 20" in shaft.alert.object
+    shaft.t_end.value = 0.1
+    assert not shaft.alert.visible
+    shaft.job.wait()
+    shaft.response_job.wait()
+
+
+def test_new_inputs_supersede_a_running_time_response(shaft):
+    shaft.t_end.value = 5.0  # would take seconds
+    first = shaft.response_job.generation
+    old = shaft.response_job._future
+    shaft.t_end.value = 0.1
+    shaft.response_job.wait()
+    old.result(timeout=5)  # the old run stopped at its next block
+    assert shaft.response_job.generation == first + 1
+    assert len(shaft.buffer.data) == 101 and shaft.response["t"][-1] == pytest.approx(0.1)
+    shaft.job.wait()
 
 
 # -- background jobs -------------------------------------------------------------------------

@@ -169,3 +169,63 @@ def test_downloads_give_the_parameters_and_the_map_data(server, browser, tmp_pat
     assert lines[0] == "beta1,beta2,in_set,amplitude" and len(lines) == 1 + 256 * 256
     assert errors == []
     page.close()
+
+
+WHIRL_ROWS = (
+    "() => Array.from(Bokeh.documents[0].all_models)"
+    ".filter(m => m.constructor.__name__ == 'ColumnDataSource' && m.columns().includes('whirl'))"
+    ".map(m => m.get_length())"
+)
+
+
+def _set_t_end(page, seconds: float) -> None:
+    field = page.get_by_label("t_end", exact=False)
+    field.fill(f"{seconds:g}")
+    field.press("Enter")
+
+
+def _run_responses(page) -> None:
+    page.get_by_text("Run the time responses").first.click()
+
+
+def test_a_time_response_appears_and_grows(server, browser):
+    page, errors = _open(browser, server)
+    _set_t_end(page, 1.3)  # a run no other test computes, so nothing comes from the cache
+    _run_responses(page)
+    sizes: list[int] = []
+    deadline = time.monotonic() + 90
+    while time.monotonic() < deadline:
+        rows = page.evaluate(WHIRL_ROWS)
+        assert len(rows) == 6  # rs1, rb1, rim1 with and without balls
+        if rows[0] and (not sizes or rows[0] != sizes[-1]):
+            sizes.append(rows[0])
+        if rows[0] == 1301:
+            break
+        time.sleep(0.1)
+    else:
+        pytest.fail(f"the response did not reach t_end = 1.3 s; rows seen: {sizes}")
+    assert len(sizes) >= 3 and sizes == sorted(sizes)  # it grew in steps
+    _wait_for_title(page, "Whirl radii over time: at t = 1.3 s")
+    page.wait_for_selector("text=target function with balls", timeout=30000)
+    assert errors == []
+    page.close()
+
+
+def test_a_long_run_in_one_session_does_not_block_another(server, browser):
+    busy, busy_errors = _open(browser, server)
+    _set_t_end(busy, 20)  # a minute of computation on a worker thread
+    _run_responses(busy)
+    page, errors = _open(browser, server)
+    try:
+        field = page.locator("input").first
+        start = time.monotonic()
+        field.fill("260")
+        field.press("Enter")
+        _wait_for_title(page, "Equilibrium set at Ω = 260 rad/s", timeout=20)
+        assert time.monotonic() - start < 20
+        assert busy.evaluate(WHIRL_ROWS)[0] < 20001  # the long run was still going
+    finally:
+        _set_t_end(busy, 0.2)  # supersedes the long run
+    assert errors == [] and busy_errors == []
+    page.close()
+    busy.close()

@@ -56,6 +56,12 @@ CASES = {
         "ball drag (N m s)",
         ("ball_damping", 0.0, 10.0),
     ),
+    "shaft-response": (
+        ["t_end=0.05"],
+        "t rs1 rb1 rim1 rs1_free rb1_free rim1_free phi11 phi12 phi21 phi22".split(),
+        "whirl radius (mm)",
+        ("t", 0.0, 0.05),
+    ),
 }
 
 
@@ -117,6 +123,24 @@ def test_export_png_svg_html_and_csv(name, tmp_path, capsys):
         column, low, high = span
         values = [float(r[header.index(column)]) for r in rows[1:]]
         assert min(values) == pytest.approx(low) and max(values) == pytest.approx(high)
+
+
+def test_shaft_response_export_shows_both_runs_and_the_target_function(tmp_path, capsys):
+    out = export_json(capsys, "shaft-response", "svg", tmp_path / "r.svg", ["t_end=0.05"])
+    assert "t = 0.05 s" in out["title"] and "mm² with balls" in out["title"]
+    text = " ".join(ET.parse(tmp_path / "r.svg").getroot().itertext())
+    for label in ("rs1 with balls", "rim1 without balls", "φ11", "φ22", "φ, ball angle (deg)"):
+        assert label in text
+    with open(tmp_path / "r.csv", newline="", encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 51  # t = 0, 1 ms, ..., 50 ms
+    start = rows[0]
+    assert float(start["rs1"]) == pytest.approx(1e-8) and float(start["rs1_free"]) == pytest.approx(
+        1e-8
+    )
+    assert float(start["phi12"]) == pytest.approx(3.141592654)
+    # The balls change the response: with and without differ once they have moved.
+    assert float(rows[-1]["rim1"]) != pytest.approx(float(rows[-1]["rim1_free"]), rel=1e-6)
 
 
 def test_preset_parameters_reach_the_figure(tmp_path, capsys):
