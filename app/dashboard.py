@@ -29,6 +29,8 @@ from panel.template.base import BaseTemplate
 from autobalancer.errors import AutobalancerError, ParameterError
 from autobalancer.friction.equilibrium_set import EquilibriumSetMap, equilibrium_set_map
 from autobalancer.friction.params import FrictionParams
+from autobalancer.friction.simulation import StickSlipResult
+from autobalancer.friction.startup import StartupComparison, compare_startup
 from autobalancer.friction.viscous import ViscousEquilibrium, viscous_equilibria
 from autobalancer.presets import load
 from autobalancer.shaft.equilibria import (
@@ -48,6 +50,8 @@ from .export import (
     map_table,
     response_blocks,
     response_columns,
+    stick_slip_run,
+    stick_slip_title,
     sweep_table,
     table_csv,
 )
@@ -58,6 +62,8 @@ from .figures import (
     shaft_whirl_figure,
     stability_figure,
     stability_map_figure,
+    startup_figure,
+    stick_slip_figure,
     target_function_mm2,
 )
 
@@ -71,9 +77,12 @@ __all__ = [
     "cached_equilibria",
     "cached_map",
     "cached_stability_map",
+    "cached_startup",
+    "cached_stick_slip",
     "cached_sweep",
     "create_app",
     "response_summary",
+    "startup_markdown",
     "summary_markdown",
 ]
 
@@ -135,6 +144,12 @@ class Dashboard:
         Visible only while the inputs are invalid.
     params, result, equilibria
         The last valid parameter set and its results.
+    seed, sim_t_end, simulate, sim_plot, sim_result
+        One stick-slip run at the current Ω, μ (button :attr:`simulate`, off the event loop).
+    runs, compare, startup_plot, startup_summary, startup
+        The start-up comparison of paper 001, Sec. 7 (button :attr:`compare`).
+    job, sim_job, startup_job : Job
+        The map, the stick-slip run and the start-up comparison, each on a worker thread.
     """
 
     def __init__(self, preset: str = DEFAULT_PRESET, grid: int = DEFAULT_GRID) -> None:
@@ -196,6 +211,37 @@ class Dashboard:
 
         self.job = Job(self._show, self._invalid)
 
+        self.seed = pn.widgets.IntInput(
+            **_label("initial state (seed of the random draw)"),
+            value=1,
+            sizing_mode="stretch_width",
+        )
+        self.sim_t_end = pn.widgets.FloatInput(
+            **_label(f"t_end, simulated time (s, at most {MAX_STICK_SLIP_T_END:g})"),
+            value=3.0,
+            step=0.5,
+            sizing_mode="stretch_width",
+        )
+        self.simulate = pn.widgets.Button(**_label("Simulate stick-slip"))
+        self.simulate.on_click(lambda _event: self.run_stick_slip())
+        self.sim_plot = pn.pane.HoloViews(None, linked_axes=False)
+        self.sim_help = pn.pane.Markdown(STICK_SLIP_HOW_TO_READ, sizing_mode="stretch_width")
+        self.sim_job = Job(self._show_stick_slip, self._invalid)
+        self.sim_result = None
+
+        self.runs = pn.widgets.IntInput(
+            **_label(f"runs per strategy (at most {MAX_STARTUP_RUNS})"),
+            value=8,
+            sizing_mode="stretch_width",
+        )
+        self.compare = pn.widgets.Button(**_label("Compare start-ups"))
+        self.compare.on_click(lambda _event: self.run_startup())
+        self.startup_plot = pn.pane.HoloViews(None, linked_axes=False)
+        self.startup_summary = pn.pane.Markdown("", sizing_mode="stretch_width")
+        self.startup_help = pn.pane.Markdown(STARTUP_HOW_TO_READ, sizing_mode="stretch_width")
+        self.startup_job = Job(self._show_startup, self._invalid)
+        self.startup = None
+
         pn.bind(
             self.update,
             omega=self.omega.param.value_throttled,
@@ -237,6 +283,51 @@ class Dashboard:
         self.alert.object = f"**Invalid input:** {exc}.{kept}"
         self.alert.visible = True
 
+    def run_stick_slip(self) -> bool:
+        """Simulate one stick-slip run at the current Ω, μ off the event loop (the button);
+        False (alert shown) if the seed or t_end is invalid."""
+        try:
+            seed = _checked_int(self.seed.value, "seed", 0, 2**32 - 1)
+            t_end = _checked_time(self.sim_t_end.value, "t_end", MAX_STICK_SLIP_T_END)
+        except AutobalancerError as exc:
+            self._invalid(exc)
+            return False
+        self.alert.visible = False
+        params = self.params
+        self.sim_job.start(lambda _emit, _cancelled: self._stick_slip(params, seed, t_end))
+        return True
+
+    def _stick_slip(self, params: FrictionParams, seed: int, t_end: float) -> tuple:
+        result = cached_stick_slip(params, seed, t_end)
+        title = stick_slip_title(params, seed, result)
+        return result, stick_slip_figure(
+            result.trajectory, result.amplitude_without_abb, title=title
+        )
+
+    def _show_stick_slip(self, computed: tuple) -> None:
+        self.sim_result, self.sim_plot.object = computed
+
+    def run_startup(self) -> bool:
+        """Compare the direct and the staged start-up at the current parameters (Ω is the
+        final speed) off the event loop (the button); False (alert shown) if runs is invalid."""
+        try:
+            runs = _checked_int(self.runs.value, "runs", 1, MAX_STARTUP_RUNS)
+        except AutobalancerError as exc:
+            self._invalid(exc)
+            return False
+        self.alert.visible = False
+        params = self.params
+        self.startup_summary.object = (
+            f"Simulating {2 * runs} start-ups (about {STARTUP_SECONDS_PER_RUN * runs:.0f} s) …"
+        )
+        self.startup_job.start(lambda _emit, _cancelled: cached_startup(params, runs))
+        return True
+
+    def _show_startup(self, comparison: StartupComparison) -> None:
+        self.startup = comparison
+        self.startup_plot.object = startup_figure(comparison)
+        self.startup_summary.object = startup_markdown(comparison)
+
     def reset_inputs(self) -> None:
         """Put every input back to the preset value (recomputes the map)."""
         _set_throttled(self.omega, self.base.omega)
@@ -259,13 +350,24 @@ class Dashboard:
             self.download_parameters,
             self.download_data,
         ]
+        side = {"sizing_mode": "stretch_width", "min_width": 280}
         main = [
             pn.Column(
                 self.alert,
+                pn.Row(self.plot, pn.Column(self.summary, self.help, **side)),
+                pn.pane.Markdown("### Stick-slip time response"),
+                self.sim_job.progress,
                 pn.Row(
-                    self.plot,
-                    pn.Column(self.summary, self.help, sizing_mode="stretch_width", min_width=280),
-                    sizing_mode="stretch_width",
+                    pn.Column(self.seed, self.sim_t_end, self.simulate, width=260),
+                    self.sim_plot,
+                    pn.Column(self.sim_help, **side),
+                ),
+                pn.pane.Markdown("### Start-up: direct or staged (paper 001, Sec. 7)"),
+                self.startup_job.progress,
+                pn.Row(
+                    pn.Column(self.runs, self.compare, width=260),
+                    self.startup_plot,
+                    pn.Column(self.startup_summary, self.startup_help, **side),
                 ),
                 sizing_mode="stretch_width",
             )
@@ -278,13 +380,92 @@ class Dashboard:
         )
 
 
+#: Largest simulated time of a stick-slip run, s, and most runs per start-up strategy.
+MAX_STICK_SLIP_T_END = 10.0
+MAX_STARTUP_RUNS = 32
+
+#: Rough wall-clock time of one run of both start-ups on one core, s (for the message).
+STARTUP_SECONDS_PER_RUN = 2.5
+
+STICK_SLIP_HOW_TO_READ = """\
+**How to read the run.** The table starts displaced and moving and the balls anywhere on \
+their race, rolling (paper 001, Sec. 5). While a ball slides, friction brakes it; once the \
+force that drives it along the race is smaller than μ times the normal force, it sticks and \
+stays there. So the balls stop wherever that first happens inside the equilibrium set, not \
+at the balancing position, and the whirl ends above the dashed line (no balancer) in some \
+runs. In our model some runs keep one ball rolling backwards near the table's natural \
+frequency and never come to rest (docs/friction-results.md).
+"""
+
+STARTUP_HOW_TO_READ = """\
+**Start-up strategies.** Paper 001 (Sec. 7) suggests running up only to just above \
+resonance, where the equilibrium set is small and lies around the balancing positions, \
+letting the balls settle there, and then ramping slowly to the operating speed Ω while \
+friction holds them. *Direct*: from rest to Ω in 1 s. *Staged*: to 1.1 ω_d in 1 s, 4 s \
+dwell, 5 s ramp to Ω. Both run 3 s more at Ω, from the same random ball positions. The \
+paper did not simulate this; in ours, at the paper's μ the slow balls are often captured \
+in a rolling mode during the dwell, and the staged start did not balance better \
+(docs/friction-results.md). Each run takes a few seconds to compute.
+"""
+
+
+@lru_cache(maxsize=16)
+def cached_stick_slip(params: FrictionParams, seed: int, t_end: float) -> StickSlipResult:
+    """:func:`stick_slip_run`, cached."""
+    return stick_slip_run(params, seed, t_end)
+
+
+@lru_cache(maxsize=8)
+def cached_startup(params: FrictionParams, runs: int) -> StartupComparison:
+    """:func:`compare_startup` with ``runs`` runs per strategy (seed 0), cached."""
+    return compare_startup(params, runs=runs)
+
+
+def _checked_int(value: int | None, name: str, low: int, high: int) -> int:
+    if value is None or not low <= value <= high:
+        raise ParameterError(f"{name} must be an integer from {low} to {high} (got {value!r})")
+    return int(value)
+
+
+def _checked_time(value: float | None, name: str, high: float) -> float:
+    if value is None or not (math.isfinite(value) and 0 < value <= high):
+        raise ParameterError(f"{name} must be > 0 s and <= {high:g} s (got {value!r})")
+    return float(value)
+
+
+def startup_markdown(comparison: StartupComparison) -> str:
+    """Settled fractions and resting whirl of both strategies as a Markdown table (µm)."""
+    summary = comparison.summary()
+
+    def um(value: float | None) -> str:
+        return "–" if value is None else f"{value * UM_PER_M:.3g} µm"
+
+    lines = [
+        "| strategy | settled | median whirl | settled and worse than without |",
+        "|:--|--:|--:|--:|",
+    ]
+    for name in ("direct", "staged"):
+        row = summary[name]
+        worse = row["fraction_settled_worse_than_without"]
+        lines.append(
+            f"| {name} | {100 * row['fraction_settled']:.0f} % | {um(row['median_amplitude'])} | "
+            + ("–" if worse is None else f"{100 * worse:.0f} %")
+            + " |"
+        )
+    lines.append(
+        f"\nWithout balancer: {um(summary['amplitude_without_abb'])} at Ω = "
+        f"{summary['omega_final']:.4g} rad/s; staged dwell at {summary['omega_settle']:.4g} rad/s."
+    )
+    return "\n".join(lines)
+
+
 SHAFT_MAP_HOW_TO_READ = """\
 **How to read the map.** The same largest real part of the eigenvalues, now over the \
 shaft speed ω and the fluid drag D on each ball: blue points are stable, red unstable, grey \
 where no balanced state exists (below the first critical speed). The star is the current \
-(ω, D). Paper 000 finds a stable band above the critical speeds that needs some drag but not \
-too much: with too little the balls overshoot and keep moving, with too much they lag behind \
-the shaft and cannot find the balancing position.
+(ω, D). Without drag (D = 0) the balls never settle in the balancing position (paper 000, \
+Fig. 5b); the stable region lies above the critical speeds and needs a drag above a \
+threshold that falls as the speed grows. Our model agrees (docs/shaft-model.md).
 """
 
 RESPONSE_HOW_TO_READ = """\
@@ -605,9 +786,7 @@ def _framewise(figure: hv.Overlay) -> hv.Overlay:
 
 
 def _checked_t_end(t_end: float | None) -> float:
-    if t_end is None or not (math.isfinite(t_end) and 0 < t_end <= MAX_T_END):
-        raise ParameterError(f"t_end must be > 0 s and <= {MAX_T_END:g} s (got {t_end!r})")
-    return float(t_end)
+    return _checked_time(t_end, "t_end", MAX_T_END)
 
 
 #: Finished time responses by (parameters, t_end); the oldest goes beyond 16.

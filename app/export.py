@@ -48,8 +48,12 @@ __all__ = [
     "map_table",
     "response_blocks",
     "response_columns",
+    "startup_table",
+    "stick_slip_run",
+    "stick_slip_title",
     "sweep_table",
     "table_csv",
+    "trajectory_table",
     "write_table",
 ]
 
@@ -311,6 +315,83 @@ def _resting_points(
     return figure, table
 
 
+def stick_slip_run(params, seed: int = 1, t_end: float = 3.0):
+    """One stick-slip run from the random initial state ``seed`` of paper 001, Sec. 5 (a
+    :class:`~autobalancer.friction.simulation.StickSlipResult` with its trajectory), until
+    the balls rest or ``t_end`` s."""
+    from autobalancer.friction.simulation import random_initial_conditions, simulate
+
+    if not (math.isfinite(t_end) and t_end > 0):
+        raise ParameterError(f"t_end must be > 0 s (got {t_end!r})")
+    q0, v0 = random_initial_conditions(params, 1, seed)
+    return simulate(params, q0, v0, t_end=t_end, record=0, record_every=10)
+
+
+def stick_slip_title(params, seed: int, result) -> str:
+    """Ω, μ, the seed and whether (and when) the balls came to rest."""
+    end = (
+        f"balls at rest from t = {result.settle_time[0]:.3g} s"
+        if result.settled[0]
+        else f"still slipping at t = {result.t_end:g} s"
+    )
+    return (
+        f"Stick-slip run {seed} at Ω = {params.omega:.4g} rad/s, "
+        f"μ = {figures.format_mu(params.mu)}: {end}"
+    )
+
+
+def trajectory_table(trajectory) -> Table:
+    """t (s), x, y (m), ball angles beta1.. (rad, continuous), stick1.. (0/1), omega (rad/s)."""
+    table: Table = {"t": trajectory.t, "x": trajectory.q[:, 0], "y": trajectory.q[:, 1]}
+    balls = trajectory.q.shape[1] - 2
+    table.update({f"beta{i + 1}": trajectory.q[:, 2 + i] for i in range(balls)})
+    table.update({f"stick{i + 1}": trajectory.stick[:, i].astype(int) for i in range(balls)})
+    table["omega"] = trajectory.omega
+    return table
+
+
+def _stick_slip(params, seed: int = 1, t_end: float = 3.0) -> tuple[Any, Table]:
+    result = stick_slip_run(params, seed, t_end)
+    title = stick_slip_title(params, seed, result)
+    figure = figures.stick_slip_figure(result.trajectory, result.amplitude_without_abb, title=title)
+    return figure, trajectory_table(result.trajectory)
+
+
+def startup_table(comparison) -> Table:
+    """strategy, run, final ball angles (rad), amplitude (m), settled (0/1) of every run."""
+    rows = [
+        (name, k + 1, *result.beta[k], result.amplitude[k], int(result.settled[k]))
+        for name, result in (("direct", comparison.direct), ("staged", comparison.staged))
+        for k in range(result.settled.size)
+    ]
+    balls = comparison.direct.beta.shape[1]
+    names = ["strategy", "run", *(f"beta{i + 1}" for i in range(balls)), "amplitude", "settled"]
+    return {name: [row[j] for row in rows] for j, name in enumerate(names)}
+
+
+def _startup(
+    params,
+    runs: int = 8,
+    seed: int = 0,
+    spin_up: float = 1.0,
+    dwell: float = 4.0,
+    final_ramp: float = 5.0,
+    settle_after: float = 3.0,
+) -> tuple[Any, Table]:
+    from autobalancer.friction.startup import compare_startup
+
+    comparison = compare_startup(
+        params,
+        runs=runs,
+        seed=seed,
+        spin_up=spin_up,
+        dwell=dwell,
+        final_ramp=final_ramp,
+        settle_after=settle_after,
+    )
+    return figures.startup_figure(comparison), startup_table(comparison)
+
+
 FIGURES: dict[str, FigureSpec] = {
     spec.name: spec
     for spec in (
@@ -346,6 +427,29 @@ FIGURES: dict[str, FigureSpec] = {
             "Sec. 5) on the equilibrium set.",
             _resting_points,
             {"runs": 64, "seed": 1, "t_end": 6.0, "grid": 256},
+        ),
+        FigureSpec(
+            "stick-slip",
+            "friction",
+            "One stick-slip run (paper 001, Sec. 5) from a random initial state: whirl "
+            "amplitude (µm; dashed: without balancer) and ball angles (deg) over time (s).",
+            _stick_slip,
+            {"seed": 1, "t_end": 3.0},
+        ),
+        FigureSpec(
+            "startup",
+            "friction",
+            "Start-up strategies of paper 001, Sec. 7: drive speed of the direct and the "
+            "staged run-up (rad/s over s) and the resting whirl (µm) of every run.",
+            _startup,
+            {
+                "runs": 8,
+                "seed": 0,
+                "spin_up": 1.0,
+                "dwell": 4.0,
+                "final_ramp": 5.0,
+                "settle_after": 3.0,
+            },
         ),
         FigureSpec(
             "shaft-stability",

@@ -25,6 +25,8 @@ from holoviews.operation import contours
 from numpy.typing import NDArray
 
 from autobalancer.friction.equilibrium_set import EquilibriumSetMap
+from autobalancer.friction.simulation import Trajectory
+from autobalancer.friction.startup import StartupComparison
 from autobalancer.friction.viscous import ViscousEquilibrium
 
 __all__ = [
@@ -43,6 +45,8 @@ __all__ = [
     "shaft_whirl_figure",
     "stability_figure",
     "stability_map_figure",
+    "startup_figure",
+    "stick_slip_figure",
     "target_function_mm2",
 ]
 
@@ -53,6 +57,7 @@ BETA1 = hv.Dimension("beta1", label="β₁, ball 1 from the unbalance", unit="de
 BETA2 = hv.Dimension("beta2", label="β₂, ball 2 from the unbalance", unit="deg", range=(0, 360))
 AMPLITUDE = hv.Dimension("amplitude", label="whirl amplitude a", unit="µm")
 KIND = hv.Dimension("kind", label="equilibrium")
+BETA = hv.Dimension("beta", label="β, ball angle from the unbalance", unit="deg")
 OMEGA = hv.Dimension("omega", label="ω, drive speed", unit="rad/s")
 MAX_RE = hv.Dimension("max_real_eigenvalue", label="max Re λ", unit="1/s")
 BALL_DAMPING = hv.Dimension("ball_damping", label="D, ball drag", unit="N m s")
@@ -521,19 +526,126 @@ def ball_angle_figure(
 
 def shaft_response_figure(table: dict, t_end: float, *, width: int = 720) -> hv.Layout:
     """:func:`shaft_whirl_figure` above :func:`ball_angle_figure` (paper 000, Figs. 6-10)."""
-    return (
-        hv.Layout(
-            [
-                shaft_whirl_figure(table, t_end, width=width),
-                ball_angle_figure(table, t_end, width=width),
-            ]
+    panels = [
+        shaft_whirl_figure(table, t_end, width=width),
+        ball_angle_figure(table, t_end, width=width),
+    ]
+    return _column(panels, width, 2 * width)
+
+
+def stick_slip_figure(
+    trajectory: Trajectory,
+    amplitude_without_abb: float,
+    *,
+    title: str = "",
+    width: int = 720,
+    height: int = 300,
+) -> hv.Layout:
+    """One stick-slip run of the dry-friction balancer over time (paper 001, Sec. 5).
+
+    Above: the whirl amplitude |ρ| (µm) with the amplitude without balancer dashed; below:
+    the ball angles β (deg in [0, 360), as dots, so a rolling ball draws a saw-tooth instead
+    of a jump line). ``trajectory`` is
+    :attr:`autobalancer.friction.simulation.StickSlipResult.trajectory`; ``title`` is put
+    before the panels' own titles.
+    """
+    t = np.asarray(trajectory.t, dtype=float)
+    level = amplitude_without_abb * UM_PER_M
+    amplitude = (
+        hv.Curve((t, trajectory.amplitude * UM_PER_M), kdims=[TIME], vdims=[AMPLITUDE])
+        .relabel("with balancer")
+        .opts(color="#1f77b4", line_width=1.5, tools=["hover"], backend="bokeh")
+        .opts(color="#1f77b4", linewidth=1.2, backend="matplotlib")
+    )
+    without = (
+        hv.HLine(level)
+        .opts(color="black", line_dash="dashed", line_width=1.5, backend="bokeh")
+        .opts(color="black", linestyle="dashed", linewidth=1.0, backend="matplotlib")
+    )
+    top = _overlay([amplitude, without], title or "Stick-slip run", width, height, legend=None)
+    beta = np.degrees(np.mod(np.asarray(trajectory.q, dtype=float)[:, 2:], 2 * np.pi))
+    colors = ("#d62728", "#2ca02c")
+    balls = [
+        hv.Scatter((t, beta[:, i]), kdims=[TIME], vdims=[BETA])
+        .relabel(f"β{i + 1}")
+        .opts(color=colors[i % 2], size=2, backend="bokeh")
+        .opts(color=colors[i % 2], s=2, backend="matplotlib")
+        for i in range(beta.shape[1])
+    ]
+    bottom_title = f"Ball angles (dashed above: whirl without balancer, {level:.3g} µm)"
+    bottom = _overlay(balls, bottom_title, width, height, legend="right").opts(
+        ylim=(0, 360), yticks=list(range(0, 361, 90)), backend="bokeh"
+    )
+    bottom = bottom.opts(ylim=(0, 360), yticks=list(range(0, 361, 90)), backend="matplotlib")
+    return _column([top, bottom], width, 2 * height)
+
+
+def startup_figure(comparison: StartupComparison, *, width: int = 720, height: int = 300):
+    """The start-up strategies of paper 001, Sec. 7: the drive speed Ω(t) of the direct and
+    the staged run-up (above) and where every run came to rest, as its whirl amplitude (µm,
+    settled runs only) against the run number, with the amplitude without balancer dashed
+    (below). ``comparison`` is the result of
+    :func:`autobalancer.friction.startup.compare_startup`."""
+    styles = {"direct": ("#1f77b4", "circle", "o"), "staged": ("#ff7f0e", "triangle", "^")}
+    profiles = []
+    for name, profile, result in (
+        ("direct", comparison.direct_profile, comparison.direct),
+        ("staged", comparison.staged_profile, comparison.staged),
+    ):
+        color = styles[name][0]
+        times = [*profile.times, result.t_end]
+        speeds = [*profile.speeds, profile.speeds[-1]]
+        profiles.append(
+            hv.Curve((times, speeds), kdims=[TIME], vdims=[SWEEP_DIMS["omega"]])
+            .relabel(name)
+            .opts(color=color, line_width=2, backend="bokeh")
+            .opts(color=color, linewidth=1.8, backend="matplotlib")
         )
+    top = _overlay(profiles, "Drive speed of the two start-ups", width, height, legend="right")
+    run = hv.Dimension("run", label="run")
+    level = comparison.direct.amplitude_without_abb * UM_PER_M
+    marks: list[hv.Element] = []
+    counts = []
+    for name, result in (("direct", comparison.direct), ("staged", comparison.staged)):
+        color, marker, mpl_marker = styles[name]
+        index = np.flatnonzero(result.settled)
+        counts.append(f"{name} {index.size}/{result.settled.size}")
+        marks.append(
+            hv.Scatter(
+                (index + 1, result.amplitude[index] * UM_PER_M), kdims=[run], vdims=[AMPLITUDE]
+            )
+            .relabel(name)
+            .opts(color=color, marker=marker, size=9, tools=["hover"], backend="bokeh")
+            .opts(color=color, marker=mpl_marker, s=40, backend="matplotlib")
+        )
+    marks.append(
+        hv.HLine(level)
+        .opts(color="black", line_dash="dashed", line_width=1.5, backend="bokeh")
+        .opts(color="black", linestyle="dashed", linewidth=1.0, backend="matplotlib")
+    )
+    bottom = _overlay(
+        marks,
+        f"Resting whirl per run (settled: {', '.join(counts)}; dashed: without balancer)",
+        width,
+        height,
+        legend="right",
+    )
+    runs = comparison.direct.settled.size
+    axes = {"xlim": (0.5, runs + 0.5), "xlabel": "run", "ylabel": AMPLITUDE.pprint_label}
+    bottom = bottom.opts(**axes, backend="bokeh").opts(**axes, backend="matplotlib")
+    return _column([top, bottom], width, 2 * height)
+
+
+def _column(panels: Sequence[hv.Overlay], width: int, height: int) -> hv.Layout:
+    """Panels one above the other, ``width`` x ``height`` pixels in all for matplotlib."""
+    return (
+        hv.Layout(list(panels))
         .cols(1)
         .opts(shared_axes=False, backend="bokeh")
         .opts(
             sublabel_format="",
             shared_axes=False,
-            fig_inches=(width / 100, 2 * width / 100),
+            fig_inches=(width / 100, height / 100),
             vspace=0.4,
             backend="matplotlib",
         )

@@ -320,6 +320,49 @@ def test_server_serves_the_page(tmp_path: Path):
     assert "Traceback" not in log.read_text()
 
 
+def test_stick_slip_run_off_the_event_loop(dash):
+    dash.sim_t_end.value = 0.3
+    dash.seed.value = 4
+    assert dash.run_stick_slip()
+    dash.sim_job.wait()
+    layout = dash.sim_plot.object
+    assert isinstance(layout, hv.Layout)
+    top, bottom = (hv.render(p, backend="bokeh") for p in layout)
+    assert top.title.text.startswith("Stick-slip run 4 at Ω = 216.4 rad/s, μ = 0.00275")
+    assert "still slipping at t = 0.3 s" in top.title.text or "at rest" in top.title.text
+    assert bottom.yaxis[0].axis_label == "β, ball angle from the unbalance (deg)"
+    assert dash.sim_result.trajectory.t[-1] <= 0.3 + 1e-12
+
+    dash.sim_t_end.value = 50.0
+    assert not dash.run_stick_slip()
+    assert dash.alert.visible and "t_end" in dash.alert.object and "<= 10" in dash.alert.object
+    dash.seed.value = None  # an emptied box
+    dash.sim_t_end.value = 0.3
+    assert not dash.run_stick_slip() and "seed" in dash.alert.object
+
+
+def test_startup_comparison_shows_both_strategies(dash, monkeypatch):
+    from autobalancer.app import dashboard
+    from autobalancer.friction.startup import compare_startup
+
+    def short(params, runs):  # the dashboard's wiring, with seconds instead of minutes
+        return compare_startup(
+            params, runs=runs, spin_up=0.2, dwell=0.1, final_ramp=0.1, settle_after=0.1
+        )
+
+    monkeypatch.setattr(dashboard, "cached_startup", short)
+    dash.runs.value = 2
+    assert dash.run_startup()
+    assert dash.startup_job.running and "Simulating 4 start-ups" in dash.startup_summary.object
+    dash.startup_job.wait()
+    assert "| direct |" in dash.startup_summary.object
+    assert "| staged |" in dash.startup_summary.object
+    top = hv.render(dash.startup_plot.object.values()[0], backend="bokeh")
+    assert top.title.text == "Drive speed of the two start-ups"
+    dash.runs.value = 0
+    assert not dash.run_startup() and "runs must be an integer from 1 to 32" in dash.alert.object
+
+
 @pytest.fixture(scope="module")
 def shaft():
     """A flexible-shaft section with short time responses (0.1 s), settled."""

@@ -179,7 +179,7 @@ WHIRL_ROWS = (
 
 
 def _set_t_end(page, seconds: float) -> None:
-    field = page.get_by_label("t_end", exact=False)
+    field = page.get_by_label("t_end, simulated time of the responses", exact=False)
     field.fill(f"{seconds:g}")
     field.press("Enter")
 
@@ -229,3 +229,11 @@ def test_a_long_run_in_one_session_does_not_block_another(server, browser):
     assert errors == [] and busy_errors == []
     page.close()
     busy.close()
+
+
+def test_a_stick_slip_run_appears(server, browser):
+    page, errors = _open(browser, server)
+    page.get_by_text("Simulate stick-slip").first.click()
+    _wait_for_title(page, "Stick-slip run 1 at Ω = 216.4 rad/s", timeout=60)
+    assert errors == []
+    page.close()

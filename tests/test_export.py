@@ -44,6 +44,18 @@ CASES = {
         "ball 2 from the unbalance (deg)",
         None,
     ),
+    "stick-slip": (
+        ["seed=2", "t_end=0.2"],
+        ["t", "x", "y", "beta1", "beta2", "stick1", "stick2", "omega"],
+        "β, ball angle from the unbalance (deg)",
+        ("t", 0.0, 0.2),
+    ),
+    "startup": (
+        ["runs=2", "spin_up=0.2", "dwell=0.1", "final_ramp=0.1", "settle_after=0.1"],
+        ["strategy", "run", "beta1", "beta2", "amplitude", "settled"],
+        "drive speed (rad/s)",
+        ("run", 1.0, 2.0),
+    ),
     "shaft-stability": (
         ["omega_range=20:300:8"],
         ["omega", "max_real_eigenvalue", "stable"],
