@@ -23,7 +23,6 @@ import holoviews as hv
 import numpy as np
 import pandas as pd
 import panel as pn
-import param
 from panel.template.base import BaseTemplate
 
 from autobalancer.errors import AutobalancerError, ParameterError
@@ -66,6 +65,7 @@ from .figures import (
     stick_slip_figure,
     target_function_mm2,
 )
+from .widgets import ParameterPanel, label, preset_names, set_throttled
 
 __all__ = [
     "DEFAULT_GRID",
@@ -117,17 +117,6 @@ def cached_equilibria(params: FrictionParams) -> tuple[ViscousEquilibrium, ...]:
     return tuple(viscous_equilibria(params))
 
 
-def _label(text: str) -> dict[str, str]:
-    """Widget caption keyword: ``label`` (Panel >= 1.9 deprecates ``name``), else ``name``."""
-    return {"label": text} if "label" in pn.widgets.FloatSlider.param else {"name": text}
-
-
-def _set_throttled(widget: pn.widgets.Widget, value: float) -> None:
-    """Set ``value`` and ``value_throttled`` together, as a released slider does."""
-    with param.edit_constant(widget):
-        widget.param.update(value=value, value_throttled=value)
-
-
 class Dashboard:
     """Widgets, map and results of one session, wired together.
 
@@ -157,13 +146,23 @@ class Dashboard:
         if not isinstance(base, FrictionParams) or base.balls != 2:
             raise ParameterError(f"the dashboard needs a two-ball friction preset (got '{preset}')")
         self.base: FrictionParams = base
+        self.preset = pn.widgets.Select(
+            **label("preset"),
+            options=preset_names("friction", lambda p: p.balls == 2),
+            value=preset,
+            sizing_mode="stretch_width",
+        )
+        self.preset.param.watch(lambda event: self.load_preset(event.new), "value")
+        self.parameters = ParameterPanel(
+            base, exclude={"omega", "mu", "ball_damping"}, fixed={"balls"}, on_change=self.refresh
+        )
         self.grid = grid
         self.params: FrictionParams = base
         self.result: EquilibriumSetMap | None = None
         self.equilibria: tuple[ViscousEquilibrium, ...] = ()
 
         self.omega = pn.widgets.EditableFloatSlider(
-            **_label("Ω, drive speed (rad/s)"),
+            **label("Ω, drive speed (rad/s)"),
             start=min(100.0, base.omega),
             end=max(800.0, base.omega),
             step=0.1,
@@ -172,7 +171,7 @@ class Dashboard:
             sizing_mode="stretch_width",
         )
         self.mu = pn.widgets.EditableFloatSlider(
-            **_label("μ, Coulomb coefficient (both balls)"),
+            **label("μ, Coulomb coefficient (both balls)"),
             start=0.0,
             end=max(0.01, base.mu[0]),
             step=1e-5,
@@ -181,7 +180,7 @@ class Dashboard:
             sizing_mode="stretch_width",
         )
         self.ball_damping = pn.widgets.EditableFloatSlider(
-            **_label("c, ball damping of the viscous variant (N m s)"),
+            **label("c, ball damping of the viscous variant (N m s)"),
             start=0.0,
             end=max(1e-4, base.ball_damping[0]),
             step=1e-7,
@@ -189,7 +188,7 @@ class Dashboard:
             format="0.0000000",
             sizing_mode="stretch_width",
         )
-        self.reset = pn.widgets.Button(**_label("Reset to preset"))
+        self.reset = pn.widgets.Button(**label("Reset to preset"))
         self.reset.on_click(lambda _event: self.reset_inputs())
         self.download_parameters = pn.widgets.FileDownload(
             callback=lambda: io.StringIO(self.params.to_toml("dashboard: dry-friction balancer")),
@@ -212,17 +211,17 @@ class Dashboard:
         self.job = Job(self._show, self._invalid)
 
         self.seed = pn.widgets.IntInput(
-            **_label("initial state (seed of the random draw)"),
+            **label("initial state (seed of the random draw)"),
             value=1,
             sizing_mode="stretch_width",
         )
         self.sim_t_end = pn.widgets.FloatInput(
-            **_label(f"t_end, simulated time (s, at most {MAX_STICK_SLIP_T_END:g})"),
+            **label(f"t_end, simulated time (s, at most {MAX_STICK_SLIP_T_END:g})"),
             value=3.0,
             step=0.5,
             sizing_mode="stretch_width",
         )
-        self.simulate = pn.widgets.Button(**_label("Simulate stick-slip"))
+        self.simulate = pn.widgets.Button(**label("Simulate stick-slip"))
         self.simulate.on_click(lambda _event: self.run_stick_slip())
         self.sim_plot = pn.pane.HoloViews(None, linked_axes=False)
         self.sim_help = pn.pane.Markdown(STICK_SLIP_HOW_TO_READ, sizing_mode="stretch_width")
@@ -230,11 +229,11 @@ class Dashboard:
         self.sim_result = None
 
         self.runs = pn.widgets.IntInput(
-            **_label(f"runs per strategy (at most {MAX_STARTUP_RUNS})"),
+            **label(f"runs per strategy (at most {MAX_STARTUP_RUNS})"),
             value=8,
             sizing_mode="stretch_width",
         )
-        self.compare = pn.widgets.Button(**_label("Compare start-ups"))
+        self.compare = pn.widgets.Button(**label("Compare start-ups"))
         self.compare.on_click(lambda _event: self.run_startup())
         self.startup_plot = pn.pane.HoloViews(None, linked_axes=False)
         self.startup_summary = pn.pane.Markdown("", sizing_mode="stretch_width")
@@ -258,13 +257,33 @@ class Dashboard:
         otherwise the map follows when :attr:`job` delivers.
         """
         try:
-            params = self.base.replace(omega=omega, mu=mu, ball_damping=ball_damping)
+            base = self.parameters.apply(self.base)
+            params = base.replace(omega=omega, mu=mu, ball_damping=ball_damping)
         except AutobalancerError as exc:
             self._invalid(exc)
             return False
         self.alert.visible = False
         self.job.start(lambda _emit, _cancelled: self._compute(params))
         return True
+
+    def refresh(self) -> bool:
+        """:meth:`update` with the sliders' current values (after a parameter was typed)."""
+        return self.update(self.omega.value, self.mu.value, self.ball_damping.value)
+
+    def load_preset(self, name: str) -> None:
+        """Start from preset ``name``: its values in every input (recomputes the page)."""
+        try:
+            base = load(name).params
+            if not isinstance(base, FrictionParams) or base.balls != 2:
+                raise ParameterError(f"preset '{name}' is not a two-ball friction preset")
+        except AutobalancerError as exc:
+            self._invalid(exc)
+            return
+        self.base = base
+        self.omega.end = max(self.omega.end, base.omega)
+        self.mu.end = max(self.mu.end, base.mu[0])
+        self.ball_damping.end = max(self.ball_damping.end, base.ball_damping[0])
+        self.reset_inputs()
 
     def _compute(self, params: FrictionParams) -> tuple:
         """Map, viscous equilibria and figure of ``params`` (runs on a worker thread)."""
@@ -330,9 +349,11 @@ class Dashboard:
 
     def reset_inputs(self) -> None:
         """Put every input back to the preset value (recomputes the map)."""
-        _set_throttled(self.omega, self.base.omega)
-        _set_throttled(self.mu, self.base.mu[0])
-        _set_throttled(self.ball_damping, self.base.ball_damping[0])
+        self.parameters.show(self.base)
+        set_throttled(self.omega, self.base.omega)
+        set_throttled(self.mu, self.base.mu[0])
+        set_throttled(self.ball_damping, self.base.ball_damping[0])
+        self.refresh()  # also when no slider moved (only typed parameters were reset)
 
     def template(self) -> pn.template.BootstrapTemplate:
         """The page: inputs in the sidebar; alert, map, results and help in the main area."""
@@ -342,10 +363,12 @@ class Dashboard:
                 "a value and press Enter, to recompute the map.",
                 sizing_mode="stretch_width",
             ),
+            self.preset,
             self.omega,
             self.mu,
             self.ball_damping,
             self.job.progress,
+            self.parameters.card,
             self.reset,
             self.download_parameters,
             self.download_data,
@@ -562,8 +585,23 @@ class ShaftSection:
             )
         self.base: ShaftParams = base
         self.params: ShaftParams = base
+        self.preset = pn.widgets.Select(
+            **label("preset"),
+            options=preset_names("flexible-shaft", lambda p: p.balancers == 2),
+            value=preset,
+            sizing_mode="stretch_width",
+        )
+        self.preset.param.watch(lambda event: self.load_preset(event.new), "value")
+        self.parameters = ParameterPanel(
+            base,
+            exclude={"omega", "ball_damping", "balancer_z"},
+            fixed={"balancers", "balls_per_balancer", "unbalances"},
+            on_change=self.refresh,
+        )
+        self.reset = pn.widgets.Button(**label("Reset to preset"))
+        self.reset.on_click(lambda _event: self.reset_inputs())
         self.omega = pn.widgets.EditableFloatSlider(
-            **_label("ω, shaft speed (rad/s)"),
+            **label("ω, shaft speed (rad/s)"),
             start=10.0,
             end=330.0,
             step=1.0,
@@ -571,7 +609,7 @@ class ShaftSection:
             sizing_mode="stretch_width",
         )
         self.damping = pn.widgets.EditableFloatSlider(
-            **_label("D, fluid drag per ball (N m s)"),
+            **label("D, fluid drag per ball (N m s)"),
             start=0.0,
             end=10.0,
             step=0.1,
@@ -579,7 +617,7 @@ class ShaftSection:
             sizing_mode="stretch_width",
         )
         self.z1 = pn.widgets.EditableFloatSlider(
-            **_label("z_b1, balancer 1 position (m)"),
+            **label("z_b1, balancer 1 position (m)"),
             start=0.0,
             end=base.shaft_length,
             step=0.05,
@@ -587,7 +625,7 @@ class ShaftSection:
             sizing_mode="stretch_width",
         )
         self.z2 = pn.widgets.EditableFloatSlider(
-            **_label("z_b2, balancer 2 position (m)"),
+            **label("z_b2, balancer 2 position (m)"),
             start=0.0,
             end=base.shaft_length,
             step=0.05,
@@ -595,7 +633,7 @@ class ShaftSection:
             sizing_mode="stretch_width",
         )
         self.t_end = pn.widgets.FloatInput(
-            **_label(f"t_end, simulated time of the responses (s, at most {MAX_T_END:g})"),
+            **label(f"t_end, simulated time of the responses (s, at most {MAX_T_END:g})"),
             value=_checked_t_end(t_end),
             step=0.5,
             sizing_mode="stretch_width",
@@ -639,7 +677,7 @@ class ShaftSection:
             ),
             linked_axes=False,
         )
-        self.run = pn.widgets.Button(**_label("Run the time responses"))
+        self.run = pn.widgets.Button(**label("Run the time responses"))
         self.run.on_click(lambda _event: self.run_responses())
         self.responses_on = False  # after the first run, new inputs restart the responses
         self.requested: ShaftParams = base  # the latest valid inputs
@@ -665,7 +703,8 @@ class ShaftSection:
         """Check these inputs, then recompute the diagrams (and, once run, the time responses)
         off the event loop; False (and the alert shown) if an input is invalid."""
         try:
-            params = self.base.replace(omega=omega, ball_damping=damping, balancer_z=(z1, z2))
+            base = self.parameters.apply(self.base)
+            params = base.replace(omega=omega, ball_damping=damping, balancer_z=(z1, z2))
         except AutobalancerError as exc:
             self._invalid(exc)
             return False
@@ -674,6 +713,32 @@ class ShaftSection:
         self.job.start(lambda _emit, _cancelled: self._compute(params))
         self._restart_responses()
         return True
+
+    def refresh(self) -> bool:
+        """:meth:`update` with the sliders' current values (after a parameter was typed)."""
+        return self.update(self.omega.value, self.damping.value, self.z1.value, self.z2.value)
+
+    def load_preset(self, name: str) -> None:
+        """Start from preset ``name``: its values in every input (recomputes the section)."""
+        try:
+            base = load(name).params
+            if not isinstance(base, ShaftParams) or base.balancers != 2:
+                raise ParameterError(f"preset '{name}' is not a two-balancer shaft preset")
+        except AutobalancerError as exc:
+            self._invalid(exc)
+            return
+        self.base = base
+        self.z1.end = self.z2.end = base.shaft_length
+        self.reset_inputs()
+
+    def reset_inputs(self) -> None:
+        """Put every input back to the preset value (recomputes the section)."""
+        self.parameters.show(self.base)
+        set_throttled(self.omega, self.base.omega)
+        set_throttled(self.damping, self.base.ball_damping[0])
+        set_throttled(self.z1, self.base.balancer_z[0])
+        set_throttled(self.z2, self.base.balancer_z[-1])
+        self.refresh()  # also when no slider moved (only typed parameters were reset)
 
     def run_responses(self) -> bool:
         """Stream the time responses of the current inputs (the Run button); from now on a
@@ -739,6 +804,7 @@ class ShaftSection:
 
     def panel(self) -> pn.Column:
         controls = pn.Column(
+            self.preset,
             self.omega,
             self.damping,
             self.z1,
@@ -746,6 +812,8 @@ class ShaftSection:
             self.t_end,
             self.run,
             self.job.progress,
+            self.parameters.card,
+            self.reset,
             self.download_parameters,
             self.download_data,
             width=320,
@@ -834,10 +902,10 @@ def response_summary(table: Table) -> str:
     """The end of the time responses as a Markdown table (mm, mm², deg)."""
     end = {k: float(np.asarray(v)[-1]) for k, v in table.items()}
     rows = [("at t", f"{end['t']:.3g} s")]
-    for suffix, label in (("", "with balls"), ("_free", "without balls")):
+    for suffix, run in (("", "with balls"), ("_free", "without balls")):
         radii = ", ".join(f"{end[k + suffix] * 1e3:.3g}" for k in RESPONSE_STATIONS)
-        rows.append((f"rs1, rb1, rim1 {label}", f"{radii} mm"))
-        rows.append((f"target function {label}", f"{target_function_mm2(table, suffix):.4g} mm²"))
+        rows.append((f"rs1, rb1, rim1 {run}", f"{radii} mm"))
+        rows.append((f"target function {run}", f"{target_function_mm2(table, suffix):.4g} mm²"))
     angles = [k for k in table if k.startswith("phi")]
     rows.append(
         (

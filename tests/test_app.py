@@ -518,3 +518,52 @@ def test_updates_run_off_the_calling_thread(dash):
     release(dash, dash.omega, 420.0)
     assert threads and threads[0] != caller
     assert dash.params.omega == 420.0
+
+
+# -- presets and the parameter panel ---------------------------------------------------------
+
+
+def test_parameter_panel_lists_the_other_parameters_with_units(dash, params):
+    panel = dash.parameters
+    assert panel.card.collapsed
+    assert set(panel.inputs) == set(params.specs()) - {"omega", "mu", "ball_damping"}
+    stiffness = panel.inputs["support_stiffness"]
+    assert stiffness.label.startswith("support_stiffness (N/m): k:")
+    assert stiffness.value == f"{params.support_stiffness:.10g}"
+    assert panel.inputs["ball_mass"].value == ", ".join(f"{m:.10g}" for m in params.ball_mass)
+    assert panel.inputs["balls"].disabled and not stiffness.disabled
+    assert dash.preset.options == ["cd-drive"] and dash.preset.value == "cd-drive"
+
+
+def test_typed_parameters_recompute_and_bad_ones_show_the_alert(dash, params):
+    omega_d = dash.result.omega_d
+    dash.parameters.inputs["support_stiffness"].value = f"{2 * params.support_stiffness:g}"
+    dash.job.wait()
+    assert dash.params.support_stiffness == 2 * params.support_stiffness
+    assert dash.result.omega_d > 1.3 * omega_d and not dash.alert.visible
+    result = dash.result
+    dash.parameters.inputs["table_mass"].value = "-1"
+    assert dash.alert.visible and "table_mass" in dash.alert.object and "> 0" in dash.alert.object
+    assert dash.result is result  # the last valid map stays
+    release(dash, dash.omega, 230.0)  # still invalid: the alert stays, nothing recomputed
+    assert dash.alert.visible and dash.result is result
+    dash.reset_inputs()
+    dash.job.wait()
+    assert dash.params == params and not dash.alert.visible
+    assert dash.parameters.inputs["table_mass"].value == f"{params.table_mass:.10g}"
+
+
+def test_shaft_parameters_and_reset(shaft):
+    base = shaft.base
+    shaft.parameters.inputs["unbalance_mass"].value = "2.5"
+    shaft.job.wait()
+    assert shaft.params.unbalance_mass == (2.5,)
+    shaft.parameters.inputs["support_mass"].value = "1, -2"
+    assert shaft.alert.visible and "support_mass" in shaft.alert.object
+    release(shaft, shaft.z1, 0.6)
+    assert shaft.alert.visible  # the bad support mass still blocks
+    shaft.reset_inputs()
+    shaft.job.wait()
+    shaft.response_job.wait()
+    assert shaft.params == base and not shaft.alert.visible
+    assert shaft.parameters.inputs["balls_per_balancer"].disabled

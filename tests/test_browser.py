@@ -237,3 +237,17 @@ def test_a_stick_slip_run_appears(server, browser):
     _wait_for_title(page, "Stick-slip run 1 at Ω = 216.4 rad/s", timeout=60)
     assert errors == []
     page.close()
+
+
+def test_a_bad_model_parameter_shows_a_message_and_reset_restores(server, browser):
+    page, errors = _open(browser, server)
+    page.get_by_text("Model parameters").first.click()  # the card opens
+    field = page.get_by_label("table_mass (kg)", exact=False)
+    field.fill("-1")
+    field.press("Enter")
+    page.wait_for_selector("text=parameter 'table_mass' must be > 0", timeout=30000)
+    page.get_by_text("Reset to preset").first.click()
+    page.wait_for_selector("text=parameter 'table_mass'", state="hidden", timeout=30000)
+    assert field.input_value() == "0.324"
+    assert errors == []
+    page.close()
