@@ -607,6 +607,7 @@ class ShaftSection:
             step=1.0,
             value=base.omega,
             sizing_mode="stretch_width",
+            css_classes=["shaft-speed"],
         )
         self.damping = pn.widgets.EditableFloatSlider(
             **label("D, fluid drag per ball (N m s)"),
