@@ -4,31 +4,68 @@
 per browser session. The page holds sliders for the drive speed Ω, the Coulomb
 coefficient μ and the ball damping c of the viscous variant, the (β1, β2) map of
 :func:`autobalancer.app.figures.equilibrium_set_figure` and its scalar results. The map
-recomputes when a slider is released or a value is typed (``value_throttled``); results are
-cached on the (hashable) parameter set. An invalid value shows an alert and keeps the last
-valid map.
+recomputes when a slider is released or a value is typed (``value_throttled``), on a worker
+thread (:mod:`autobalancer.app.background`: a progress bar shows while it runs, a newer input
+supersedes it); results are cached on the (hashable) parameter set. An invalid value shows
+an alert and keeps the last valid map.
 """
 
 from __future__ import annotations
 
 import io
+import math
+import threading
+import time
+from collections import OrderedDict
 from functools import lru_cache
 
+import holoviews as hv
+import numpy as np
+import pandas as pd
 import panel as pn
-import param
 from panel.template.base import BaseTemplate
 
 from autobalancer.errors import AutobalancerError, ParameterError
 from autobalancer.friction.equilibrium_set import EquilibriumSetMap, equilibrium_set_map
 from autobalancer.friction.params import FrictionParams
+from autobalancer.friction.simulation import StickSlipResult
+from autobalancer.friction.startup import StartupComparison, compare_startup
 from autobalancer.friction.viscous import ViscousEquilibrium, viscous_equilibria
 from autobalancer.presets import load
-from autobalancer.shaft.equilibria import ShaftEquilibrium, balanced_equilibrium, stability_sweep
+from autobalancer.shaft.equilibria import (
+    ShaftEquilibrium,
+    balanced_equilibrium,
+    stability_map,
+    stability_sweep,
+)
 from autobalancer.shaft.frequencies import natural_frequencies
 from autobalancer.shaft.params import ShaftParams
 
-from .export import map_table, sweep_table, table_csv
-from .figures import UM_PER_M, equilibrium_set_figure, stability_figure
+from .background import Job
+from .export import (
+    RESPONSE_STATIONS,
+    Table,
+    concat_tables,
+    map_table,
+    response_blocks,
+    response_columns,
+    stick_slip_run,
+    stick_slip_title,
+    sweep_table,
+    table_csv,
+)
+from .figures import (
+    UM_PER_M,
+    ball_angle_figure,
+    equilibrium_set_figure,
+    shaft_whirl_figure,
+    stability_figure,
+    stability_map_figure,
+    startup_figure,
+    stick_slip_figure,
+    target_function_mm2,
+)
+from .widgets import ParameterPanel, label, preset_names, set_throttled
 
 __all__ = [
     "DEFAULT_GRID",
@@ -39,8 +76,13 @@ __all__ = [
     "cached_balanced",
     "cached_equilibria",
     "cached_map",
+    "cached_stability_map",
+    "cached_startup",
+    "cached_stick_slip",
     "cached_sweep",
     "create_app",
+    "response_summary",
+    "startup_markdown",
     "summary_markdown",
 ]
 
@@ -75,17 +117,6 @@ def cached_equilibria(params: FrictionParams) -> tuple[ViscousEquilibrium, ...]:
     return tuple(viscous_equilibria(params))
 
 
-def _label(text: str) -> dict[str, str]:
-    """Widget caption keyword: ``label`` (Panel >= 1.9 deprecates ``name``), else ``name``."""
-    return {"label": text} if "label" in pn.widgets.FloatSlider.param else {"name": text}
-
-
-def _set_throttled(widget: pn.widgets.Widget, value: float) -> None:
-    """Set ``value`` and ``value_throttled`` together, as a released slider does."""
-    with param.edit_constant(widget):
-        widget.param.update(value=value, value_throttled=value)
-
-
 class Dashboard:
     """Widgets, map and results of one session, wired together.
 
@@ -102,6 +133,12 @@ class Dashboard:
         Visible only while the inputs are invalid.
     params, result, equilibria
         The last valid parameter set and its results.
+    seed, sim_t_end, simulate, sim_plot, sim_result
+        One stick-slip run at the current Ω, μ (button :attr:`simulate`, off the event loop).
+    runs, compare, startup_plot, startup_summary, startup
+        The start-up comparison of paper 001, Sec. 7 (button :attr:`compare`).
+    job, sim_job, startup_job : Job
+        The map, the stick-slip run and the start-up comparison, each on a worker thread.
     """
 
     def __init__(self, preset: str = DEFAULT_PRESET, grid: int = DEFAULT_GRID) -> None:
@@ -109,13 +146,23 @@ class Dashboard:
         if not isinstance(base, FrictionParams) or base.balls != 2:
             raise ParameterError(f"the dashboard needs a two-ball friction preset (got '{preset}')")
         self.base: FrictionParams = base
+        self.preset = pn.widgets.Select(
+            **label("preset"),
+            options=preset_names("friction", lambda p: p.balls == 2),
+            value=preset,
+            sizing_mode="stretch_width",
+        )
+        self.preset.param.watch(lambda event: self.load_preset(event.new), "value")
+        self.parameters = ParameterPanel(
+            base, exclude={"omega", "mu", "ball_damping"}, fixed={"balls"}, on_change=self.refresh
+        )
         self.grid = grid
         self.params: FrictionParams = base
         self.result: EquilibriumSetMap | None = None
         self.equilibria: tuple[ViscousEquilibrium, ...] = ()
 
         self.omega = pn.widgets.EditableFloatSlider(
-            **_label("Ω, drive speed (rad/s)"),
+            **label("Ω, drive speed (rad/s)"),
             start=min(100.0, base.omega),
             end=max(800.0, base.omega),
             step=0.1,
@@ -124,7 +171,7 @@ class Dashboard:
             sizing_mode="stretch_width",
         )
         self.mu = pn.widgets.EditableFloatSlider(
-            **_label("μ, Coulomb coefficient (both balls)"),
+            **label("μ, Coulomb coefficient (both balls)"),
             start=0.0,
             end=max(0.01, base.mu[0]),
             step=1e-5,
@@ -133,7 +180,7 @@ class Dashboard:
             sizing_mode="stretch_width",
         )
         self.ball_damping = pn.widgets.EditableFloatSlider(
-            **_label("c, ball damping of the viscous variant (N m s)"),
+            **label("c, ball damping of the viscous variant (N m s)"),
             start=0.0,
             end=max(1e-4, base.ball_damping[0]),
             step=1e-7,
@@ -141,7 +188,7 @@ class Dashboard:
             format="0.0000000",
             sizing_mode="stretch_width",
         )
-        self.reset = pn.widgets.Button(**_label("Reset to preset"))
+        self.reset = pn.widgets.Button(**label("Reset to preset"))
         self.reset.on_click(lambda _event: self.reset_inputs())
         self.download_parameters = pn.widgets.FileDownload(
             callback=lambda: io.StringIO(self.params.to_toml("dashboard: dry-friction balancer")),
@@ -161,6 +208,39 @@ class Dashboard:
         self.summary = pn.pane.Markdown("", sizing_mode="stretch_width")
         self.help = pn.pane.Markdown(HOW_TO_READ, sizing_mode="stretch_width")
 
+        self.job = Job(self._show, self._invalid)
+
+        self.seed = pn.widgets.IntInput(
+            **label("initial state (seed of the random draw)"),
+            value=1,
+            sizing_mode="stretch_width",
+        )
+        self.sim_t_end = pn.widgets.FloatInput(
+            **label(f"t_end, simulated time (s, at most {MAX_STICK_SLIP_T_END:g})"),
+            value=3.0,
+            step=0.5,
+            sizing_mode="stretch_width",
+        )
+        self.simulate = pn.widgets.Button(**label("Simulate stick-slip"))
+        self.simulate.on_click(lambda _event: self.run_stick_slip())
+        self.sim_plot = pn.pane.HoloViews(None, linked_axes=False)
+        self.sim_help = pn.pane.Markdown(STICK_SLIP_HOW_TO_READ, sizing_mode="stretch_width")
+        self.sim_job = Job(self._show_stick_slip, self._invalid)
+        self.sim_result = None
+
+        self.runs = pn.widgets.IntInput(
+            **label(f"runs per strategy (at most {MAX_STARTUP_RUNS})"),
+            value=8,
+            sizing_mode="stretch_width",
+        )
+        self.compare = pn.widgets.Button(**label("Compare start-ups"))
+        self.compare.on_click(lambda _event: self.run_startup())
+        self.startup_plot = pn.pane.HoloViews(None, linked_axes=False)
+        self.startup_summary = pn.pane.Markdown("", sizing_mode="stretch_width")
+        self.startup_help = pn.pane.Markdown(STARTUP_HOW_TO_READ, sizing_mode="stretch_width")
+        self.startup_job = Job(self._show_startup, self._invalid)
+        self.startup = None
+
         pn.bind(
             self.update,
             omega=self.omega.param.value_throttled,
@@ -168,31 +248,112 @@ class Dashboard:
             ball_damping=self.ball_damping.param.value_throttled,
             watch=True,
         )
-        self.update(self.omega.value, self.mu.value, self.ball_damping.value)
+        self._show(self._compute(base))  # the first page arrives complete
 
     def update(self, omega: float | None, mu: float | None, ball_damping: float | None) -> bool:
-        """Recompute the page for these inputs; False (and the alert shown) if invalid."""
+        """Check these inputs and recompute the page off the event loop.
+
+        Returns False (and shows the alert, keeping the last valid map) if they are invalid;
+        otherwise the map follows when :attr:`job` delivers.
+        """
         try:
-            params = self.base.replace(omega=omega, mu=mu, ball_damping=ball_damping)
-            result = cached_map(params, self.grid)
-            equilibria = cached_equilibria(params)
+            base = self.parameters.apply(self.base)
+            params = base.replace(omega=omega, mu=mu, ball_damping=ball_damping)
         except AutobalancerError as exc:
-            kept = "" if self.result is None else " The map still shows the last valid values."
-            self.alert.object = f"**Invalid input:** {exc}.{kept}"
-            self.alert.visible = True
+            self._invalid(exc)
             return False
-        self.params, self.result, self.equilibria = params, result, equilibria
-        self.plot.object = equilibrium_set_figure(result, equilibria)
-        self.summary.object = summary_markdown(params, result, equilibria)
         self.alert.visible = False
-        self.alert.object = ""
+        self.job.start(lambda _emit, _cancelled: self._compute(params))
         return True
+
+    def refresh(self) -> bool:
+        """:meth:`update` with the sliders' current values (after a parameter was typed)."""
+        return self.update(self.omega.value, self.mu.value, self.ball_damping.value)
+
+    def load_preset(self, name: str) -> None:
+        """Start from preset ``name``: its values in every input (recomputes the page)."""
+        try:
+            base = load(name).params
+            if not isinstance(base, FrictionParams) or base.balls != 2:
+                raise ParameterError(f"preset '{name}' is not a two-ball friction preset")
+        except AutobalancerError as exc:
+            self._invalid(exc)
+            return
+        self.base = base
+        self.omega.end = max(self.omega.end, base.omega)
+        self.mu.end = max(self.mu.end, base.mu[0])
+        self.ball_damping.end = max(self.ball_damping.end, base.ball_damping[0])
+        self.reset_inputs()
+
+    def _compute(self, params: FrictionParams) -> tuple:
+        """Map, viscous equilibria and figure of ``params`` (runs on a worker thread)."""
+        result = cached_map(params, self.grid)
+        equilibria = cached_equilibria(params)
+        return params, result, equilibria, equilibrium_set_figure(result, equilibria)
+
+    def _show(self, computed: tuple) -> None:
+        params, result, equilibria, figure = computed
+        self.params, self.result, self.equilibria = params, result, equilibria
+        self.plot.object = figure
+        self.summary.object = summary_markdown(params, result, equilibria)
+
+    def _invalid(self, exc: AutobalancerError) -> None:
+        kept = "" if self.result is None else " The map still shows the last valid values."
+        self.alert.object = f"**Invalid input:** {exc}.{kept}"
+        self.alert.visible = True
+
+    def run_stick_slip(self) -> bool:
+        """Simulate one stick-slip run at the current Ω, μ off the event loop (the button);
+        False (alert shown) if the seed or t_end is invalid."""
+        try:
+            seed = _checked_int(self.seed.value, "seed", 0, 2**32 - 1)
+            t_end = _checked_time(self.sim_t_end.value, "t_end", MAX_STICK_SLIP_T_END)
+        except AutobalancerError as exc:
+            self._invalid(exc)
+            return False
+        self.alert.visible = False
+        params = self.params
+        self.sim_job.start(lambda _emit, _cancelled: self._stick_slip(params, seed, t_end))
+        return True
+
+    def _stick_slip(self, params: FrictionParams, seed: int, t_end: float) -> tuple:
+        result = cached_stick_slip(params, seed, t_end)
+        title = stick_slip_title(params, seed, result)
+        return result, stick_slip_figure(
+            result.trajectory, result.amplitude_without_abb, title=title
+        )
+
+    def _show_stick_slip(self, computed: tuple) -> None:
+        self.sim_result, self.sim_plot.object = computed
+
+    def run_startup(self) -> bool:
+        """Compare the direct and the staged start-up at the current parameters (Ω is the
+        final speed) off the event loop (the button); False (alert shown) if runs is invalid."""
+        try:
+            runs = _checked_int(self.runs.value, "runs", 1, MAX_STARTUP_RUNS)
+        except AutobalancerError as exc:
+            self._invalid(exc)
+            return False
+        self.alert.visible = False
+        params = self.params
+        self.startup_summary.object = (
+            f"Simulating {2 * runs} start-ups (about {STARTUP_SECONDS_PER_RUN * runs:.0f} s) …"
+        )
+        self.startup_job.start(lambda _emit, _cancelled: cached_startup(params, runs))
+        return True
+
+    def _show_startup(self, comparison: StartupComparison) -> None:
+        self.startup = comparison
+        self.startup_plot.object = startup_figure(comparison)
+        self.startup_summary.object = startup_markdown(comparison)
 
     def reset_inputs(self) -> None:
         """Put every input back to the preset value (recomputes the map)."""
-        _set_throttled(self.omega, self.base.omega)
-        _set_throttled(self.mu, self.base.mu[0])
-        _set_throttled(self.ball_damping, self.base.ball_damping[0])
+        self.parameters.show(self.base)
+        set_throttled(self.omega, self.base.omega)
+        set_throttled(self.mu, self.base.mu[0])
+        set_throttled(self.ball_damping, self.base.ball_damping[0])
+        self.refresh()  # also when no slider moved (only typed parameters were reset)
 
     def template(self) -> pn.template.BootstrapTemplate:
         """The page: inputs in the sidebar; alert, map, results and help in the main area."""
@@ -202,20 +363,34 @@ class Dashboard:
                 "a value and press Enter, to recompute the map.",
                 sizing_mode="stretch_width",
             ),
+            self.preset,
             self.omega,
             self.mu,
             self.ball_damping,
+            self.job.progress,
+            self.parameters.card,
             self.reset,
             self.download_parameters,
             self.download_data,
         ]
+        side = {"sizing_mode": "stretch_width", "min_width": 280}
         main = [
             pn.Column(
                 self.alert,
+                pn.Row(self.plot, pn.Column(self.summary, self.help, **side)),
+                pn.pane.Markdown("### Stick-slip time response"),
+                self.sim_job.progress,
                 pn.Row(
-                    self.plot,
-                    pn.Column(self.summary, self.help, sizing_mode="stretch_width", min_width=280),
-                    sizing_mode="stretch_width",
+                    pn.Column(self.seed, self.sim_t_end, self.simulate, width=260),
+                    self.sim_plot,
+                    pn.Column(self.sim_help, **side),
+                ),
+                pn.pane.Markdown("### Start-up: direct or staged (paper 001, Sec. 7)"),
+                self.startup_job.progress,
+                pn.Row(
+                    pn.Column(self.runs, self.compare, width=260),
+                    self.startup_plot,
+                    pn.Column(self.startup_summary, self.startup_help, **side),
                 ),
                 sizing_mode="stretch_width",
             )
@@ -227,6 +402,110 @@ class Dashboard:
             sidebar_width=340,
         )
 
+
+#: Largest simulated time of a stick-slip run, s, and most runs per start-up strategy.
+MAX_STICK_SLIP_T_END = 10.0
+MAX_STARTUP_RUNS = 32
+
+#: Rough wall-clock time of one run of both start-ups on one core, s (for the message).
+STARTUP_SECONDS_PER_RUN = 2.5
+
+STICK_SLIP_HOW_TO_READ = """\
+**How to read the run.** The table starts displaced and moving and the balls anywhere on \
+their race, rolling (paper 001, Sec. 5). While a ball slides, friction brakes it; once the \
+force that drives it along the race is smaller than μ times the normal force, it sticks and \
+stays there. So the balls stop wherever that first happens inside the equilibrium set, not \
+at the balancing position, and the whirl ends above the dashed line (no balancer) in some \
+runs. In our model some runs keep one ball rolling backwards near the table's natural \
+frequency and never come to rest (docs/friction-results.md).
+"""
+
+STARTUP_HOW_TO_READ = """\
+**Start-up strategies.** Paper 001 (Sec. 7) suggests running up only to just above \
+resonance, where the equilibrium set is small and lies around the balancing positions, \
+letting the balls settle there, and then ramping slowly to the operating speed Ω while \
+friction holds them. *Direct*: from rest to Ω in 1 s. *Staged*: to 1.1 ω_d in 1 s, 4 s \
+dwell, 5 s ramp to Ω. Both run 3 s more at Ω, from the same random ball positions. The \
+paper did not simulate this; in ours, at the paper's μ the slow balls are often captured \
+in a rolling mode during the dwell, and the staged start did not balance better \
+(docs/friction-results.md). Each run takes a few seconds to compute.
+"""
+
+
+@lru_cache(maxsize=16)
+def cached_stick_slip(params: FrictionParams, seed: int, t_end: float) -> StickSlipResult:
+    """:func:`stick_slip_run`, cached."""
+    return stick_slip_run(params, seed, t_end)
+
+
+@lru_cache(maxsize=8)
+def cached_startup(params: FrictionParams, runs: int) -> StartupComparison:
+    """:func:`compare_startup` with ``runs`` runs per strategy (seed 0), cached."""
+    return compare_startup(params, runs=runs)
+
+
+def _checked_int(value: int | None, name: str, low: int, high: int) -> int:
+    if value is None or not low <= value <= high:
+        raise ParameterError(f"{name} must be an integer from {low} to {high} (got {value!r})")
+    return int(value)
+
+
+def _checked_time(value: float | None, name: str, high: float) -> float:
+    if value is None or not (math.isfinite(value) and 0 < value <= high):
+        raise ParameterError(f"{name} must be > 0 s and <= {high:g} s (got {value!r})")
+    return float(value)
+
+
+def startup_markdown(comparison: StartupComparison) -> str:
+    """Settled fractions and resting whirl of both strategies as a Markdown table (µm)."""
+    summary = comparison.summary()
+
+    def um(value: float | None) -> str:
+        return "–" if value is None else f"{value * UM_PER_M:.3g} µm"
+
+    lines = [
+        "| strategy | settled | median whirl | settled and worse than without |",
+        "|:--|--:|--:|--:|",
+    ]
+    for name in ("direct", "staged"):
+        row = summary[name]
+        worse = row["fraction_settled_worse_than_without"]
+        lines.append(
+            f"| {name} | {100 * row['fraction_settled']:.0f} % | {um(row['median_amplitude'])} | "
+            + ("–" if worse is None else f"{100 * worse:.0f} %")
+            + " |"
+        )
+    lines.append(
+        f"\nWithout balancer: {um(summary['amplitude_without_abb'])} at Ω = "
+        f"{summary['omega_final']:.4g} rad/s; staged dwell at {summary['omega_settle']:.4g} rad/s."
+    )
+    return "\n".join(lines)
+
+
+SHAFT_MAP_HOW_TO_READ = """\
+**How to read the map.** The same largest real part of the eigenvalues, now over the \
+shaft speed ω and the fluid drag D on each ball: blue points are stable, red unstable, grey \
+where no balanced state exists (below the first critical speed). The star is the current \
+(ω, D). Without drag (D = 0) the balls never settle in the balancing position (paper 000, \
+Fig. 5b); the stable region lies above the critical speeds and needs a drag above a \
+threshold that falls as the speed grows. Our model agrees (docs/shaft-model.md).
+"""
+
+RESPONSE_HOW_TO_READ = """\
+**How to read the time responses.** The shaft starts nearly straight (Table 2 of paper \
+000) and runs up at the constant speed ω from the first instant. Solid lines are the whirl \
+radii at the left support (rs1), at balancer 1 (rb1) and at the unbalance (rim1) with the \
+balls, dashed lines the same rotor without balls. The lower plot shows where the balls go, \
+measured from the unbalance. When the balanced state is stable the balls move to the side \
+opposite the unbalance and the solid lines shrink well below the dashed ones; the target \
+function rs1² + rb1² + rim1² at the end compares both runs in one number.
+"""
+
+RESPONSE_PROMPT = (
+    "Press **Run the time responses** to integrate the equations of motion from rest, with "
+    "and without balls; the curves grow while they are computed and follow every later "
+    "change of the inputs."
+)
 
 SHAFT_HOW_TO_READ = """\
 **How to read the diagram.** The curve is the largest real part of the eigenvalues of the \
@@ -241,14 +520,34 @@ balancers towards the unbalance (at mid-span) to see the whirl shrink.
 #: Speeds of the shaft's stability diagram, rad/s.
 SHAFT_SPEEDS = (10.0, 330.0, 161)
 
+#: Simulated time of the time responses: default and largest value, s.
+DEFAULT_T_END = 2.0
+MAX_T_END = 20.0
+
+#: Wall-clock time between two updates of the streamed time responses, s.
+EMIT_INTERVAL = 0.25
+
+#: Rows the streamed time responses keep (t_end / h + 1 at MAX_T_END and h = 1 ms).
+BUFFER_ROWS = 20001
+
 
 @lru_cache(maxsize=32)
 def cached_sweep(params: ShaftParams) -> dict:
     """:func:`stability_sweep` over :data:`SHAFT_SPEEDS`, cached; the speed is irrelevant."""
     start, stop, count = SHAFT_SPEEDS
-    import numpy as np
-
     return stability_sweep(params, np.linspace(start, stop, count))
+
+
+#: Speeds and ball drags of the (ω, D) stability map: (start, stop, count), rad/s and N m s.
+SHAFT_MAP_SPEEDS = (20.0, 330.0, 40)
+SHAFT_MAP_DAMPINGS = (0.0, 10.0, 40)
+
+
+@lru_cache(maxsize=16)
+def cached_stability_map(params: ShaftParams) -> dict:
+    """:func:`stability_map` over :data:`SHAFT_MAP_SPEEDS` x :data:`SHAFT_MAP_DAMPINGS`,
+    cached; ω and D of ``params`` are irrelevant (pass the preset's to share the cache)."""
+    return stability_map(params, np.linspace(*SHAFT_MAP_SPEEDS), np.linspace(*SHAFT_MAP_DAMPINGS))
 
 
 @lru_cache(maxsize=64)
@@ -258,9 +557,27 @@ def cached_balanced(params: ShaftParams) -> ShaftEquilibrium | None:
 
 
 class ShaftSection:
-    """The flexible-shaft part of the page: stability diagram and the balanced state."""
+    """The flexible-shaft part of the page: stability diagram and map, the balanced state and
+    the time responses with and without balls.
 
-    def __init__(self, preset: str = "flexible-shaft") -> None:
+    Attributes
+    ----------
+    omega, damping, z1, z2 : pn.widgets.EditableFloatSlider
+        Inputs (ω rad/s, D N m s, balancer positions m); the results follow ``value_throttled``.
+    t_end : pn.widgets.FloatInput
+        Simulated time of the responses, s (0 < t_end <= :data:`MAX_T_END`).
+    run : pn.widgets.Button
+        Starts the time responses (:meth:`run_responses`); they are not computed for every
+        visitor of the page, only on request (or shown at once from the cache).
+    plot, map_plot : pn.pane.HoloViews
+        max Re λ against ω, and over (ω, D) with the current point starred.
+    whirl_plot, angle_plot : pn.pane.HoloViews
+        The time responses; they grow while :attr:`response_job` streams them.
+    job, response_job : Job
+        The stability computations and the time responses, each off the event loop.
+    """
+
+    def __init__(self, preset: str = "flexible-shaft", t_end: float = DEFAULT_T_END) -> None:
         base = load(preset).params
         if not isinstance(base, ShaftParams):
             raise ParameterError(
@@ -268,16 +585,32 @@ class ShaftSection:
             )
         self.base: ShaftParams = base
         self.params: ShaftParams = base
+        self.preset = pn.widgets.Select(
+            **label("preset"),
+            options=preset_names("flexible-shaft", lambda p: p.balancers == 2),
+            value=preset,
+            sizing_mode="stretch_width",
+        )
+        self.preset.param.watch(lambda event: self.load_preset(event.new), "value")
+        self.parameters = ParameterPanel(
+            base,
+            exclude={"omega", "ball_damping", "balancer_z"},
+            fixed={"balancers", "balls_per_balancer", "unbalances"},
+            on_change=self.refresh,
+        )
+        self.reset = pn.widgets.Button(**label("Reset to preset"))
+        self.reset.on_click(lambda _event: self.reset_inputs())
         self.omega = pn.widgets.EditableFloatSlider(
-            **_label("ω, shaft speed (rad/s)"),
+            **label("ω, shaft speed (rad/s)"),
             start=10.0,
             end=330.0,
             step=1.0,
             value=base.omega,
             sizing_mode="stretch_width",
+            css_classes=["shaft-speed"],
         )
         self.damping = pn.widgets.EditableFloatSlider(
-            **_label("D, fluid drag per ball (N m s)"),
+            **label("D, fluid drag per ball (N m s)"),
             start=0.0,
             end=10.0,
             step=0.1,
@@ -285,7 +618,7 @@ class ShaftSection:
             sizing_mode="stretch_width",
         )
         self.z1 = pn.widgets.EditableFloatSlider(
-            **_label("z_b1, balancer 1 position (m)"),
+            **label("z_b1, balancer 1 position (m)"),
             start=0.0,
             end=base.shaft_length,
             step=0.05,
@@ -293,17 +626,27 @@ class ShaftSection:
             sizing_mode="stretch_width",
         )
         self.z2 = pn.widgets.EditableFloatSlider(
-            **_label("z_b2, balancer 2 position (m)"),
+            **label("z_b2, balancer 2 position (m)"),
             start=0.0,
             end=base.shaft_length,
             step=0.05,
             value=base.balancer_z[-1],
             sizing_mode="stretch_width",
         )
+        self.t_end = pn.widgets.FloatInput(
+            **label(f"t_end, simulated time of the responses (s, at most {MAX_T_END:g})"),
+            value=_checked_t_end(t_end),
+            step=0.5,
+            sizing_mode="stretch_width",
+        )
         self.alert = pn.pane.Alert("", alert_type="danger", visible=False)
         self.plot = pn.pane.HoloViews(None, linked_axes=False)
+        self.map_plot = pn.pane.HoloViews(None, linked_axes=False)
         self.summary = pn.pane.Markdown("", sizing_mode="stretch_width")
         self.help = pn.pane.Markdown(SHAFT_HOW_TO_READ, sizing_mode="stretch_width")
+        self.map_help = pn.pane.Markdown(SHAFT_MAP_HOW_TO_READ, sizing_mode="stretch_width")
+        self.response_help = pn.pane.Markdown(RESPONSE_HOW_TO_READ, sizing_mode="stretch_width")
+        self.response_summary = pn.pane.Markdown("", sizing_mode="stretch_width")
         self.download_parameters = pn.widgets.FileDownload(
             callback=lambda: io.StringIO(self.params.to_toml("dashboard: flexible shaft")),
             filename="shaft-parameters.toml",
@@ -314,6 +657,31 @@ class ShaftSection:
             filename="shaft-stability.csv",
             label="Download diagram data (CSV)",
         )
+        self.response: Table = {}
+        self.buffer = hv.streams.Buffer(
+            pd.DataFrame({k: np.zeros(0) for k in response_columns(base)}),
+            length=BUFFER_ROWS,
+            index=False,
+        )
+        self._shown_t_end = self.t_end.value
+        self.whirl_plot = pn.pane.HoloViews(
+            hv.DynamicMap(
+                lambda data: _framewise(shaft_whirl_figure(data, self._shown_t_end)),
+                streams=[self.buffer],
+            ),
+            linked_axes=False,
+        )
+        self.angle_plot = pn.pane.HoloViews(
+            hv.DynamicMap(
+                lambda data: _framewise(ball_angle_figure(data, self._shown_t_end)),
+                streams=[self.buffer],
+            ),
+            linked_axes=False,
+        )
+        self.run = pn.widgets.Button(**label("Run the time responses"))
+        self.run.on_click(lambda _event: self.run_responses())
+        self.responses_on = False  # after the first run, new inputs restart the responses
+        self.requested: ShaftParams = base  # the latest valid inputs
         pn.bind(
             self.update,
             omega=self.omega.param.value_throttled,
@@ -322,51 +690,237 @@ class ShaftSection:
             z2=self.z2.param.value_throttled,
             watch=True,
         )
-        self.update(self.omega.value, self.damping.value, self.z1.value, self.z2.value)
+        self.t_end.param.watch(lambda _event: self._restart_responses(), "value")
+        self.job = Job(self._show, self._invalid)
+        self.response_job = Job(self._response_done, self._invalid, self._response_partial)
+        self._show(self._compute(base))  # the first page arrives with the diagrams
+        cached = _cached_response(base, self.t_end.value)
+        if cached is None:
+            self.response_summary.object = RESPONSE_PROMPT
+        else:
+            self._response_done(cached)
 
     def update(self, omega: float, damping: float, z1: float, z2: float) -> bool:
-        """Recompute for these inputs; False (and the alert shown) if invalid."""
+        """Check these inputs, then recompute the diagrams (and, once run, the time responses)
+        off the event loop; False (and the alert shown) if an input is invalid."""
         try:
-            params = self.base.replace(omega=omega, ball_damping=damping, balancer_z=(z1, z2))
-            sweep = cached_sweep(params.replace(omega=self.base.omega))
-            balanced = cached_balanced(params)
-            w1 = float(natural_frequencies(params)[0])
+            base = self.parameters.apply(self.base)
+            params = base.replace(omega=omega, ball_damping=damping, balancer_z=(z1, z2))
         except AutobalancerError as exc:
-            self.alert.object = f"**Invalid input:** {exc}."
-            self.alert.visible = True
+            self._invalid(exc)
             return False
-        self.params, self.sweep = params, sweep
-        self.plot.object = stability_figure(sweep, w1, params.omega)
-        self.summary.object = shaft_summary(params, balanced, w1)
         self.alert.visible = False
+        self.requested = params
+        self.job.start(lambda _emit, _cancelled: self._compute(params))
+        self._restart_responses()
         return True
 
+    def refresh(self) -> bool:
+        """:meth:`update` with the sliders' current values (after a parameter was typed)."""
+        return self.update(self.omega.value, self.damping.value, self.z1.value, self.z2.value)
+
+    def load_preset(self, name: str) -> None:
+        """Start from preset ``name``: its values in every input (recomputes the section)."""
+        try:
+            base = load(name).params
+            if not isinstance(base, ShaftParams) or base.balancers != 2:
+                raise ParameterError(f"preset '{name}' is not a two-balancer shaft preset")
+        except AutobalancerError as exc:
+            self._invalid(exc)
+            return
+        self.base = base
+        self.z1.end = self.z2.end = base.shaft_length
+        self.reset_inputs()
+
+    def reset_inputs(self) -> None:
+        """Put every input back to the preset value (recomputes the section)."""
+        self.parameters.show(self.base)
+        set_throttled(self.omega, self.base.omega)
+        set_throttled(self.damping, self.base.ball_damping[0])
+        set_throttled(self.z1, self.base.balancer_z[0])
+        set_throttled(self.z2, self.base.balancer_z[-1])
+        self.refresh()  # also when no slider moved (only typed parameters were reset)
+
+    def run_responses(self) -> bool:
+        """Stream the time responses of the current inputs (the Run button); from now on a
+        change of the inputs restarts them. False (alert shown) if t_end is invalid."""
+        self.responses_on = True
+        return self._restart_responses()
+
+    def _restart_responses(self) -> bool:
+        if not self.responses_on:
+            return True
+        try:
+            t_end = _checked_t_end(self.t_end.value)
+        except AutobalancerError as exc:
+            self._invalid(exc)
+            return False
+        self.alert.visible = False
+        self._start_response(self.requested, t_end)
+        return True
+
+    def _compute(self, params: ShaftParams) -> tuple:
+        """Sweep, map, balanced state and figures of ``params`` (runs on a worker thread)."""
+        sweep = cached_sweep(params.replace(omega=self.base.omega))
+        damping = float(params.ball_damping[0])
+        stability = cached_stability_map(
+            params.replace(omega=self.base.omega, ball_damping=self.base.ball_damping)
+        )
+        balanced = cached_balanced(params)
+        w1 = float(natural_frequencies(params)[0])
+        figure = stability_figure(sweep, w1, params.omega)
+        map_figure = stability_map_figure(stability, params.omega, damping)
+        return params, sweep, balanced, w1, figure, map_figure
+
+    def _show(self, computed: tuple) -> None:
+        params, sweep, balanced, w1, figure, map_figure = computed
+        self.params, self.sweep = params, sweep
+        self.plot.object = figure
+        self.map_plot.object = map_figure
+        self.summary.object = shaft_summary(params, balanced, w1)
+
+    def _invalid(self, exc: AutobalancerError) -> None:
+        self.alert.object = f"**Invalid input:** {exc}."
+        self.alert.visible = True
+
+    # -- time responses ----------------------------------------------------------------------
+
+    def _start_response(self, params: ShaftParams, t_end: float) -> None:
+        """Clear the response plots and stream the responses of ``params`` up to ``t_end`` s."""
+        self.response = {}
+        self._shown_t_end = t_end
+        self.buffer.clear()
+        self.response_summary.object = f"Computing the time responses up to t = {t_end:g} s …"
+        self.response_job.start(lambda emit, cancelled: _responses(params, t_end, emit, cancelled))
+
+    def _response_partial(self, block: Table) -> None:
+        self.buffer.send(pd.DataFrame(block))
+
+    def _response_done(self, table: Table) -> None:
+        if len(self.buffer.data) != len(table["t"]):  # from the cache: nothing was streamed
+            self.buffer.clear()
+            self.buffer.send(pd.DataFrame(table))
+        self.response = table
+        self.response_summary.object = response_summary(table)
+
     def panel(self) -> pn.Column:
+        controls = pn.Column(
+            self.preset,
+            self.omega,
+            self.damping,
+            self.z1,
+            self.z2,
+            self.t_end,
+            self.run,
+            self.job.progress,
+            self.parameters.card,
+            self.reset,
+            self.download_parameters,
+            self.download_data,
+            width=320,
+        )
         return pn.Column(
             pn.pane.Markdown("## Flexible shaft with two ball balancers (paper 000)"),
             self.alert,
             pn.Row(
-                pn.Column(
-                    self.omega,
-                    self.damping,
-                    self.z1,
-                    self.z2,
-                    self.download_parameters,
-                    self.download_data,
-                    width=320,
-                ),
+                controls,
                 self.plot,
                 pn.Column(self.summary, self.help, sizing_mode="stretch_width", min_width=280),
+                sizing_mode="stretch_width",
+            ),
+            pn.Row(
+                self.map_plot,
+                pn.Column(self.map_help, sizing_mode="stretch_width", min_width=280),
+                sizing_mode="stretch_width",
+            ),
+            pn.pane.Markdown("### Time responses"),
+            self.response_job.progress,
+            pn.Row(
+                pn.Column(self.whirl_plot, self.angle_plot),
+                pn.Column(
+                    self.response_summary,
+                    self.response_help,
+                    sizing_mode="stretch_width",
+                    min_width=280,
+                ),
                 sizing_mode="stretch_width",
             ),
             sizing_mode="stretch_width",
         )
 
 
+def _framewise(figure: hv.Overlay) -> hv.Overlay:
+    """Axis ranges follow each update of a streamed figure (the curves grow into them)."""
+    return figure.map(lambda curve: curve.opts(framewise=True), hv.Curve)
+
+
+def _checked_t_end(t_end: float | None) -> float:
+    return _checked_time(t_end, "t_end", MAX_T_END)
+
+
+#: Finished time responses by (parameters, t_end); the oldest goes beyond 16.
+_RESPONSES: OrderedDict[tuple[ShaftParams, float], Table] = OrderedDict()
+_RESPONSES_LOCK = threading.Lock()
+
+
+def _cached_response(params: ShaftParams, t_end: float) -> Table | None:
+    """The finished time responses of ``params`` up to ``t_end`` s, if computed before."""
+    with _RESPONSES_LOCK:
+        if (params, t_end) in _RESPONSES:
+            _RESPONSES.move_to_end((params, t_end))
+            return _RESPONSES[params, t_end]
+    return None
+
+
+def _responses(params: ShaftParams, t_end: float, emit, cancelled) -> Table | None:
+    """The responses with and without balls (:func:`response_blocks`), emitted in blocks at
+    most every :data:`EMIT_INTERVAL` s, and cached once complete (None when cancelled)."""
+    cached = _cached_response(params, t_end)
+    if cached is not None:
+        return cached
+    blocks: list[Table] = []
+    pending: list[Table] = []
+    sent = time.monotonic()
+    for block in response_blocks(params, t_end, cancelled=cancelled):
+        blocks.append(block)
+        pending.append(block)
+        if time.monotonic() - sent >= EMIT_INTERVAL:
+            emit(concat_tables(pending), float(block["t"][-1]) / t_end)
+            pending, sent = [], time.monotonic()
+    if cancelled() or not blocks:
+        return None
+    if pending:
+        emit(concat_tables(pending), 1.0)
+    table = concat_tables(blocks)
+    with _RESPONSES_LOCK:
+        _RESPONSES[params, t_end] = table
+        while len(_RESPONSES) > 16:
+            _RESPONSES.popitem(last=False)
+    return table
+
+
+def response_summary(table: Table) -> str:
+    """The end of the time responses as a Markdown table (mm, mm², deg)."""
+    end = {k: float(np.asarray(v)[-1]) for k, v in table.items()}
+    rows = [("at t", f"{end['t']:.3g} s")]
+    for suffix, run in (("", "with balls"), ("_free", "without balls")):
+        radii = ", ".join(f"{end[k + suffix] * 1e3:.3g}" for k in RESPONSE_STATIONS)
+        rows.append((f"rs1, rb1, rim1 {run}", f"{radii} mm"))
+        rows.append((f"target function {run}", f"{target_function_mm2(table, suffix):.4g} mm²"))
+    angles = [k for k in table if k.startswith("phi")]
+    rows.append(
+        (
+            "ball angles φ",
+            ", ".join(f"{np.degrees(math.remainder(end[k], 2 * math.pi)):.0f}°" for k in angles),
+        )
+    )
+    return "\n".join(
+        ["| end of the run | value |", "|:--|--:|", *(f"| {n} | {v} |" for n, v in rows)]
+    )
+
+
 def shaft_summary(params: ShaftParams, balanced: ShaftEquilibrium | None, w1: float) -> str:
     """The balanced state at the current speed as a Markdown table (mm, deg, rad/s)."""
-    import numpy as np
-
     if balanced is None:
         return f"No balanced equilibrium at ω = {params.omega:.4g} rad/s (ω₁ = {w1:.4g} rad/s)."
     a = balanced.amplitudes

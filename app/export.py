@@ -19,7 +19,7 @@ import html
 import io
 import math
 import os
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -42,11 +42,18 @@ __all__ = [
     "FIGURES",
     "FORMATS",
     "FigureSpec",
+    "concat_tables",
     "export",
     "export_papers",
     "map_table",
+    "response_blocks",
+    "response_columns",
+    "startup_table",
+    "stick_slip_run",
+    "stick_slip_title",
     "sweep_table",
     "table_csv",
+    "trajectory_table",
     "write_table",
 ]
 
@@ -194,6 +201,81 @@ def _shaft_stability_map(
     return figure, table
 
 
+#: Stations whose whirl radii the time responses show (paper 000's target function).
+RESPONSE_STATIONS = ("rs1", "rb1", "rim1")
+
+
+def response_columns(params) -> list[str]:
+    """The columns of :func:`response_blocks` for these shaft parameters."""
+    per = params.balls_per_balancer
+    return [
+        "t",
+        *RESPONSE_STATIONS,
+        *(f"{k}_free" for k in RESPONSE_STATIONS),
+        *(f"phi{b + 1}{j + 1}" for b in range(params.balancers) for j in range(per)),
+    ]
+
+
+def response_blocks(
+    params, t_end: float, *, chunk: int = 100, cancelled: Callable[[], bool] | None = None
+) -> Iterator[Table]:
+    """The time response of the shaft with and without balls, side by side, in blocks of
+    rows as they are computed (both runs share the time grid).
+
+    Columns (:func:`response_columns`): ``t`` (s); ``rs1``, ``rb1``, ``rim1`` with balls
+    and ``rs1_free``, ``rb1_free``, ``rim1_free`` without (m); ``phi11``, ``phi12``, ... the
+    ball angles (balancer, ball) from the first unbalance (rad, continuous over time,
+    starting in (-π, π]). Stops early when ``cancelled()`` returns True.
+    """
+    from autobalancer.shaft.equilibria import ball_angle_rows, station_whirl
+    from autobalancer.shaft.model import ShaftModel
+    from autobalancer.shaft.response import stream_response
+
+    if not (math.isfinite(t_end) and t_end > 0):
+        raise ParameterError(f"t_end must be > 0 s (got {t_end!r})")
+    with_balls, free = ShaftModel(params, balls=True), ShaftModel(params, balls=False)
+    options = {"chunk": chunk, "cancelled": cancelled}
+    runs = zip(
+        stream_response(params, t_end, balls=True, **options),
+        stream_response(params, t_end, balls=False, **options),
+        strict=False,  # a cancelled pair may stop one block apart
+    )
+    per = params.balls_per_balancer
+    last = None  # the previous block's last angles, to continue them without jumps
+    for part, part_free in runs:
+        table: Table = {"t": part.t}
+        table.update(
+            {k: v for k, v in station_whirl(with_balls, part.x).items() if k in RESPONSE_STATIONS}
+        )
+        table.update(
+            {
+                f"{k}_free": v
+                for k, v in station_whirl(free, part_free.x).items()
+                if k in RESPONSE_STATIONS
+            }
+        )
+        phi = ball_angle_rows(with_balls, part.x).reshape(part.t.size, -1)
+        if last is not None:
+            phi = np.unwrap(np.vstack([last, phi]), axis=0)[1:]
+        else:
+            phi = np.unwrap(phi, axis=0)
+        last = phi[-1]
+        for j in range(phi.shape[1]):
+            table[f"phi{j // per + 1}{j % per + 1}"] = phi[:, j]
+        yield table
+
+
+def concat_tables(tables: Iterable[Table]) -> Table:
+    """Blocks of rows with the same columns, as one table."""
+    tables = list(tables)
+    return {key: np.concatenate([np.asarray(t[key]) for t in tables]) for key in tables[0]}
+
+
+def _shaft_response(params, t_end: float = 2.0) -> tuple[Any, Table]:
+    table = concat_tables(response_blocks(params, t_end, chunk=500))
+    return figures.shaft_response_figure(table, t_end), table
+
+
 def _resting_points(
     params, runs: int = 64, seed: int = 1, t_end: float = 6.0, grid: int = 256
 ) -> tuple[Any, Table]:
@@ -233,6 +315,83 @@ def _resting_points(
     return figure, table
 
 
+def stick_slip_run(params, seed: int = 1, t_end: float = 3.0):
+    """One stick-slip run from the random initial state ``seed`` of paper 001, Sec. 5 (a
+    :class:`~autobalancer.friction.simulation.StickSlipResult` with its trajectory), until
+    the balls rest or ``t_end`` s."""
+    from autobalancer.friction.simulation import random_initial_conditions, simulate
+
+    if not (math.isfinite(t_end) and t_end > 0):
+        raise ParameterError(f"t_end must be > 0 s (got {t_end!r})")
+    q0, v0 = random_initial_conditions(params, 1, seed)
+    return simulate(params, q0, v0, t_end=t_end, record=0, record_every=10)
+
+
+def stick_slip_title(params, seed: int, result) -> str:
+    """Ω, μ, the seed and whether (and when) the balls came to rest."""
+    end = (
+        f"balls at rest from t = {result.settle_time[0]:.3g} s"
+        if result.settled[0]
+        else f"still slipping at t = {result.t_end:g} s"
+    )
+    return (
+        f"Stick-slip run {seed} at Ω = {params.omega:.4g} rad/s, "
+        f"μ = {figures.format_mu(params.mu)}: {end}"
+    )
+
+
+def trajectory_table(trajectory) -> Table:
+    """t (s), x, y (m), ball angles beta1.. (rad, continuous), stick1.. (0/1), omega (rad/s)."""
+    table: Table = {"t": trajectory.t, "x": trajectory.q[:, 0], "y": trajectory.q[:, 1]}
+    balls = trajectory.q.shape[1] - 2
+    table.update({f"beta{i + 1}": trajectory.q[:, 2 + i] for i in range(balls)})
+    table.update({f"stick{i + 1}": trajectory.stick[:, i].astype(int) for i in range(balls)})
+    table["omega"] = trajectory.omega
+    return table
+
+
+def _stick_slip(params, seed: int = 1, t_end: float = 3.0) -> tuple[Any, Table]:
+    result = stick_slip_run(params, seed, t_end)
+    title = stick_slip_title(params, seed, result)
+    figure = figures.stick_slip_figure(result.trajectory, result.amplitude_without_abb, title=title)
+    return figure, trajectory_table(result.trajectory)
+
+
+def startup_table(comparison) -> Table:
+    """strategy, run, final ball angles (rad), amplitude (m), settled (0/1) of every run."""
+    rows = [
+        (name, k + 1, *result.beta[k], result.amplitude[k], int(result.settled[k]))
+        for name, result in (("direct", comparison.direct), ("staged", comparison.staged))
+        for k in range(result.settled.size)
+    ]
+    balls = comparison.direct.beta.shape[1]
+    names = ["strategy", "run", *(f"beta{i + 1}" for i in range(balls)), "amplitude", "settled"]
+    return {name: [row[j] for row in rows] for j, name in enumerate(names)}
+
+
+def _startup(
+    params,
+    runs: int = 8,
+    seed: int = 0,
+    spin_up: float = 1.0,
+    dwell: float = 4.0,
+    final_ramp: float = 5.0,
+    settle_after: float = 3.0,
+) -> tuple[Any, Table]:
+    from autobalancer.friction.startup import compare_startup
+
+    comparison = compare_startup(
+        params,
+        runs=runs,
+        seed=seed,
+        spin_up=spin_up,
+        dwell=dwell,
+        final_ramp=final_ramp,
+        settle_after=settle_after,
+    )
+    return figures.startup_figure(comparison), startup_table(comparison)
+
+
 FIGURES: dict[str, FigureSpec] = {
     spec.name: spec
     for spec in (
@@ -270,6 +429,29 @@ FIGURES: dict[str, FigureSpec] = {
             {"runs": 64, "seed": 1, "t_end": 6.0, "grid": 256},
         ),
         FigureSpec(
+            "stick-slip",
+            "friction",
+            "One stick-slip run (paper 001, Sec. 5) from a random initial state: whirl "
+            "amplitude (µm; dashed: without balancer) and ball angles (deg) over time (s).",
+            _stick_slip,
+            {"seed": 1, "t_end": 3.0},
+        ),
+        FigureSpec(
+            "startup",
+            "friction",
+            "Start-up strategies of paper 001, Sec. 7: drive speed of the direct and the "
+            "staged run-up (rad/s over s) and the resting whirl (µm) of every run.",
+            _startup,
+            {
+                "runs": 8,
+                "seed": 0,
+                "spin_up": 1.0,
+                "dwell": 4.0,
+                "final_ramp": 5.0,
+                "settle_after": 3.0,
+            },
+        ),
+        FigureSpec(
             "shaft-stability",
             "flexible-shaft",
             "Largest real part of the eigenvalues (1/s) of the balanced state against the "
@@ -286,6 +468,15 @@ FIGURES: dict[str, FigureSpec] = {
             "unstable, grey: no balanced state. Star: the preset's point.",
             _shaft_stability_map,
             {"omega_range": (20.0, 330.0, 40), "damping_range": (0.0, 10.0, 40)},
+        ),
+        FigureSpec(
+            "shaft-response",
+            "flexible-shaft",
+            "Time response of the flexible shaft from the initial state of paper 000, Table 2: "
+            "whirl radii rs1, rb1, rim1 (mm) with balls (solid) and without (dashed), and the "
+            "ball angles φ (deg, from the unbalance) over time t (s).",
+            _shaft_response,
+            {"t_end": 2.0},
         ),
     )
 }

@@ -7,7 +7,8 @@ Every function here is pure: it takes results of :mod:`autobalancer.friction` or
 creates widgets or imports Panel, so the same functions serve the dashboard and headless
 exporters (``holoviews.save(figure, "map.html")``).
 
-Units on the figures: angles in degrees, whirl amplitudes in micrometres, speeds in rad/s,
+Units on the figures: angles in degrees, whirl amplitudes of the dry-friction balancer in
+micrometres and whirl radii of the flexible shaft in millimetres, speeds in rad/s, time in s,
 eigenvalues in 1/s, ball drag in N m s.
 """
 
@@ -24,12 +25,15 @@ from holoviews.operation import contours
 from numpy.typing import NDArray
 
 from autobalancer.friction.equilibrium_set import EquilibriumSetMap
+from autobalancer.friction.simulation import Trajectory
+from autobalancer.friction.startup import StartupComparison
 from autobalancer.friction.viscous import ViscousEquilibrium
 
 __all__ = [
     "AMPLITUDE",
     "BETA1",
     "BETA2",
+    "ball_angle_figure",
     "equilibria_points",
     "equilibrium_set_figure",
     "equilibrium_set_layout",
@@ -37,8 +41,13 @@ __all__ = [
     "no_balancer_contour",
     "resting_points",
     "set_fraction_figure",
+    "shaft_response_figure",
+    "shaft_whirl_figure",
     "stability_figure",
     "stability_map_figure",
+    "startup_figure",
+    "stick_slip_figure",
+    "target_function_mm2",
 ]
 
 #: Micrometres per metre.
@@ -48,6 +57,7 @@ BETA1 = hv.Dimension("beta1", label="β₁, ball 1 from the unbalance", unit="de
 BETA2 = hv.Dimension("beta2", label="β₂, ball 2 from the unbalance", unit="deg", range=(0, 360))
 AMPLITUDE = hv.Dimension("amplitude", label="whirl amplitude a", unit="µm")
 KIND = hv.Dimension("kind", label="equilibrium")
+BETA = hv.Dimension("beta", label="β, ball angle from the unbalance", unit="deg")
 OMEGA = hv.Dimension("omega", label="ω, drive speed", unit="rad/s")
 MAX_RE = hv.Dimension("max_real_eigenvalue", label="max Re λ", unit="1/s")
 BALL_DAMPING = hv.Dimension("ball_damping", label="D, ball drag", unit="N m s")
@@ -415,3 +425,228 @@ def set_fraction_figure(
     if title is None:
         title = "Equilibrium set against " + ("drive speed Ω" if name == "omega" else "friction μ")
     return _overlay(curves, title, width, height, legend="top_left", mpl_legend="best")
+
+
+#: Millimetres per metre.
+MM_PER_M = 1e3
+
+TIME = hv.Dimension("t", label="t, time", unit="s")
+WHIRL = hv.Dimension("whirl", label="whirl radius", unit="mm")
+BALL_ANGLE = hv.Dimension("phi", label="φ, ball angle", unit="deg")
+
+#: Colour per station of the time responses (the without-balls run is dashed).
+STATION_COLORS = {"rs1": "#1f77b4", "rb1": "#2ca02c", "rim1": "#d62728"}
+
+
+def _wrapped(angle: float) -> float:
+    """An angle (rad) in [-π, π]."""
+    return math.remainder(float(angle), 2 * math.pi)
+
+
+def _response_columns(table: dict, prefix: str) -> list[str]:
+    return sorted(k for k in table if k.startswith(prefix) and k[len(prefix) :].isdigit())
+
+
+def target_function_mm2(table: dict, suffix: str = "") -> float:
+    """rs1² + rb1² + rim1² (mm²) at the last row of a time-response table (NaN if empty)."""
+    if len(table["t"]) == 0:
+        return math.nan
+    return sum(
+        (float(np.asarray(table[k + suffix])[-1]) * MM_PER_M) ** 2
+        for k in STATION_COLORS
+        if k + suffix in table
+    )
+
+
+def shaft_whirl_figure(
+    table: dict, t_end: float, *, width: int = 720, height: int = 380
+) -> hv.Overlay:
+    """Whirl radii rs1, rb1, rim1 (mm) against time (s), with balls (solid) and without
+    (dashed), from a table of :func:`autobalancer.app.export.response_blocks` (SI units).
+
+    The time axis spans [0, ``t_end``] s, so a response that is still being computed grows
+    into it; once the table reaches ``t_end`` the title gives the target function
+    rs1² + rb1² + rim1² at the end with and without balls.
+    """
+    t = np.asarray(table["t"], dtype=float)
+    curves = []
+    for suffix, dash, label in (("", "solid", "with balls"), ("_free", "dashed", "without balls")):
+        for station, color in STATION_COLORS.items():
+            values = np.asarray(table.get(station + suffix, np.zeros(t.size)), dtype=float)
+            curves.append(
+                hv.Curve((t, values * MM_PER_M), kdims=[TIME], vdims=[WHIRL])
+                .relabel(f"{station} {label}")
+                .opts(color=color, line_width=1.5, line_dash=dash, backend="bokeh")
+                .opts(color=color, linewidth=1.2, linestyle=dash, backend="matplotlib")
+            )
+    title = "Whirl radii over time"
+    if t.size and t[-1] >= t_end * (1 - 1e-9):
+        title += (
+            f": at t = {t[-1]:.3g} s, rs1² + rb1² + rim1² = "
+            f"{target_function_mm2(table):.4g} mm² with balls, "
+            f"{target_function_mm2(table, '_free'):.4g} mm² without"
+        )
+    return (
+        _overlay(curves, title, width, height, legend="right")
+        .opts(xlim=(0.0, t_end), backend="bokeh")
+        .opts(xlim=(0.0, t_end), backend="matplotlib")
+    )
+
+
+def ball_angle_figure(
+    table: dict, t_end: float, *, width: int = 720, height: int = 320
+) -> hv.Overlay:
+    """Ball angles φ (deg, from the first unbalance) against time (s), one curve per ball,
+    from a table of :func:`autobalancer.app.export.response_blocks`; time axis [0, ``t_end``]."""
+    t = np.asarray(table["t"], dtype=float)
+    names = _response_columns(table, "phi") or ["phi11"]
+    curves = [
+        hv.Curve(
+            (t, np.degrees(np.asarray(table.get(name, np.zeros(t.size)), dtype=float))),
+            kdims=[TIME],
+            vdims=[BALL_ANGLE],
+        )
+        .relabel(f"φ{name[3:]}")
+        .opts(line_width=1.5, backend="bokeh")
+        .opts(linewidth=1.2, backend="matplotlib")
+        for name in names
+    ]
+    title = "Ball angles over time (balancer, ball)"
+    if t.size and t[-1] >= t_end * (1 - 1e-9):
+        final = ", ".join(
+            f"φ{n[3:]} = {math.degrees(_wrapped(np.asarray(table[n])[-1])):.0f}°" for n in names
+        )
+        title += f": at the end {final}"
+    return (
+        _overlay(curves, title, width, height, legend="right")
+        .opts(xlim=(0.0, t_end), backend="bokeh")
+        .opts(xlim=(0.0, t_end), backend="matplotlib")
+    )
+
+
+def shaft_response_figure(table: dict, t_end: float, *, width: int = 720) -> hv.Layout:
+    """:func:`shaft_whirl_figure` above :func:`ball_angle_figure` (paper 000, Figs. 6-10)."""
+    panels = [
+        shaft_whirl_figure(table, t_end, width=width),
+        ball_angle_figure(table, t_end, width=width),
+    ]
+    return _column(panels, width, 2 * width)
+
+
+def stick_slip_figure(
+    trajectory: Trajectory,
+    amplitude_without_abb: float,
+    *,
+    title: str = "",
+    width: int = 720,
+    height: int = 300,
+) -> hv.Layout:
+    """One stick-slip run of the dry-friction balancer over time (paper 001, Sec. 5).
+
+    Above: the whirl amplitude |ρ| (µm) with the amplitude without balancer dashed; below:
+    the ball angles β (deg in [0, 360), as dots, so a rolling ball draws a saw-tooth instead
+    of a jump line). ``trajectory`` is
+    :attr:`autobalancer.friction.simulation.StickSlipResult.trajectory`; ``title`` is put
+    before the panels' own titles.
+    """
+    t = np.asarray(trajectory.t, dtype=float)
+    level = amplitude_without_abb * UM_PER_M
+    amplitude = (
+        hv.Curve((t, trajectory.amplitude * UM_PER_M), kdims=[TIME], vdims=[AMPLITUDE])
+        .relabel("with balancer")
+        .opts(color="#1f77b4", line_width=1.5, tools=["hover"], backend="bokeh")
+        .opts(color="#1f77b4", linewidth=1.2, backend="matplotlib")
+    )
+    without = (
+        hv.HLine(level)
+        .opts(color="black", line_dash="dashed", line_width=1.5, backend="bokeh")
+        .opts(color="black", linestyle="dashed", linewidth=1.0, backend="matplotlib")
+    )
+    top = _overlay([amplitude, without], title or "Stick-slip run", width, height, legend=None)
+    beta = np.degrees(np.mod(np.asarray(trajectory.q, dtype=float)[:, 2:], 2 * np.pi))
+    colors = ("#d62728", "#2ca02c")
+    balls = [
+        hv.Scatter((t, beta[:, i]), kdims=[TIME], vdims=[BETA])
+        .relabel(f"β{i + 1}")
+        .opts(color=colors[i % 2], size=2, backend="bokeh")
+        .opts(color=colors[i % 2], s=2, backend="matplotlib")
+        for i in range(beta.shape[1])
+    ]
+    bottom_title = f"Ball angles (dashed above: whirl without balancer, {level:.3g} µm)"
+    bottom = _overlay(balls, bottom_title, width, height, legend="right").opts(
+        ylim=(0, 360), yticks=list(range(0, 361, 90)), backend="bokeh"
+    )
+    bottom = bottom.opts(ylim=(0, 360), yticks=list(range(0, 361, 90)), backend="matplotlib")
+    return _column([top, bottom], width, 2 * height)
+
+
+def startup_figure(comparison: StartupComparison, *, width: int = 720, height: int = 300):
+    """The start-up strategies of paper 001, Sec. 7: the drive speed Ω(t) of the direct and
+    the staged run-up (above) and where every run came to rest, as its whirl amplitude (µm,
+    settled runs only) against the run number, with the amplitude without balancer dashed
+    (below). ``comparison`` is the result of
+    :func:`autobalancer.friction.startup.compare_startup`."""
+    styles = {"direct": ("#1f77b4", "circle", "o"), "staged": ("#ff7f0e", "triangle", "^")}
+    profiles = []
+    for name, profile, result in (
+        ("direct", comparison.direct_profile, comparison.direct),
+        ("staged", comparison.staged_profile, comparison.staged),
+    ):
+        color = styles[name][0]
+        times = [*profile.times, result.t_end]
+        speeds = [*profile.speeds, profile.speeds[-1]]
+        profiles.append(
+            hv.Curve((times, speeds), kdims=[TIME], vdims=[SWEEP_DIMS["omega"]])
+            .relabel(name)
+            .opts(color=color, line_width=2, backend="bokeh")
+            .opts(color=color, linewidth=1.8, backend="matplotlib")
+        )
+    top = _overlay(profiles, "Drive speed of the two start-ups", width, height, legend="right")
+    run = hv.Dimension("run", label="run")
+    level = comparison.direct.amplitude_without_abb * UM_PER_M
+    marks: list[hv.Element] = []
+    counts = []
+    for name, result in (("direct", comparison.direct), ("staged", comparison.staged)):
+        color, marker, mpl_marker = styles[name]
+        index = np.flatnonzero(result.settled)
+        counts.append(f"{name} {index.size}/{result.settled.size}")
+        marks.append(
+            hv.Scatter(
+                (index + 1, result.amplitude[index] * UM_PER_M), kdims=[run], vdims=[AMPLITUDE]
+            )
+            .relabel(name)
+            .opts(color=color, marker=marker, size=9, tools=["hover"], backend="bokeh")
+            .opts(color=color, marker=mpl_marker, s=40, backend="matplotlib")
+        )
+    marks.append(
+        hv.HLine(level)
+        .opts(color="black", line_dash="dashed", line_width=1.5, backend="bokeh")
+        .opts(color="black", linestyle="dashed", linewidth=1.0, backend="matplotlib")
+    )
+    bottom = _overlay(
+        marks,
+        f"Resting whirl per run (settled: {', '.join(counts)}; dashed: without balancer)",
+        width,
+        height,
+        legend="right",
+    )
+    runs = comparison.direct.settled.size
+    axes = {"xlim": (0.5, runs + 0.5), "xlabel": "run", "ylabel": AMPLITUDE.pprint_label}
+    bottom = bottom.opts(**axes, backend="bokeh").opts(**axes, backend="matplotlib")
+    return _column([top, bottom], width, 2 * height)
+
+
+def _column(panels: Sequence[hv.Overlay], width: int, height: int) -> hv.Layout:
+    """Panels one above the other, ``width`` x ``height`` pixels in all for matplotlib."""
+    return (
+        hv.Layout(list(panels))
+        .cols(1)
+        .opts(shared_axes=False, backend="bokeh")
+        .opts(
+            sublabel_format="",
+            shared_axes=False,
+            fig_inches=(width / 100, height / 100),
+            vspace=0.4,
+            backend="matplotlib",
+        )
+    )

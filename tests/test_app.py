@@ -48,10 +48,12 @@ def dash() -> Dashboard:
     return Dashboard(grid=GRID)
 
 
-def release(widget, value) -> None:
-    """What the browser does when a slider is released or a typed value is entered."""
+def release(section, widget, value) -> None:
+    """What the browser does when a slider is released or a typed value is entered; then
+    wait until ``section`` has shown the result (its computation runs on a worker thread)."""
     with param.edit_constant(widget):
         widget.param.update(value=value, value_throttled=value)
+    section.job.wait()
 
 
 def image_of(overlay: hv.Overlay) -> hv.Image:
@@ -192,7 +194,7 @@ def test_dashboard_starts_from_the_preset(dash, params):
 def test_releasing_a_slider_changes_the_map(dash):
     before = image_of(dash.plot.object).dimension_values(2)
     summary = dash.summary.object
-    release(dash.omega, 400.0)
+    release(dash, dash.omega, 400.0)
     assert dash.params.omega == 400.0
     after = image_of(dash.plot.object).dimension_values(2)
     assert not np.array_equal(before, after, equal_nan=True)
@@ -200,7 +202,7 @@ def test_releasing_a_slider_changes_the_map(dash):
     assert dash.summary.object != summary
 
     fraction = dash.result.fraction_in_set
-    release(dash.mu, 0.0005)
+    release(dash, dash.mu, 0.0005)
     assert dash.params.mu == (0.0005, 0.0005)
     assert dash.result.fraction_in_set < fraction
 
@@ -213,7 +215,7 @@ def test_dragging_without_release_does_not_recompute(dash, params):
 
 def test_ball_damping_changes_the_viscous_equilibria(dash):
     assert sum(e.stable for e in dash.equilibria) == 2
-    release(dash.ball_damping, 0.0)
+    release(dash, dash.ball_damping, 0.0)
     assert dash.params.ball_damping == (0.0, 0.0)
     assert not any(e.stable for e in dash.equilibria)
     points = [el for el in dash.plot.object if isinstance(el, hv.Points)]
@@ -222,31 +224,32 @@ def test_ball_damping_changes_the_viscous_equilibria(dash):
 
 def test_invalid_value_shows_alert_and_a_valid_one_clears_it(dash, params):
     plot, result = dash.plot.object, dash.result
-    release(dash.omega, -5.0)
+    release(dash, dash.omega, -5.0)
     assert dash.alert.visible
     assert "omega" in dash.alert.object and "> 0" in dash.alert.object
     assert dash.plot.object is plot and dash.result is result  # last valid map kept
 
-    release(dash.omega, 300.0)
+    release(dash, dash.omega, 300.0)
     assert not dash.alert.visible
     assert dash.params.omega == 300.0 and dash.plot.object is not plot
 
 
 def test_empty_or_out_of_range_inputs_are_reported(dash):
-    release(dash.mu, None)  # an emptied input box
+    release(dash, dash.mu, None)  # an emptied input box
     assert dash.alert.visible and "mu" in dash.alert.object
-    release(dash.mu, 2.0)
+    release(dash, dash.mu, 2.0)
     assert dash.alert.visible and "<= 1" in dash.alert.object
     assert dash.update(omega=250.0, mu=0.002, ball_damping=-1.0) is False
     assert "ball_damping" in dash.alert.object
-    release(dash.mu, 0.002)
+    release(dash, dash.mu, 0.002)
     assert not dash.alert.visible
 
 
 def test_reset_restores_the_preset(dash, params):
-    release(dash.omega, 650.0)
-    release(dash.mu, -1.0)
+    release(dash, dash.omega, 650.0)
+    release(dash, dash.mu, -1.0)
     dash.reset_inputs()
+    dash.job.wait()
     assert dash.params == params and not dash.alert.visible
     assert dash.omega.value == params.omega
 
@@ -298,8 +301,12 @@ def test_server_serves_the_page(tmp_path: Path):
             doc = session.document
             assert doc.title == "autobalancer"
             titles = [m.title.text for m in doc.models if isinstance(m, figure)]
-            assert sorted(titles) == [
+            responses = [t for t in titles if t.startswith(("Whirl radii", "Ball angles"))]
+            assert len(responses) == 2  # being computed: the titles change when done
+            assert sorted(set(titles) - set(responses)) == [
                 "Equilibrium set at Ω = 216.4 rad/s, μ = 0.00275",
+                "Stability of the balanced state over speed ω and ball drag D "
+                "(star: ω = 300 rad/s, D = 3.6 N m s)",
                 "Stability of the balanced state: ω₁ = 52.55 rad/s (dotted), "
                 "ω = 300 rad/s (dashed)",
             ]
@@ -313,16 +320,250 @@ def test_server_serves_the_page(tmp_path: Path):
     assert "Traceback" not in log.read_text()
 
 
-def test_shaft_section_updates_and_reports_bad_positions():
+def test_stick_slip_run_off_the_event_loop(dash):
+    dash.sim_t_end.value = 0.3
+    dash.seed.value = 4
+    assert dash.run_stick_slip()
+    dash.sim_job.wait()
+    layout = dash.sim_plot.object
+    assert isinstance(layout, hv.Layout)
+    top, bottom = (hv.render(p, backend="bokeh") for p in layout)
+    assert top.title.text.startswith("Stick-slip run 4 at Ω = 216.4 rad/s, μ = 0.00275")
+    assert "still slipping at t = 0.3 s" in top.title.text or "at rest" in top.title.text
+    assert bottom.yaxis[0].axis_label == "β, ball angle from the unbalance (deg)"
+    assert dash.sim_result.trajectory.t[-1] <= 0.3 + 1e-12
+
+    dash.sim_t_end.value = 50.0
+    assert not dash.run_stick_slip()
+    assert dash.alert.visible and "t_end" in dash.alert.object and "<= 10" in dash.alert.object
+    dash.seed.value = None  # an emptied box
+    dash.sim_t_end.value = 0.3
+    assert not dash.run_stick_slip() and "seed" in dash.alert.object
+
+
+def test_startup_comparison_shows_both_strategies(dash, monkeypatch):
+    from autobalancer.app import dashboard
+    from autobalancer.friction.startup import compare_startup
+
+    def short(params, runs):  # the dashboard's wiring, with seconds instead of minutes
+        return compare_startup(
+            params, runs=runs, spin_up=0.2, dwell=0.1, final_ramp=0.1, settle_after=0.1
+        )
+
+    monkeypatch.setattr(dashboard, "cached_startup", short)
+    dash.runs.value = 2
+    assert dash.run_startup()
+    assert dash.startup_job.running and "Simulating 4 start-ups" in dash.startup_summary.object
+    dash.startup_job.wait()
+    assert "| direct |" in dash.startup_summary.object
+    assert "| staged |" in dash.startup_summary.object
+    top = hv.render(dash.startup_plot.object.values()[0], backend="bokeh")
+    assert top.title.text == "Drive speed of the two start-ups"
+    dash.runs.value = 0
+    assert not dash.run_startup() and "runs must be an integer from 1 to 32" in dash.alert.object
+
+
+@pytest.fixture(scope="module")
+def shaft():
+    """A flexible-shaft section with short time responses (0.1 s), settled."""
     from autobalancer.app.dashboard import ShaftSection
 
-    section = ShaftSection()
+    section = ShaftSection(t_end=0.1)
+    assert section.response == {} and "Press **Run" in section.response_summary.object
+    assert section.run_responses()
+    section.response_job.wait()
+    return section
+
+
+def test_shaft_section_updates_and_reports_bad_positions(shaft):
+    section = shaft
     first = section.plot.object
     assert "stable" in section.summary.object
     assert section.update(300.0, 0.0, 0.5, 1.5)  # no fluid drag: never stable
+    section.job.wait()
     assert section.plot.object is not first
     assert "unstable" in section.summary.object or "No balanced" in section.summary.object
     assert not section.update(300.0, 3.6, 0.5, 2.5)
     assert section.alert.visible and "must lie on the shaft" in section.alert.object
     assert section.update(300.0, 3.6, 0.7, 1.3)
+    section.job.wait()
     assert not section.alert.visible
+    section.response_job.wait()
+
+
+def test_shaft_map_marks_the_current_point(shaft):
+    release(shaft, shaft.damping, 5.0)
+    fig = render(shaft.map_plot.object)
+    assert "ω = 300 rad/s, D = 5 N m s" in fig.title.text
+    (star,) = [r for r in fig.renderers if isinstance(r.glyph, Scatter)]
+    assert list(star.data_source.data["omega"]) == [300.0]
+    assert list(star.data_source.data["ball_damping"]) == [5.0]
+    before = shaft.map_plot.object
+    release(shaft, shaft.damping, 3.6)
+    assert shaft.map_plot.object is not before
+    shaft.response_job.wait()
+
+
+def test_shaft_time_responses_stream_and_end_with_the_target_function(shaft):
+    table = shaft.response
+    assert len(table["t"]) == 101 and table["t"][-1] == pytest.approx(0.1)
+    assert len(shaft.buffer.data) == 101
+    assert "target function with balls" in shaft.response_summary.object
+    whirl = render(shaft.whirl_plot.object)
+    assert "mm² with balls" in whirl.title.text and "t = 0.1 s" in whirl.title.text
+    assert whirl.xaxis[0].axis_label == "t, time (s)"
+    assert whirl.yaxis[0].axis_label == "whirl radius (mm)"
+    lines = [r for r in whirl.renderers if len(r.data_source.data.get("t", [])) == 101]
+    assert len(lines) == 6  # rs1, rb1, rim1 with and without balls
+    angles = render(shaft.angle_plot.object)
+    assert angles.yaxis[0].axis_label == "φ, ball angle (deg)"
+
+    # A longer run streams: the buffer grows in blocks before the end arrives.
+    sizes = []
+    shaft.response_job.on_partial = lambda block: (
+        shaft._response_partial(block),
+        sizes.append(len(shaft.buffer.data)),
+    )
+    try:
+        shaft.t_end.value = 0.6
+        shaft.response_job.wait()
+    finally:
+        shaft.response_job.on_partial = shaft._response_partial
+    assert len(sizes) >= 2 and sizes == sorted(sizes) and sizes[-1] == 601
+    assert len(shaft.response["t"]) == 601
+    shaft.t_end.value = 0.1  # from the cache: shown at once
+    shaft.response_job.wait()
+    assert len(shaft.buffer.data) == 101
+
+
+def test_a_bad_simulated_time_shows_the_alert(shaft):
+    shaft.t_end.value = 50.0
+    assert shaft.alert.visible and "t_end" in shaft.alert.object and "<= 20" in shaft.alert.object
+    shaft.t_end.value = 0.1
+    assert not shaft.alert.visible
+    shaft.job.wait()
+    shaft.response_job.wait()
+
+
+def test_new_inputs_supersede_a_running_time_response(shaft):
+    shaft.t_end.value = 5.0  # would take seconds
+    first = shaft.response_job.generation
+    old = shaft.response_job._future
+    shaft.t_end.value = 0.1
+    shaft.response_job.wait()
+    old.result(timeout=5)  # the old run stopped at its next block
+    assert shaft.response_job.generation == first + 1
+    assert len(shaft.buffer.data) == 101 and shaft.response["t"][-1] == pytest.approx(0.1)
+    shaft.job.wait()
+
+
+# -- background jobs -------------------------------------------------------------------------
+
+
+def test_a_new_start_supersedes_the_running_job_and_drops_its_results():
+    import threading
+
+    from autobalancer.app.background import Job
+
+    done, partial, errors = [], [], []
+    job = Job(done.append, errors.append, partial.append)
+    started, stopped = threading.Event(), threading.Event()
+
+    def slow(emit, cancelled):
+        started.set()
+        while not cancelled():
+            emit("old", 0.5)
+            time.sleep(0.005)
+        stopped.set()
+        return "old result"
+
+    first = job.start(slow)
+    assert started.wait(10) and job.running
+    job.start(lambda emit, cancelled: emit("new", 0.25) or "new result")
+    job.wait()
+    first.result(10)
+    assert stopped.is_set()  # the old work saw cancelled() and returned
+    assert done == ["new result"] and errors == []
+    assert partial[-1] == "new" and partial.count("new") == 1
+    assert not job.running and job.progress.value == -1
+
+
+def test_a_job_reports_progress_and_errors():
+    from autobalancer.app.background import Job
+    from autobalancer.errors import ParameterError
+
+    done, errors = [], []
+    job = Job(done.append, errors.append)
+    seen = []
+
+    def work(emit, cancelled):
+        emit(None, 0.4)
+        seen.append((job.running, job.progress.value))
+        raise ParameterError("bad value")
+
+    job.start(work)
+    job.wait()
+    assert seen == [(True, 40)]
+    assert done == [] and [str(e) for e in errors] == ["bad value"]
+    assert not job.running and not job.progress.visible
+
+
+def test_updates_run_off_the_calling_thread(dash):
+    import threading
+
+    caller = threading.get_ident()
+    threads = []
+    original = dash._compute
+    dash._compute = lambda p: threads.append(threading.get_ident()) or original(p)
+    release(dash, dash.omega, 420.0)
+    assert threads and threads[0] != caller
+    assert dash.params.omega == 420.0
+
+
+# -- presets and the parameter panel ---------------------------------------------------------
+
+
+def test_parameter_panel_lists_the_other_parameters_with_units(dash, params):
+    panel = dash.parameters
+    assert panel.card.collapsed
+    assert set(panel.inputs) == set(params.specs()) - {"omega", "mu", "ball_damping"}
+    stiffness = panel.inputs["support_stiffness"]
+    assert stiffness.label.startswith("support_stiffness (N/m): k:")
+    assert stiffness.value == f"{params.support_stiffness:.10g}"
+    assert panel.inputs["ball_mass"].value == ", ".join(f"{m:.10g}" for m in params.ball_mass)
+    assert panel.inputs["balls"].disabled and not stiffness.disabled
+    assert dash.preset.options == ["cd-drive"] and dash.preset.value == "cd-drive"
+
+
+def test_typed_parameters_recompute_and_bad_ones_show_the_alert(dash, params):
+    omega_d = dash.result.omega_d
+    dash.parameters.inputs["support_stiffness"].value = f"{2 * params.support_stiffness:g}"
+    dash.job.wait()
+    assert dash.params.support_stiffness == 2 * params.support_stiffness
+    assert dash.result.omega_d > 1.3 * omega_d and not dash.alert.visible
+    result = dash.result
+    dash.parameters.inputs["table_mass"].value = "-1"
+    assert dash.alert.visible and "table_mass" in dash.alert.object and "> 0" in dash.alert.object
+    assert dash.result is result  # the last valid map stays
+    release(dash, dash.omega, 230.0)  # still invalid: the alert stays, nothing recomputed
+    assert dash.alert.visible and dash.result is result
+    dash.reset_inputs()
+    dash.job.wait()
+    assert dash.params == params and not dash.alert.visible
+    assert dash.parameters.inputs["table_mass"].value == f"{params.table_mass:.10g}"
+
+
+def test_shaft_parameters_and_reset(shaft):
+    base = shaft.base
+    shaft.parameters.inputs["unbalance_mass"].value = "2.5"
+    shaft.job.wait()
+    assert shaft.params.unbalance_mass == (2.5,)
+    shaft.parameters.inputs["support_mass"].value = "1, -2"
+    assert shaft.alert.visible and "support_mass" in shaft.alert.object
+    release(shaft, shaft.z1, 0.6)
+    assert shaft.alert.visible  # the bad support mass still blocks
+    shaft.reset_inputs()
+    shaft.job.wait()
+    shaft.response_job.wait()
+    assert shaft.params == base and not shaft.alert.visible
+    assert shaft.parameters.inputs["balls_per_balancer"].disabled
