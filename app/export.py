@@ -213,56 +213,60 @@ def response_columns(params) -> list[str]:
         *RESPONSE_STATIONS,
         *(f"{k}_free" for k in RESPONSE_STATIONS),
         *(f"phi{b + 1}{j + 1}" for b in range(params.balancers) for j in range(per)),
+        *(f"{k}{s}_{e}" for s in ("", "_free") for k in RESPONSE_STATIONS for e in ("min", "max")),
     ]
 
 
 def response_blocks(
-    params, t_end: float, *, chunk: int = 100, cancelled: Callable[[], bool] | None = None
+    params,
+    t_end: float,
+    *,
+    sample: float | None = None,
+    chunk: int = 100,
+    cancelled: Callable[[], bool] | None = None,
 ) -> Iterator[Table]:
     """The time response of the shaft with and without balls, side by side, in blocks of
     rows as they are computed (both runs share the time grid).
 
     Columns (:func:`response_columns`): ``t`` (s); ``rs1``, ``rb1``, ``rim1`` with balls
-    and ``rs1_free``, ``rb1_free``, ``rim1_free`` without (m); ``phi11``, ``phi12``, ... the
-    ball angles (balancer, ball) from the first unbalance (rad, continuous over time,
-    starting in (-π, π]). Stops early when ``cancelled()`` returns True.
+    and ``rs1_free``, ``rb1_free``, ``rim1_free`` without (m), each with ``_min`` and
+    ``_max`` columns: the extremes of every integration step since the previous row, so
+    a plot of the rows shows everything the steps passed through; ``phi11``, ``phi12``,
+    ... the ball angles (balancer, ball) from the first unbalance (rad, continuous over
+    time, starting in (-π, π]). One row every ``sample`` s (default: 2000 rows over the
+    run, at least one per 0.2 ms). Stops early when ``cancelled()`` returns True.
     """
-    from autobalancer.shaft.equilibria import ball_angle_rows, station_whirl
-    from autobalancer.shaft.model import ShaftModel
-    from autobalancer.shaft.response import stream_response
+    from autobalancer.shaft.response import SAMPLE, stream_response
 
     if not (math.isfinite(t_end) and t_end > 0):
         raise ParameterError(f"t_end must be > 0 s (got {t_end!r})")
-    with_balls, free = ShaftModel(params, balls=True), ShaftModel(params, balls=False)
-    options = {"chunk": chunk, "cancelled": cancelled}
+    options = {
+        "chunk": chunk,
+        "cancelled": cancelled,
+        "sample": sample if sample is not None else max(SAMPLE, t_end / 2000),
+    }
     runs = zip(
         stream_response(params, t_end, balls=True, **options),
         stream_response(params, t_end, balls=False, **options),
         strict=False,  # a cancelled pair may stop one block apart
     )
-    per = params.balls_per_balancer
     last = None  # the previous block's last angles, to continue them without jumps
+    per = params.balls_per_balancer
+    columns = response_columns(params)
     for part, part_free in runs:
         table: Table = {"t": part.t}
-        table.update(
-            {k: v for k, v in station_whirl(with_balls, part.x).items() if k in RESPONSE_STATIONS}
-        )
-        table.update(
-            {
-                f"{k}_free": v
-                for k, v in station_whirl(free, part_free.x).items()
-                if k in RESPONSE_STATIONS
-            }
-        )
-        phi = ball_angle_rows(with_balls, part.x).reshape(part.t.size, -1)
-        if last is not None:
-            phi = np.unwrap(np.vstack([last, phi]), axis=0)[1:]
-        else:
-            phi = np.unwrap(phi, axis=0)
+        for suffix, run in (("", part), ("_free", part_free)):
+            for k in RESPONSE_STATIONS:
+                table[k + suffix] = run.amplitudes[k]
+                table[f"{k}{suffix}_min"] = run.extremes[k][:, 0]
+                table[f"{k}{suffix}_max"] = run.extremes[k][:, 1]
+        phi = part.ball_angles.reshape(part.t.size, -1)
+        phi = np.unwrap(phi if last is None else np.vstack([last, phi]), axis=0)
+        phi = phi if last is None else phi[1:]
         last = phi[-1]
         for j in range(phi.shape[1]):
             table[f"phi{j // per + 1}{j % per + 1}"] = phi[:, j]
-        yield table
+        yield {name: table[name] for name in columns}
 
 
 def concat_tables(tables: Iterable[Table]) -> Table:

@@ -462,7 +462,8 @@ def shaft_whirl_figure(
     table: dict, t_end: float, *, width: int = 720, height: int = 380
 ) -> hv.Overlay:
     """Whirl radii rs1, rb1, rim1 (mm) against time (s), with balls (solid) and without
-    (dashed), from a table of :func:`autobalancer.app.export.response_blocks` (SI units).
+    (dashed), from a table of :func:`autobalancer.app.export.response_blocks` (SI units);
+    a shaded band spans each radius's extremes between rows when the table has them.
 
     The time axis spans [0, ``t_end``] s, so a response that is still being computed grows
     into it; once the table reaches ``t_end`` the title gives the target function
@@ -473,6 +474,14 @@ def shaft_whirl_figure(
     for suffix, dash, label in (("", "solid", "with balls"), ("_free", "dashed", "without balls")):
         for station, color in STATION_COLORS.items():
             values = np.asarray(table.get(station + suffix, np.zeros(t.size)), dtype=float)
+            low, high = (table.get(f"{station}{suffix}_{e}") for e in ("min", "max"))
+            if low is not None and high is not None:  # everything the steps passed through
+                band = np.asarray([low, high], dtype=float) * MM_PER_M
+                curves.append(
+                    hv.Area((t, band[0], band[1]), kdims=[TIME], vdims=[WHIRL, "upper"])
+                    .opts(color=color, alpha=0.25, line_width=0, backend="bokeh")
+                    .opts(color=color, alpha=0.25, linewidth=0, backend="matplotlib")
+                )
             curves.append(
                 hv.Curve((t, values * MM_PER_M), kdims=[TIME], vdims=[WHIRL])
                 .relabel(f"{station} {label}")

@@ -406,15 +406,17 @@ def test_shaft_map_marks_the_current_point(shaft):
 
 def test_shaft_time_responses_stream_and_end_with_the_target_function(shaft):
     table = shaft.response
-    assert len(table["t"]) == 101 and table["t"][-1] == pytest.approx(0.1)
-    assert len(shaft.buffer.data) == 101
+    assert len(table["t"]) == 501 and table["t"][-1] == pytest.approx(0.1)  # every 0.2 ms
+    assert len(shaft.buffer.data) == 501
     assert "target function with balls" in shaft.response_summary.object
     whirl = render(shaft.whirl_plot.object)
     assert "mm² with balls" in whirl.title.text and "t = 0.1 s" in whirl.title.text
     assert whirl.xaxis[0].axis_label == "t, time (s)"
     assert whirl.yaxis[0].axis_label == "whirl radius (mm)"
-    lines = [r for r in whirl.renderers if len(r.data_source.data.get("t", [])) == 101]
+    lines = [r for r in whirl.renderers if len(r.data_source.data.get("t", [])) == 501]
     assert len(lines) == 6  # rs1, rb1, rim1 with and without balls
+    bands = [r for r in whirl.renderers if type(r.glyph).__name__ == "Patch"]
+    assert [len(b.data_source.data["x"]) for b in bands] == [2 * 501] * 6  # their extremes
     angles = render(shaft.angle_plot.object)
     assert angles.yaxis[0].axis_label == "φ, ball angle (deg)"
 
@@ -425,15 +427,15 @@ def test_shaft_time_responses_stream_and_end_with_the_target_function(shaft):
         sizes.append(len(shaft.buffer.data)),
     )
     try:
-        shaft.t_end.value = 0.6
+        shaft.t_end.value = 10.0  # 2000 samples, 5 ms apart; about a second of work
         shaft.response_job.wait()
     finally:
         shaft.response_job.on_partial = shaft._response_partial
-    assert len(sizes) >= 2 and sizes == sorted(sizes) and sizes[-1] == 601
-    assert len(shaft.response["t"]) == 601
+    assert len(sizes) >= 2 and sizes == sorted(sizes) and sizes[-1] == 2001
+    assert len(shaft.response["t"]) == 2001
     shaft.t_end.value = 0.1  # from the cache: shown at once
     shaft.response_job.wait()
-    assert len(shaft.buffer.data) == 101
+    assert len(shaft.buffer.data) == 501
 
 
 def test_a_bad_simulated_time_shows_the_alert(shaft):
@@ -453,7 +455,7 @@ def test_new_inputs_supersede_a_running_time_response(shaft):
     shaft.response_job.wait()
     old.result(timeout=5)  # the old run stopped at its next block
     assert shaft.response_job.generation == first + 1
-    assert len(shaft.buffer.data) == 101 and shaft.response["t"][-1] == pytest.approx(0.1)
+    assert len(shaft.buffer.data) == 501 and shaft.response["t"][-1] == pytest.approx(0.1)
     shaft.job.wait()
 
 

@@ -70,7 +70,13 @@ CASES = {
     ),
     "shaft-response": (
         ["t_end=0.05"],
-        "t rs1 rb1 rim1 rs1_free rb1_free rim1_free phi11 phi12 phi21 phi22".split(),
+        "t rs1 rb1 rim1 rs1_free rb1_free rim1_free phi11 phi12 phi21 phi22".split()
+        + [
+            f"{k}{s}_{e}"
+            for s in ("", "_free")
+            for k in ("rs1", "rb1", "rim1")
+            for e in ("min", "max")
+        ],
         "whirl radius (mm)",
         ("t", 0.0, 0.05),
     ),
@@ -145,7 +151,8 @@ def test_shaft_response_export_shows_both_runs_and_the_target_function(tmp_path,
         assert label in text
     with open(tmp_path / "r.csv", newline="", encoding="utf-8") as fh:
         rows = list(csv.DictReader(fh))
-    assert len(rows) == 51  # t = 0, 1 ms, ..., 50 ms
+    assert len(rows) == 251  # t = 0, 0.2 ms, ..., 50 ms
+    assert all(float(r["rb1_min"]) <= float(r["rb1"]) <= float(r["rb1_max"]) for r in rows)
     start = rows[0]
     assert float(start["rs1"]) == pytest.approx(1e-8) and float(start["rs1_free"]) == pytest.approx(
         1e-8
