@@ -21,6 +21,7 @@ import math
 import os
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -730,7 +731,8 @@ def paper_figures() -> list[PaperFigure]:
         PaperFigure(
             "paper001-fig14",
             "Paper 001, Fig. 14",
-            "Stick-slip simulation results (needs runs beyond Fig. 13's resting points).",
+            "Equilibrium positions measured on the experimental set-up: measurements, not a "
+            "model result, so not regenerated; our model's counterpart is Fig. 13.",
         ),
         PaperFigure(
             "paper001-fig16",
@@ -768,15 +770,74 @@ def paper_figures() -> list[PaperFigure]:
                 _shaft(), (20.0, 330.0, 10 if q else 40), (0.0, 10.0, 10 if q else 40)
             ),
         ),
-        *(
-            PaperFigure(
-                f"paper000-fig{n:02d}",
-                f"Paper 000, Fig. {n}",
-                "Time response of the flexible shaft (needs the shaft's time integration).",
-            )
-            for n in range(6, 11)
+        PaperFigure(
+            "paper000-fig06",
+            "Paper 000, Fig. 6",
+            "Whirl radii rs1, rb1, rim1 of the flexible shaft without balls at ω = 300 rad/s "
+            "from the initial state of Table 2, 20 s; the bands are the extremes of every "
+            "integration step between the drawn samples.",
+            lambda q: _paper_response(_shaft(), q, runs=("_free",)),
+        ),
+        PaperFigure(
+            "paper000-fig07",
+            "Paper 000, Fig. 7",
+            "The same with the two ball balancers of Table 1 (at 0.5 and 1.5 m): whirl "
+            "radii rs1, rb1, rim1.",
+            lambda q: _paper_response(_shaft(), q, runs=("",)),
+        ),
+        PaperFigure(
+            "paper000-fig08",
+            "Paper 000, Fig. 8",
+            "Ball angles φ11, φ12 (first balancer) and φ21, φ22 from the unbalance over "
+            "time, with the balancer whirl rb1 in the CSV.",
+            lambda q: _paper_response(_shaft(), q, angles=True),
+        ),
+        PaperFigure(
+            "paper000-fig09",
+            "Paper 000, Fig. 9",
+            "Whirl radii with the balancers at (a) 0.2 and 1.8 m, (b) 0.7 and 1.3 m, (c) 1 m "
+            "(the unbalance plane), 20 s each; the CSV has columns zb1, zb2.",
+            lambda q: _placements(_shaft(), q),
+        ),
+        PaperFigure(
+            "paper000-fig10",
+            "Paper 000, Fig. 10",
+            "Whirl radii with both balancers in the unbalance plane (zb1 = zb2 = 1 m): the "
+            "whirl decays towards perfect balancing.",
+            lambda q: _paper_response(_shaft().replace(balancer_z=(1.0, 1.0)), q, runs=("",)),
         ),
     ]
+
+
+#: Simulated time of the paper 000 responses (Figs. 6-10), s: the paper's 20 s, or 2 s quick.
+PAPER_RESPONSE = {False: 20.0, True: 2.0}
+
+
+@lru_cache(maxsize=8)
+def _response_table(params, t_end: float) -> Table:
+    return concat_tables(response_blocks(params, t_end, chunk=500))
+
+
+def _paper_response(params, quick: bool, runs=("", "_free"), angles: bool = False):
+    t_end = PAPER_RESPONSE[quick]
+    table = _response_table(params, t_end)
+    if angles:
+        return figures.ball_angle_figure(table, t_end), table
+    return figures.shaft_whirl_figure(table, t_end, runs=runs), table
+
+
+PLACEMENTS = ((0.2, 1.8), (0.7, 1.3), (1.0, 1.0))  # m, paper 000 Fig. 9 (a), (b), (c)
+
+
+def _placements(params, quick: bool):
+    t_end = PAPER_RESPONSE[quick]
+    cases, tables = [], []
+    for case, z in zip("abc", PLACEMENTS, strict=True):
+        table = _response_table(params.replace(balancer_z=z), t_end)
+        cases.append((f"({case}) zb1 = {z[0]:g} m, zb2 = {z[1]:g} m", table))
+        n = len(table["t"])
+        tables.append({"zb1": np.full(n, z[0]), "zb2": np.full(n, z[1]), **table})
+    return figures.response_cases_figure(cases, t_end), concat_tables(tables)
 
 
 def _index_html(entries: list[tuple[PaperFigure, bool]]) -> str:
@@ -794,7 +855,7 @@ def _index_html(entries: list[tuple[PaperFigure, bool]]) -> str:
     for fig, done in entries:
         label, caption = html.escape(fig.label), html.escape(fig.caption)
         if not done:
-            missing.append(f"<li>{label}: not yet generated. {caption}</li>")
+            missing.append(f"<li>{label}: not generated. {caption}</li>")
             continue
         stem = html.escape(fig.stem)
         parts.append(
@@ -804,7 +865,7 @@ def _index_html(entries: list[tuple[PaperFigure, bool]]) -> str:
             "</figcaption></figure>"
         )
     if missing:
-        parts += ["<h2>Not yet generated</h2>", "<ul>", *missing, "</ul>"]
+        parts += ["<h2>Not generated</h2>", "<ul>", *missing, "</ul>"]
     parts.append("</body></html>")
     return "\n".join(parts) + "\n"
 

@@ -39,6 +39,7 @@ __all__ = [
     "equilibrium_set_layout",
     "format_mu",
     "no_balancer_contour",
+    "response_cases_figure",
     "resting_points",
     "set_fraction_figure",
     "shaft_response_figure",
@@ -458,8 +459,18 @@ def target_function_mm2(table: dict, suffix: str = "") -> float:
     )
 
 
+#: The runs of a time-response table: column suffix, line dash, legend label.
+RESPONSE_RUNS = (("", "solid", "with balls"), ("_free", "dashed", "without balls"))
+
+
 def shaft_whirl_figure(
-    table: dict, t_end: float, *, width: int = 720, height: int = 380
+    table: dict,
+    t_end: float,
+    *,
+    width: int = 720,
+    height: int = 380,
+    runs: Sequence[str] = ("", "_free"),
+    title: str | None = None,
 ) -> hv.Overlay:
     """Whirl radii rs1, rb1, rim1 (mm) against time (s), with balls (solid) and without
     (dashed), from a table of :func:`autobalancer.app.export.response_blocks` (SI units);
@@ -467,11 +478,12 @@ def shaft_whirl_figure(
 
     The time axis spans [0, ``t_end``] s, so a response that is still being computed grows
     into it; once the table reaches ``t_end`` the title gives the target function
-    rs1² + rb1² + rim1² at the end with and without balls.
+    rs1² + rb1² + rim1² at the end with and without balls. ``runs`` picks the runs drawn
+    (suffixes of :data:`RESPONSE_RUNS`); ``title`` replaces the first part of the title.
     """
     t = np.asarray(table["t"], dtype=float)
     curves = []
-    for suffix, dash, label in (("", "solid", "with balls"), ("_free", "dashed", "without balls")):
+    for suffix, dash, label in (r for r in RESPONSE_RUNS if r[0] in runs):
         for station, color in STATION_COLORS.items():
             values = np.asarray(table.get(station + suffix, np.zeros(t.size)), dtype=float)
             low, high = (table.get(f"{station}{suffix}_{e}") for e in ("min", "max"))
@@ -488,13 +500,14 @@ def shaft_whirl_figure(
                 .opts(color=color, line_width=1.5, line_dash=dash, backend="bokeh")
                 .opts(color=color, linewidth=1.2, linestyle=dash, backend="matplotlib")
             )
-    title = "Whirl radii over time"
+    title = title or "Whirl radii over time"
     if t.size and t[-1] >= t_end * (1 - 1e-9):
-        title += (
-            f": at t = {t[-1]:.3g} s, rs1² + rb1² + rim1² = "
-            f"{target_function_mm2(table):.4g} mm² with balls, "
-            f"{target_function_mm2(table, '_free'):.4g} mm² without"
+        targets = ", ".join(
+            f"{target_function_mm2(table, suffix):.4g} mm² {label}"
+            for suffix, _, label in RESPONSE_RUNS
+            if suffix in runs
         )
+        title += f": at t = {t[-1]:.3g} s, rs1² + rb1² + rim1² = {targets}"
     return (
         _overlay(curves, title, width, height, legend="right")
         .opts(xlim=(0.0, t_end), backend="bokeh")
@@ -540,6 +553,18 @@ def shaft_response_figure(table: dict, t_end: float, *, width: int = 720) -> hv.
         ball_angle_figure(table, t_end, width=width),
     ]
     return _column(panels, width, 2 * width)
+
+
+def response_cases_figure(
+    cases: Sequence[tuple[str, dict]], t_end: float, *, width: int = 720, height: int = 380
+) -> hv.Layout:
+    """Whirl radii with balls of several cases one above the other: ``cases`` are (title,
+    table of :func:`autobalancer.app.export.response_blocks`) pairs (paper 000, Fig. 9)."""
+    panels = [
+        shaft_whirl_figure(table, t_end, width=width, height=height, runs=("",), title=title)
+        for title, table in cases
+    ]
+    return _column(panels, width, len(panels) * height)
 
 
 def stick_slip_figure(

@@ -237,10 +237,19 @@ def test_figures_writes_index_with_every_png(tmp_path, capsys):
         png_size(out_dir / png)
         assert (out_dir / f"{stem}.svg").is_file() and (out_dir / f"{stem}.csv").is_file()
         assert f'href="{stem}.svg"' in index and f'href="{stem}.csv"' in index
-    assert "not yet generated" in index
-    for n in range(6, 11):
-        assert f"Paper 000, Fig. {n}" in index
-    assert "Paper 000, Fig. 6" in result["not_generated"]
+    assert result["not_generated"] == ["Paper 001, Fig. 14"]  # measurements, not a model
+    assert "Paper 001, Fig. 14: not generated" in index
+    for n in range(6, 11):  # the shaft's time responses, 2 s in the quick run
+        stem = f"paper000-fig{n:02d}"
+        assert f"{stem}.png" in pngs and f"Paper 000, Fig. {n}" in index
+        svg = " ".join(ET.parse(out_dir / f"{stem}.svg").getroot().itertext())
+        assert ("φ, ball angle (deg)" if n == 8 else "whirl radius (mm)") in svg
+        with open(out_dir / f"{stem}.csv", newline="", encoding="utf-8") as fh:
+            rows = list(csv.DictReader(fh))
+        assert float(rows[-1]["t"]) == pytest.approx(2.0) and "rb1_max" in rows[0]
+    assert "(a) zb1 = 0.2 m, zb2 = 1.8 m" in " ".join(
+        ET.parse(out_dir / "paper000-fig09.svg").getroot().itertext()
+    )
     with open(out_dir / "paper001-fig11.csv", newline="", encoding="utf-8") as fh:
         header = next(csv.reader(fh))
     assert header == ["mu", "beta1", "beta2", "in_set", "amplitude"]
