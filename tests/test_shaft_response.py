@@ -5,7 +5,7 @@ import pytest
 
 from autobalancer.presets import load
 from autobalancer.profiles import SpeedProfile
-from autobalancer.shaft.equilibria import equilibria
+from autobalancer.shaft.equilibria import balanced_equilibrium, equilibria
 from autobalancer.shaft.model import ShaftModel
 from autobalancer.shaft.response import initial_state, simulate
 
@@ -105,3 +105,19 @@ def test_extremes_are_those_of_every_step_between_samples(fast):
         np.testing.assert_array_equal(lo, radius[1:].reshape(-1, 5).min(axis=1))
         np.testing.assert_array_equal(hi, radius[1:].reshape(-1, 5).max(axis=1))
         assert some.extremes[name][0].tolist() == [radius[0], radius[0]]
+
+
+def test_table4_from_time_responses():
+    """Paper 000, Table 4 / Fig. 9: from Table 2's start the responses converge to the
+    balanced equilibria, and the target grows with the balancers' distance from the
+    unbalance (perfect balancing in its plane)."""
+    shaft = load("flexible-shaft").params
+    targets = []
+    for z in ((1.0, 1.0), (0.7, 1.3), (0.2, 1.8)):
+        params = shaft.replace(balancer_z=z)
+        r = simulate(params, 20.0)
+        want = balanced_equilibrium(params)
+        for k, a in want.amplitudes.items():
+            assert r.converged["amplitudes"][k] == pytest.approx(a, rel=5e-3, abs=2e-5)
+        targets.append(r.target_function_mm2)
+    assert targets[0] < 1e-3 < 280 < targets[1] < 300 < 11000 < targets[2]
