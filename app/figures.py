@@ -473,8 +473,10 @@ def shaft_whirl_figure(
     title: str | None = None,
 ) -> hv.Overlay:
     """Whirl radii rs1, rb1, rim1 (mm) against time (s), with balls (solid) and without
-    (dashed), from a table of :func:`autobalancer.app.export.response_blocks` (SI units);
-    a shaded band spans each radius's extremes between rows when the table has them.
+    (dashed), from a table of :func:`autobalancer.app.export.response_blocks` (SI units).
+    When the table has each radius's extremes between rows, the line runs through them
+    (down to the smallest, up to the largest at every row), so it covers everything the
+    integration steps passed through however far apart the rows are.
 
     The time axis spans [0, ``t_end``] s, so a response that is still being computed grows
     into it; once the table reaches ``t_end`` the title gives the target function
@@ -485,17 +487,12 @@ def shaft_whirl_figure(
     curves = []
     for suffix, dash, label in (r for r in RESPONSE_RUNS if r[0] in runs):
         for station, color in STATION_COLORS.items():
-            values = np.asarray(table.get(station + suffix, np.zeros(t.size)), dtype=float)
+            x, y = t, np.asarray(table.get(station + suffix, np.zeros(t.size)), dtype=float)
             low, high = (table.get(f"{station}{suffix}_{e}") for e in ("min", "max"))
-            if low is not None and high is not None:  # everything the steps passed through
-                band = np.asarray([low, high], dtype=float) * MM_PER_M
-                curves.append(
-                    hv.Area((t, band[0], band[1]), kdims=[TIME], vdims=[WHIRL, "upper"])
-                    .opts(color=color, alpha=0.25, line_width=0, backend="bokeh")
-                    .opts(color=color, alpha=0.25, linewidth=0, backend="matplotlib")
-                )
+            if low is not None and high is not None:  # through every row's extremes
+                x, y = np.repeat(t, 2), np.column_stack([low, high]).astype(float).ravel()
             curves.append(
-                hv.Curve((t, values * MM_PER_M), kdims=[TIME], vdims=[WHIRL])
+                hv.Curve((x, y * MM_PER_M), kdims=[TIME], vdims=[WHIRL])
                 .relabel(f"{station} {label}")
                 .opts(color=color, line_width=1.5, line_dash=dash, backend="bokeh")
                 .opts(color=color, linewidth=1.2, linestyle=dash, backend="matplotlib")

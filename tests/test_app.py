@@ -413,10 +413,9 @@ def test_shaft_time_responses_stream_and_end_with_the_target_function(shaft):
     assert "mm² with balls" in whirl.title.text and "t = 0.1 s" in whirl.title.text
     assert whirl.xaxis[0].axis_label == "t, time (s)"
     assert whirl.yaxis[0].axis_label == "whirl radius (mm)"
-    lines = [r for r in whirl.renderers if len(r.data_source.data.get("t", [])) == 501]
-    assert len(lines) == 6  # rs1, rb1, rim1 with and without balls
-    bands = [r for r in whirl.renderers if type(r.glyph).__name__ == "Patch"]
-    assert [len(b.data_source.data["x"]) for b in bands] == [2 * 501] * 6  # their extremes
+    # rs1, rb1, rim1 with and without balls, each through its extremes at the 501 rows
+    lines = [r for r in whirl.renderers if len(r.data_source.data.get("t", [])) == 2 * 501]
+    assert len(lines) == 6
     angles = render(shaft.angle_plot.object)
     assert angles.yaxis[0].axis_label == "φ, ball angle (deg)"
 

@@ -199,7 +199,7 @@ def test_a_time_response_appears_and_grows(server, browser):
         assert len(rows) == 6  # rs1, rb1, rim1 with and without balls
         if rows[0] and (not sizes or rows[0] != sizes[-1]):
             sizes.append(rows[0])
-        if rows[0] == 1301:
+        if rows[0] == 2 * 2001:  # 2000 samples over the run, each line through min and max
             break
         time.sleep(0.1)
     else:
@@ -213,7 +213,7 @@ def test_a_time_response_appears_and_grows(server, browser):
 
 def test_a_long_run_in_one_session_does_not_block_another(server, browser):
     busy, busy_errors = _open(browser, server)
-    _set_t_end(busy, 20)  # a minute of computation on a worker thread
+    _set_t_end(busy, 20)  # seconds of computation on a worker thread
     _run_responses(busy)
     page, errors = _open(browser, server)
     try:
@@ -223,7 +223,7 @@ def test_a_long_run_in_one_session_does_not_block_another(server, browser):
         field.press("Enter")
         _wait_for_title(page, "Equilibrium set at Ω = 260 rad/s", timeout=20)
         assert time.monotonic() - start < 20
-        assert busy.evaluate(WHIRL_ROWS)[0] < 20001  # the long run was still going
+        assert busy.evaluate(WHIRL_ROWS)[0] < 2 * 2001  # the long run was still going
     finally:
         _set_t_end(busy, 0.2)  # supersedes the long run
     assert errors == [] and busy_errors == []

@@ -56,7 +56,7 @@ def _compiled_advance(fingerprint: str):
     closure, so that an edit of the loop or of the equations compiles afresh.
     """
 
-    @numba.njit(cache=True)
+    @numba.njit(cache=True, nogil=True)  # other threads (a server's sessions) run meanwhile
     def advance(
         data, state, inverse, scalars, first, steps, stride, h, coefficients, tol, max_iter
     ):
