@@ -65,7 +65,7 @@ from .figures import (
     stick_slip_figure,
     target_function_mm2,
 )
-from .widgets import ParameterPanel, label, preset_names, set_throttled
+from .widgets import LiveMarkdown, LivePlot, ParameterPanel, label, preset_names, set_throttled
 
 __all__ = [
     "DEFAULT_GRID",
@@ -125,8 +125,8 @@ class Dashboard:
     omega, mu, ball_damping : pn.widgets.EditableFloatSlider
         Inputs; the map follows their ``value_throttled``. Typed values may leave the
         slider range (an invalid one shows :attr:`alert`).
-    plot : pn.pane.HoloViews
-        The (β1, β2) map.
+    plot : LivePlot
+        The (β1, β2) map, updated in place (it keeps the user's zoom).
     summary : pn.pane.Markdown
         Fractions of the plane, amplitude without balancer, ω_d, equilibria count.
     alert : pn.pane.Alert
@@ -204,8 +204,8 @@ class Dashboard:
         )
 
         self.alert = pn.pane.Alert("", alert_type="danger", visible=False)
-        self.plot = pn.pane.HoloViews(None, linked_axes=False)
-        self.summary = pn.pane.Markdown("", sizing_mode="stretch_width")
+        self.plot = LivePlot()
+        self.summary = LiveMarkdown()
         self.help = pn.pane.Markdown(HOW_TO_READ, sizing_mode="stretch_width")
 
         self.job = Job(self._show, self._invalid)
@@ -289,12 +289,13 @@ class Dashboard:
         """Map, viscous equilibria and figure of ``params`` (runs on a worker thread)."""
         result = cached_map(params, self.grid)
         equilibria = cached_equilibria(params)
-        return params, result, equilibria, equilibrium_set_figure(result, equilibria)
+        figure = equilibrium_set_figure(result, equilibria, legend=None)  # HOW_TO_READ explains
+        return params, result, equilibria, figure
 
     def _show(self, computed: tuple) -> None:
         params, result, equilibria, figure = computed
         self.params, self.result, self.equilibria = params, result, equilibria
-        self.plot.object = figure
+        self.plot.show(figure)  # same axes for every map: in place, the zoom stays
         self.summary.object = summary_markdown(params, result, equilibria)
 
     def _invalid(self, exc: AutobalancerError) -> None:
@@ -377,7 +378,7 @@ class Dashboard:
         main = [
             pn.Column(
                 self.alert,
-                pn.Row(self.plot, pn.Column(self.summary, self.help, **side)),
+                pn.Row(self.plot.pane, pn.Column(self.summary.view, self.help, **side)),
                 pn.pane.Markdown("### Stick-slip time response"),
                 self.sim_job.progress,
                 pn.Row(
@@ -569,8 +570,9 @@ class ShaftSection:
     run : pn.widgets.Button
         Starts the time responses (:meth:`run_responses`); they are not computed for every
         visitor of the page, only on request (or shown at once from the cache).
-    plot, map_plot : pn.pane.HoloViews
-        max Re λ against ω, and over (ω, D) with the current point starred.
+    plot, map_plot : LivePlot
+        max Re λ against ω, and over (ω, D) with the current point starred; in place while
+        only the marked point moves.
     whirl_plot, angle_plot : pn.pane.HoloViews
         The time responses; they grow while :attr:`response_job` streams them.
     job, response_job : Job
@@ -640,9 +642,9 @@ class ShaftSection:
             sizing_mode="stretch_width",
         )
         self.alert = pn.pane.Alert("", alert_type="danger", visible=False)
-        self.plot = pn.pane.HoloViews(None, linked_axes=False)
-        self.map_plot = pn.pane.HoloViews(None, linked_axes=False)
-        self.summary = pn.pane.Markdown("", sizing_mode="stretch_width")
+        self.plot = LivePlot()
+        self.map_plot = LivePlot()
+        self.summary = LiveMarkdown()
         self.help = pn.pane.Markdown(SHAFT_HOW_TO_READ, sizing_mode="stretch_width")
         self.map_help = pn.pane.Markdown(SHAFT_MAP_HOW_TO_READ, sizing_mode="stretch_width")
         self.response_help = pn.pane.Markdown(RESPONSE_HOW_TO_READ, sizing_mode="stretch_width")
@@ -761,22 +763,22 @@ class ShaftSection:
 
     def _compute(self, params: ShaftParams) -> tuple:
         """Sweep, map, balanced state and figures of ``params`` (runs on a worker thread)."""
-        sweep = cached_sweep(params.replace(omega=self.base.omega))
-        damping = float(params.ball_damping[0])
-        stability = cached_stability_map(
-            params.replace(omega=self.base.omega, ball_damping=self.base.ball_damping)
-        )
+        sweep_key = params.replace(omega=self.base.omega)
+        map_key = sweep_key.replace(ball_damping=self.base.ball_damping)
+        sweep, stability = cached_sweep(sweep_key), cached_stability_map(map_key)
         balanced = cached_balanced(params)
         w1 = float(natural_frequencies(params)[0])
         figure = stability_figure(sweep, w1, params.omega)
-        map_figure = stability_map_figure(stability, params.omega, damping)
-        return params, sweep, balanced, w1, figure, map_figure
+        map_figure = stability_map_figure(stability, params.omega, float(params.ball_damping[0]))
+        return params, sweep, balanced, w1, (figure, sweep_key), (map_figure, map_key)
 
     def _show(self, computed: tuple) -> None:
         params, sweep, balanced, w1, figure, map_figure = computed
         self.params, self.sweep = params, sweep
-        self.plot.object = figure
-        self.map_plot.object = map_figure
+        # In place (keeping the zoom) while only the marked speed or drag moves; new data
+        # (other balancer positions or parameters) gets a new plot with its own ranges.
+        self.plot.show(*figure)
+        self.map_plot.show(*map_figure)
         self.summary.object = shaft_summary(params, balanced, w1)
 
     def _invalid(self, exc: AutobalancerError) -> None:
@@ -824,12 +826,12 @@ class ShaftSection:
             self.alert,
             pn.Row(
                 controls,
-                self.plot,
-                pn.Column(self.summary, self.help, sizing_mode="stretch_width", min_width=280),
+                self.plot.pane,
+                pn.Column(self.summary.view, self.help, sizing_mode="stretch_width", min_width=280),
                 sizing_mode="stretch_width",
             ),
             pn.Row(
-                self.map_plot,
+                self.map_plot.pane,
                 pn.Column(self.map_help, sizing_mode="stretch_width", min_width=280),
                 sizing_mode="stretch_width",
             ),
@@ -976,5 +978,13 @@ def create_app(preset: str = DEFAULT_PRESET, grid: int = DEFAULT_GRID) -> BaseTe
     return type :class:`panel.template.base.BaseTemplate`.
     """
     page = Dashboard(preset, grid).template()
-    page.main.append(ShaftSection().panel())
+    friction = page.main.objects[0]
+    # One tab per paper. Only the open tab is in the browser's document (dynamic): every
+    # update of a plot makes Bokeh re-index the whole document, so a smaller one is faster.
+    page.main[0] = pn.Tabs(
+        ("Dry friction (paper 001)", friction),
+        ("Flexible shaft (paper 000)", ShaftSection().panel()),
+        dynamic=True,
+        sizing_mode="stretch_width",
+    )
     return page

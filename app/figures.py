@@ -88,7 +88,8 @@ def _amplitude_image(result: EquilibriumSetMap, masked: bool) -> hv.Image:
     x = np.degrees(result.beta1)
     y = np.degrees(result.beta2)
     # hv.Image wants rows = y = beta2, columns = x = beta1; in_set is indexed [beta1, beta2].
-    z = result.amplitude.T * UM_PER_M
+    # float32 (7 digits, far more than the map resolves) halves what the browser receives.
+    z = (result.amplitude.T * UM_PER_M).astype(np.float32)
     vdim = AMPLITUDE
     if masked:
         inside = result.in_set.T
@@ -99,9 +100,11 @@ def _amplitude_image(result: EquilibriumSetMap, masked: bool) -> hv.Image:
 
 
 def no_balancer_contour(result: EquilibriumSetMap) -> hv.Contours:
-    """The line a(β1, β2) = a without balancer, over the whole plane (may be empty)."""
+    """The line a(β1, β2) = a₀, the amplitude without balancer, over the whole plane (may be
+    empty). The label is the same for every map, so that a plot updated in place keeps its
+    layers (the value of a₀ is in the dashboard's summary)."""
     level = result.amplitude_without_abb * UM_PER_M
-    label = f"without balancer: a₀ = {level:.3g} µm"
+    label = "a = a₀, the whirl without balancer"
     field = _amplitude_image(result, masked=False)
     low, high = field.range(AMPLITUDE)
     if not (math.isfinite(level) and low < level < high):
@@ -132,6 +135,7 @@ def equilibrium_set_figure(
     *,
     width: int = 680,
     height: int = 640,
+    legend: str | None = "bottom",
 ) -> hv.Overlay:
     """Map of the equilibrium set over (β1, β2), coloured by whirl amplitude.
 
@@ -139,7 +143,8 @@ def equilibrium_set_figure(
     elsewhere; a dashed contour at the amplitude without balancer; and, when
     ``equilibria`` is given, the viscous equilibria (stable: filled star, unstable: open
     circle). The title gives Ω and μ. ``width`` and ``height`` (pixels) include the axes,
-    colour bar and legend.
+    colour bar and legend; ``legend`` is its Bokeh position (None: no legend, which a plot
+    updated in place needs: Bokeh re-attaches a legend outside the axes on every update).
     """
     image = _amplitude_image(result, masked=True).opts(
         cmap="viridis",
@@ -203,7 +208,12 @@ def equilibrium_set_figure(
     title = f"Equilibrium set at Ω = {result.omega:.4g} rad/s, μ = {format_mu(result.mu)}"
     return (
         hv.Overlay(layers)
-        .opts(title=title, legend_position="bottom", show_legend=True, backend="bokeh")
+        .opts(
+            title=title,
+            legend_position=legend or "bottom",
+            show_legend=legend is not None,
+            backend="bokeh",
+        )
         .opts(
             title=title,
             legend_position="bottom",
@@ -487,7 +497,7 @@ def shaft_whirl_figure(
             f"{target_function_mm2(table, '_free'):.4g} mm² without"
         )
     return (
-        _overlay(curves, title, width, height, legend="right")
+        _overlay(curves, title, width, height, legend="top_right", mpl_legend="right")
         .opts(xlim=(0.0, t_end), backend="bokeh")
         .opts(xlim=(0.0, t_end), backend="matplotlib")
     )
@@ -518,7 +528,7 @@ def ball_angle_figure(
         )
         title += f": at the end {final}"
     return (
-        _overlay(curves, title, width, height, legend="right")
+        _overlay(curves, title, width, height, legend="top_right", mpl_legend="right")
         .opts(xlim=(0.0, t_end), backend="bokeh")
         .opts(xlim=(0.0, t_end), backend="matplotlib")
     )

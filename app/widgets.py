@@ -1,16 +1,19 @@
-"""Widgets shared by the dashboard's sections: captions and the model-parameter panel."""
+"""Widgets shared by the dashboard's sections: captions, the model-parameter panel and
+plots that update in place."""
 
 from __future__ import annotations
 
 from collections.abc import Callable, Collection
 
+import holoviews as hv
 import panel as pn
 import param
+from markdown_it import MarkdownIt
 
 from autobalancer.parameters import ParameterSet
 from autobalancer.presets import available, load
 
-__all__ = ["ParameterPanel", "label", "preset_names", "set_throttled"]
+__all__ = ["LiveMarkdown", "LivePlot", "ParameterPanel", "label", "preset_names", "set_throttled"]
 
 
 def label(text: str) -> dict[str, str]:
@@ -105,3 +108,78 @@ class ParameterPanel:
                 widget.value = _text(getattr(params, name))
         finally:
             self._quiet = False
+
+
+class LivePlot:
+    """A HoloViews pane whose figure is updated in place while its ``key`` stays the same.
+
+    :meth:`show` sends a new figure (an element or overlay of the same layers) through a
+    :class:`holoviews.streams.Pipe` into a :class:`holoviews.DynamicMap`: the browser keeps
+    its Bokeh plot and only receives the changed data and title, so the view keeps the
+    user's zoom and pan and the update costs tens of milliseconds instead of a new plot.
+    A different ``key`` (e.g. new data with other axis ranges) replaces the plot.
+
+    Attributes
+    ----------
+    pane : pn.pane.HoloViews
+        What the page shows.
+    figure
+        The figure shown last (None before the first :meth:`show`).
+    """
+
+    def __init__(self) -> None:
+        self.pane = pn.pane.HoloViews(None, linked_axes=False)
+        self.figure = None
+        self._key: object = None
+        self._pipe: hv.streams.Pipe | None = None
+
+    def show(self, figure, key: object = None) -> None:
+        """Show ``figure``; in place if ``key`` equals the previous call's."""
+        self.figure = figure
+        if self._pipe is not None and key == self._key:
+            self._pipe.send(figure)
+            return
+        self._key = key
+        self._pipe = hv.streams.Pipe(data=figure)
+        self.pane.object = hv.DynamicMap(lambda data: data, streams=[self._pipe])
+
+
+#: Table style of :class:`LiveMarkdown` (what Panel's Markdown pane gives its tables).
+_TABLE_CSS = """
+:host table { border-collapse: collapse; margin: 0.5em 0; }
+:host th, :host td { padding: 0.2em 0.6em; border-bottom: 1px solid #ddd; }
+"""
+
+
+class LiveMarkdown:
+    """Markdown text that is cheap to change on a large page.
+
+    A ``pn.pane.Markdown`` re-sends its stylesheets with every new text, and Bokeh then
+    re-indexes every model of the document (about 0.1 s on the dashboard's page); this
+    renders the Markdown (CommonMark with tables, markdown-it as Panel does) to HTML and
+    changes only the text of a ``pn.widgets.StaticText``.
+
+    Attributes
+    ----------
+    view : pn.widgets.StaticText
+        What the page shows.
+    object : str
+        The Markdown source; setting it updates the view.
+    """
+
+    _renderer = MarkdownIt("commonmark").enable("table")
+
+    def __init__(self, text: str = "") -> None:
+        self.view = pn.widgets.StaticText(
+            value="", sizing_mode="stretch_width", stylesheets=[_TABLE_CSS]
+        )
+        self.object = text
+
+    @property
+    def object(self) -> str:
+        return self._text
+
+    @object.setter
+    def object(self, text: str) -> None:
+        self._text = text
+        self.view.value = self._renderer.render(text)

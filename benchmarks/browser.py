@@ -135,6 +135,8 @@ def main() -> None:
             map_times = [timed_entry(page, speed, w, f"Ω = {w} rad/s") for w in speeds]
             report("released speed -> equilibrium-set map", map_times, TARGETS["map"])
 
+            page.get_by_text("Flexible shaft (paper 000)").first.click()
+            page.evaluate(WAIT_FOR_TITLE, "Stability of the balanced state:")
             shaft = page.locator(".shaft-speed input").first
             stability_times = [
                 timed_entry(page, shaft, f"{200 + 7 * k}", f"ω = {200 + 7 * k} rad/s (dashed)")

@@ -18,7 +18,7 @@ import pytest
 from bokeh.client import pull_session
 from bokeh.core.validation import check_integrity
 from bokeh.document import Document
-from bokeh.models import ColorBar, Image, MultiLine, Scatter
+from bokeh.models import ColorBar, Image, MultiLine, Scatter, Tabs
 from bokeh.plotting import figure
 
 from autobalancer.app import figures
@@ -192,19 +192,36 @@ def test_dashboard_starts_from_the_preset(dash, params):
 
 
 def test_releasing_a_slider_changes_the_map(dash):
-    before = image_of(dash.plot.object).dimension_values(2)
+    before = image_of(dash.plot.figure).dimension_values(2)
     summary = dash.summary.object
     release(dash, dash.omega, 400.0)
     assert dash.params.omega == 400.0
-    after = image_of(dash.plot.object).dimension_values(2)
+    after = image_of(dash.plot.figure).dimension_values(2)
     assert not np.array_equal(before, after, equal_nan=True)
-    assert "Ω = 400 rad/s" in render(dash.plot.object).title.text
+    assert "Ω = 400 rad/s" in render(dash.plot.figure).title.text
     assert dash.summary.object != summary
 
     fraction = dash.result.fraction_in_set
     release(dash, dash.mu, 0.0005)
     assert dash.params.mu == (0.0005, 0.0005)
     assert dash.result.fraction_in_set < fraction
+
+
+def test_the_map_updates_in_place_and_keeps_the_zoom(dash):
+    from bokeh.models import Plot
+
+    root = dash.plot.pane.get_root(Document())
+    dmap = dash.plot.pane.object
+    (plot,) = [m for m in root.references() if isinstance(m, Plot)]
+    plot.x_range.start, plot.x_range.end = 40.0, 120.0  # the user zooms in
+    release(dash, dash.omega, 410.0)
+    assert dash.plot.pane.object is dmap  # no new plot: the browser keeps its view
+    assert [m for m in root.references() if isinstance(m, Plot)] == [plot]
+    assert plot.title.text.startswith("Equilibrium set at Ω = 410 rad/s")
+    assert (plot.x_range.start, plot.x_range.end) == (40.0, 120.0)
+    (image,) = [r for r in plot.renderers if isinstance(r.glyph, Image)]
+    z = image.data_source.data["image"][0]
+    np.testing.assert_array_equal(z, image_of(dash.plot.figure).dimension_values(2, flat=False))
 
 
 def test_dragging_without_release_does_not_recompute(dash, params):
@@ -218,20 +235,20 @@ def test_ball_damping_changes_the_viscous_equilibria(dash):
     release(dash, dash.ball_damping, 0.0)
     assert dash.params.ball_damping == (0.0, 0.0)
     assert not any(e.stable for e in dash.equilibria)
-    points = [el for el in dash.plot.object if isinstance(el, hv.Points)]
+    points = [el for el in dash.plot.figure if isinstance(el, hv.Points)]
     assert [len(p) for p in points] == [0, len(dash.equilibria)]
 
 
 def test_invalid_value_shows_alert_and_a_valid_one_clears_it(dash, params):
-    plot, result = dash.plot.object, dash.result
+    plot, result = dash.plot.figure, dash.result
     release(dash, dash.omega, -5.0)
     assert dash.alert.visible
     assert "omega" in dash.alert.object and "> 0" in dash.alert.object
-    assert dash.plot.object is plot and dash.result is result  # last valid map kept
+    assert dash.plot.figure is plot and dash.result is result  # last valid map kept
 
     release(dash, dash.omega, 300.0)
     assert not dash.alert.visible
-    assert dash.params.omega == 300.0 and dash.plot.object is not plot
+    assert dash.params.omega == 300.0 and dash.plot.figure is not plot
 
 
 def test_empty_or_out_of_range_inputs_are_reported(dash):
@@ -301,14 +318,12 @@ def test_server_serves_the_page(tmp_path: Path):
             doc = session.document
             assert doc.title == "autobalancer"
             titles = [m.title.text for m in doc.models if isinstance(m, figure)]
-            responses = [t for t in titles if t.startswith(("Whirl radii", "Ball angles"))]
-            assert len(responses) == 2  # being computed: the titles change when done
-            assert sorted(set(titles) - set(responses)) == [
-                "Equilibrium set at Ω = 216.4 rad/s, μ = 0.00275",
-                "Stability of the balanced state over speed ω and ball drag D "
-                "(star: ω = 300 rad/s, D = 3.6 N m s)",
-                "Stability of the balanced state: ω₁ = 52.55 rad/s (dotted), "
-                "ω = 300 rad/s (dashed)",
+            # The shaft tab is not in the document until it is opened (dynamic tabs).
+            assert titles == ["Equilibrium set at Ω = 216.4 rad/s, μ = 0.00275"]
+            (tabs,) = [m for m in doc.models if isinstance(m, Tabs)]
+            assert [t.title for t in tabs.tabs] == [
+                "Dry friction (paper 001)",
+                "Flexible shaft (paper 000)",
             ]
     finally:
         proc.terminate()
@@ -377,11 +392,11 @@ def shaft():
 
 def test_shaft_section_updates_and_reports_bad_positions(shaft):
     section = shaft
-    first = section.plot.object
+    first = section.plot.figure
     assert "stable" in section.summary.object
     assert section.update(300.0, 0.0, 0.5, 1.5)  # no fluid drag: never stable
     section.job.wait()
-    assert section.plot.object is not first
+    assert section.plot.figure is not first
     assert "unstable" in section.summary.object or "No balanced" in section.summary.object
     assert not section.update(300.0, 3.6, 0.5, 2.5)
     assert section.alert.visible and "must lie on the shaft" in section.alert.object
@@ -392,15 +407,22 @@ def test_shaft_section_updates_and_reports_bad_positions(shaft):
 
 
 def test_shaft_map_marks_the_current_point(shaft):
-    release(shaft, shaft.damping, 5.0)
-    fig = render(shaft.map_plot.object)
+    shaft.refresh()  # the sliders' values (the test above called update directly)
+    shaft.job.wait()
+    diagram, stability = shaft.plot.pane.object, shaft.map_plot.pane.object
+    release(shaft, shaft.omega, 280.0)  # only the dashed speed and the star move: in place
+    assert shaft.plot.pane.object is diagram and shaft.map_plot.pane.object is stability
+    release(shaft, shaft.omega, 300.0)
+    release(shaft, shaft.damping, 5.0)  # a new curve against ω, the same (ω, D) map
+    assert shaft.plot.pane.object is not diagram and shaft.map_plot.pane.object is stability
+    fig = render(shaft.map_plot.figure)
     assert "ω = 300 rad/s, D = 5 N m s" in fig.title.text
     (star,) = [r for r in fig.renderers if isinstance(r.glyph, Scatter)]
     assert list(star.data_source.data["omega"]) == [300.0]
     assert list(star.data_source.data["ball_damping"]) == [5.0]
-    before = shaft.map_plot.object
+    before = shaft.map_plot.figure
     release(shaft, shaft.damping, 3.6)
-    assert shaft.map_plot.object is not before
+    assert shaft.map_plot.figure is not before
     shaft.response_job.wait()
 
 

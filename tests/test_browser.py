@@ -97,11 +97,17 @@ def _wait_for_title(page, fragment: str, timeout: float = 30.0) -> list[str]:
     pytest.fail(f"no plot title with {fragment!r}; titles: {titles}")
 
 
+def _shaft_tab(page) -> None:
+    page.get_by_text("Flexible shaft (paper 000)").first.click()
+    _wait_for_title(page, "Stability of the balanced state")
+
+
 def test_page_loads_without_console_errors(server, browser):
     page, errors = _open(browser, server)
     assert page.title() == "autobalancer"
     _wait_for_title(page, "Equilibrium set at Ω = 216.4 rad/s")
-    _wait_for_title(page, "Stability of the balanced state")
+    _shaft_tab(page)
+    _wait_for_title(page, "Stability of the balanced state over speed ω and ball drag D")
     assert errors == []
     page.close()
 
@@ -190,6 +196,7 @@ def _run_responses(page) -> None:
 
 def test_a_time_response_appears_and_grows(server, browser):
     page, errors = _open(browser, server)
+    _shaft_tab(page)
     _set_t_end(page, 1.3)  # a run no other test computes, so nothing comes from the cache
     _run_responses(page)
     sizes: list[int] = []
@@ -213,6 +220,7 @@ def test_a_time_response_appears_and_grows(server, browser):
 
 def test_a_long_run_in_one_session_does_not_block_another(server, browser):
     busy, busy_errors = _open(browser, server)
+    _shaft_tab(busy)
     _set_t_end(busy, 20)  # a minute of computation on a worker thread
     _run_responses(busy)
     page, errors = _open(browser, server)
