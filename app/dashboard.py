@@ -41,7 +41,7 @@ from autobalancer.shaft.equilibria import (
 from autobalancer.shaft.frequencies import natural_frequencies
 from autobalancer.shaft.params import ShaftParams
 
-from .background import Job
+from .background import Emit, Job
 from .export import (
     RESPONSE_STATIONS,
     Table,
@@ -693,9 +693,10 @@ class ShaftSection:
             watch=True,
         )
         self.t_end.param.watch(lambda _event: self._restart_responses(), "value")
-        self.job = Job(self._show, self._invalid)
+        self.job = Job(self._show_summary, self._invalid, self._show_diagrams)
         self.response_job = Job(self._response_done, self._invalid, self._response_partial)
-        self._show(self._compute(base))  # the first page arrives with the diagrams
+        # The first page arrives with the diagrams and the summary.
+        self._show_summary(self._compute(base, lambda value, _fraction: self._show_diagrams(value)))
         cached = _cached_response(base, self.t_end.value)
         if cached is None:
             self.response_summary.object = RESPONSE_PROMPT
@@ -713,7 +714,7 @@ class ShaftSection:
             return False
         self.alert.visible = False
         self.requested = params
-        self.job.start(lambda _emit, _cancelled: self._compute(params))
+        self.job.start(lambda emit, _cancelled: self._compute(params, emit))
         self._restart_responses()
         return True
 
@@ -761,25 +762,29 @@ class ShaftSection:
         self._start_response(self.requested, t_end)
         return True
 
-    def _compute(self, params: ShaftParams) -> tuple:
-        """Sweep, map, balanced state and figures of ``params`` (runs on a worker thread)."""
+    def _compute(self, params: ShaftParams, emit: Emit) -> tuple:
+        """Sweep, map and their figures of ``params``, emitted as soon as they are ready (the
+        balanced state at a new speed takes longer); returns the summary's inputs. Runs on a
+        worker thread."""
         sweep_key = params.replace(omega=self.base.omega)
         map_key = sweep_key.replace(ball_damping=self.base.ball_damping)
         sweep, stability = cached_sweep(sweep_key), cached_stability_map(map_key)
-        balanced = cached_balanced(params)
         w1 = float(natural_frequencies(params)[0])
         figure = stability_figure(sweep, w1, params.omega)
         map_figure = stability_map_figure(stability, params.omega, float(params.ball_damping[0]))
-        return params, sweep, balanced, w1, (figure, sweep_key), (map_figure, map_key)
+        emit((params, sweep, (figure, sweep_key), (map_figure, map_key)), None)
+        return params, cached_balanced(params), w1
 
-    def _show(self, computed: tuple) -> None:
-        params, sweep, balanced, w1, figure, map_figure = computed
+    def _show_diagrams(self, computed: tuple) -> None:
+        params, sweep, figure, map_figure = computed
         self.params, self.sweep = params, sweep
         # In place (keeping the zoom) while only the marked speed or drag moves; new data
         # (other balancer positions or parameters) gets a new plot with its own ranges.
         self.plot.show(*figure)
         self.map_plot.show(*map_figure)
-        self.summary.object = shaft_summary(params, balanced, w1)
+
+    def _show_summary(self, computed: tuple) -> None:
+        self.summary.object = shaft_summary(*computed)
 
     def _invalid(self, exc: AutobalancerError) -> None:
         self.alert.object = f"**Invalid input:** {exc}."
