@@ -577,9 +577,9 @@ def test_typed_parameters_recompute_and_bad_ones_show_the_alert(dash, params):
 
 def test_shaft_parameters_and_reset(shaft):
     base = shaft.base
-    shaft.parameters.inputs["unbalance_mass"].value = "2.5"
+    shaft.parameters.inputs["unbalance_mass"].value = "1.5"  # within the balls' capacity
     shaft.job.wait()
-    assert shaft.params.unbalance_mass == (2.5,)
+    assert shaft.params.unbalance_mass == (1.5,)
     shaft.parameters.inputs["support_mass"].value = "1, -2"
     assert shaft.alert.visible and "support_mass" in shaft.alert.object
     release(shaft, shaft.z1, 0.6)

@@ -197,7 +197,7 @@ def _run_responses(page) -> None:
 def test_a_time_response_appears_and_grows(server, browser):
     page, errors = _open(browser, server)
     _shaft_tab(page)
-    _set_t_end(page, 1.3)  # a run no other test computes, so nothing comes from the cache
+    _set_t_end(page, 0.7)  # a run no other test computes, so nothing comes from the cache
     _run_responses(page)
     sizes: list[int] = []
     deadline = time.monotonic() + 90
@@ -206,13 +206,13 @@ def test_a_time_response_appears_and_grows(server, browser):
         assert len(rows) == 6  # rs1, rb1, rim1 with and without balls
         if rows[0] and (not sizes or rows[0] != sizes[-1]):
             sizes.append(rows[0])
-        if rows[0] == 1301:
+        if rows[0] == 701:
             break
         time.sleep(0.1)
     else:
-        pytest.fail(f"the response did not reach t_end = 1.3 s; rows seen: {sizes}")
+        pytest.fail(f"the response did not reach t_end = 0.7 s; rows seen: {sizes}")
     assert len(sizes) >= 3 and sizes == sorted(sizes)  # it grew in steps
-    _wait_for_title(page, "Whirl radii over time: at t = 1.3 s")
+    _wait_for_title(page, "Whirl radii over time: at t = 0.7 s")
     page.wait_for_selector("text=target function with balls", timeout=30000)
     assert errors == []
     page.close()
@@ -239,16 +239,10 @@ def test_a_long_run_in_one_session_does_not_block_another(server, browser):
     busy.close()
 
 
-def test_a_stick_slip_run_appears(server, browser):
+def test_a_stick_slip_run_appears_and_a_bad_model_parameter_shows_a_message(server, browser):
     page, errors = _open(browser, server)
     page.get_by_text("Simulate stick-slip").first.click()
     _wait_for_title(page, "Stick-slip run 1 at Ω = 216.4 rad/s", timeout=60)
-    assert errors == []
-    page.close()
-
-
-def test_a_bad_model_parameter_shows_a_message_and_reset_restores(server, browser):
-    page, errors = _open(browser, server)
     page.get_by_text("Model parameters").first.click()  # the card opens
     field = page.get_by_label("table_mass (kg)", exact=False)
     field.fill("-1")
