@@ -38,10 +38,11 @@ __all__ = ["EXECUTOR", "Emit", "Job", "Work", "cancel_all"]
 
 _log = logging.getLogger(__name__)
 
-#: Worker threads shared by every session of the process (numpy releases the GIL in its
-#: linear algebra, so two threads use both cores; more only queue on a 2-core machine).
+#: Worker threads shared by every session of the process. More threads than cores: a long
+#: computation (a start-up comparison takes tens of seconds) must not make the short ones of
+#: other sessions (a map, 50 ms) wait in the queue; the cores are shared either way.
 EXECUTOR = ThreadPoolExecutor(
-    max_workers=max(2, os.cpu_count() or 1), thread_name_prefix="autobalancer-job"
+    max_workers=4 * max(2, os.cpu_count() or 1), thread_name_prefix="autobalancer-job"
 )
 
 #: ``emit(value, fraction)``: a partial result and the fraction done in [0, 1] (or None).

@@ -1,13 +1,18 @@
-"""The dashboard page: the equilibrium set of the dry-friction balancer, live.
+"""The dashboard page: the dry-friction balancer (paper 001) and the flexible shaft (paper
+000), live.
 
 :func:`create_app` builds one page (a Panel template) per call; the server calls it once
-per browser session. The page holds sliders for the drive speed Ω, the Coulomb
-coefficient μ and the ball damping c of the viscous variant, the (β1, β2) map of
-:func:`autobalancer.app.figures.equilibrium_set_figure` and its scalar results. The map
-recomputes when a slider is released or a value is typed (``value_throttled``), on a worker
-thread (:mod:`autobalancer.app.background`: a progress bar shows while it runs, a newer input
-supersedes it); results are cached on the (hashable) parameter set. An invalid value shows
-an alert and keeps the last valid map.
+per browser session. The page has one tab per paper (:class:`Dashboard`: presets, sliders
+for the drive speed Ω, the Coulomb coefficient μ and the ball damping c, the other model
+parameters in a collapsed card, the (β1, β2) map of the equilibrium set, a stick-slip run
+and the start-up strategies; :class:`ShaftSection`: sliders for ω, D and the balancer
+positions, the stability diagram and (ω, D) map, the time responses with and without
+balls). Results follow a released slider or a typed value (``value_throttled``) and are
+computed on worker threads (:mod:`autobalancer.app.background`: a progress bar shows while
+they run, a newer input supersedes them); they are cached on the (hashable) parameter
+sets, and plots update in place (:class:`autobalancer.app.widgets.LivePlot`). An invalid
+value shows an alert and keeps the last valid results. docs/dashboard.md describes the
+page and its performance.
 """
 
 from __future__ import annotations
@@ -977,7 +982,8 @@ def summary_markdown(
 
 
 def create_app(preset: str = DEFAULT_PRESET, grid: int = DEFAULT_GRID) -> BaseTemplate:
-    """Build the dashboard page for one session (a :class:`pn.template.BootstrapTemplate`).
+    """Build the dashboard page for one session (a :class:`pn.template.BootstrapTemplate`
+    with a tab per paper; ``preset`` and ``grid`` are the dry-friction section's).
 
     A Panel template is servable but not a :class:`pn.viewable.Viewable`; hence the
     return type :class:`panel.template.base.BaseTemplate`.
