@@ -7,6 +7,7 @@ from autobalancer.friction.params import FrictionParams
 from autobalancer.friction.viscous import viscous_equilibria
 from autobalancer.presets import load
 from autobalancer.shaft.equilibria import (
+    balanced_equilibrium,
     capacity_exceeded,
     equilibria,
     jacobians,
@@ -175,3 +176,11 @@ def test_paper_support_damping_as_printed_is_unstable(shaft):
     printed = shaft.replace(support_damping=0.03)
     balanced = next(e for e in equilibria(printed) if e.kind == "balanced")
     assert not balanced.stable
+
+
+def test_no_balanced_state_when_the_balls_cannot_cancel_the_unbalance():
+    params = load("flexible-shaft").params.replace(unbalance_mass=2.5)  # 0.25 > 4·0.51·0.12
+    assert capacity_exceeded(params)
+    assert balanced_equilibrium(params) is None
+    sweep = stability_sweep(params, np.linspace(100.0, 300.0, 5))
+    assert sweep["max_real_eigenvalue"] == [None] * 5 and not any(sweep["stable"])

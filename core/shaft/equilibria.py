@@ -379,11 +379,14 @@ def _reference_whirl(params: ShaftParams) -> float:
 def balanced_equilibrium(
     params: ShaftParams, start: NDArray | None = None
 ) -> ShaftEquilibrium | None:
-    """The balanced equilibrium with the least whirl, or None if there is none.
+    """The balanced equilibrium with the least whirl, or None if there is none (at once
+    when the balls cannot cancel the unbalance: :func:`capacity_exceeded`).
 
     With ``start`` (a state near it, e.g. at a neighbouring speed) Newton's method is tried
     from there first; the full search of :func:`equilibria` is the fallback.
     """
+    if capacity_exceeded(params):
+        return None
     if start is not None:
         model = ShaftModel(params)
         q, res, ok = newton(model, start[None])
