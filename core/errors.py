@@ -19,3 +19,7 @@ class PresetError(AutobalancerError, ValueError):
 
 class ConvergenceError(AutobalancerError, RuntimeError):
     """A solver did not converge to the requested tolerance."""
+
+
+class Cancelled(AutobalancerError):
+    """A computation stopped early because its caller's ``cancelled()`` returned True."""

@@ -3,12 +3,13 @@
 import numpy as np
 import pytest
 
-from autobalancer.errors import ParameterError
+from autobalancer.errors import Cancelled, ParameterError
 from autobalancer.friction.equilibrium_set import in_equilibrium_set, whirl
 from autobalancer.friction.identification import SlipExperiment, friction_from_slip
 from autobalancer.friction.model import BalancerModel
 from autobalancer.friction.simulation import random_initial_conditions, simulate
 from autobalancer.friction.startup import compare_startup
+from autobalancer.presets import load
 from autobalancer.profiles import SpeedProfile
 
 
@@ -132,3 +133,19 @@ def test_bad_simulation_input(cd_drive):
         simulate(cd_drive, q0[:, :3], v0[:, :3])
     with pytest.raises(ParameterError, match="finite"):
         simulate(cd_drive, q0 * np.nan, v0)
+
+
+def test_a_run_stops_when_cancelled():
+    params = load("cd-drive").params
+    q0, v0 = random_initial_conditions(params, 2, seed=3)
+    polls = []
+
+    def cancelled():
+        polls.append(1)
+        return len(polls) > 5
+
+    with pytest.raises(Cancelled, match=r"cancelled at t = 0\.05"):
+        simulate(params, q0, v0, t_end=10.0, cancelled=cancelled)
+    assert len(polls) == 6  # polled every 10 ms of simulated time, stopped at once
+    with pytest.raises(Cancelled):
+        compare_startup(params, runs=2, cancelled=lambda: True)

@@ -17,13 +17,14 @@ produce). Runs are split over worker processes when asked to.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
-from autobalancer.errors import ParameterError
+from autobalancer.errors import Cancelled, ParameterError
 from autobalancer.friction.equilibrium_set import amplitude_without_balancer, whirl
 from autobalancer.friction.model import BalancerModel
 from autobalancer.friction.params import FrictionParams
@@ -149,12 +150,16 @@ def simulate(
     record: int | None = None,
     record_every: int = 10,
     workers: int = 1,
+    cancelled: Callable[[], bool] | None = None,
 ) -> StickSlipResult:
     """Integrate every run from ``(q0[k], v0[k])`` until it settles or ``t_end`` (s).
 
     ``profile`` gives Ω(t) (default: constant ``params.omega``); the settle test needs the
     profile to have ended. ``record`` is the index of a run whose time response is kept
     (every ``record_every`` steps). ``workers`` > 1 splits the runs over processes.
+    ``cancelled()`` is polled every 10 ms of simulated time (in this process, so only
+    with ``workers`` = 1); when it returns True, :class:`~autobalancer.errors.Cancelled`
+    is raised.
     """
     q0 = np.atleast_2d(np.asarray(q0, dtype=float))
     v0 = np.atleast_2d(np.asarray(v0, dtype=float))
@@ -173,7 +178,7 @@ def simulate(
     profile = profile or SpeedProfile.constant(params.omega)
     options = dict(t_end=t_end, dt=dt, profile=profile, viscous=viscous, hold=hold, rtol=rtol)
     runs = q0.shape[0]
-    if workers > 1 and runs >= 2 * workers and record is None:
+    if workers > 1 and runs >= 2 * workers and record is None and cancelled is None:
         chunks = np.array_split(np.arange(runs), workers)
         with ProcessPoolExecutor(max_workers=workers) as pool:
             futures = [pool.submit(_integrate, params, q0[c], v0[c], **options) for c in chunks]
@@ -184,7 +189,7 @@ def simulate(
         trajectory = None
     else:
         q, v, settled, settle_time, trajectory = _integrate(
-            params, q0, v0, record=record, record_every=record_every, **options
+            params, q0, v0, record=record, record_every=record_every, cancelled=cancelled, **options
         )
     final = params.replace(omega=max(profile.omega(t_end), 1e-9))
     beta = np.mod(q[:, 2:], 2 * np.pi)
@@ -215,6 +220,7 @@ def _integrate(
     rtol: float,
     record: int | None = None,
     record_every: int = 10,
+    cancelled: Callable[[], bool] | None = None,
 ):
     model = BalancerModel(params)
     system = _FrictionSystem(model, profile, viscous)
@@ -247,6 +253,8 @@ def _integrate(
         t = t + h
         all_stick = np.all(step.stick, axis=1)
         since = np.where(all_stick, np.where(np.isnan(since), t, since), np.nan)
+        if k % check_every == 0 and cancelled is not None and cancelled():
+            raise Cancelled(f"stick-slip simulation cancelled at t = {t:.3g} s")
         if t < profile.end or (k % check_every and k != steps - 1):
             continue
         w = max(profile.omega(t), 1e-9)

@@ -9,6 +9,7 @@ positions (table and balls at rest, rotor at rest) and reports where the balls e
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -65,12 +66,14 @@ def compare_startup(
     settle_after: float = 3.0,
     dt: float = 2.5e-4,
     workers: int = 1,
+    cancelled: Callable[[], bool] | None = None,
 ) -> StartupComparison:
     """Simulate a direct and a staged start-up from the same random ball angles.
 
     Direct: 0 to ``omega_final`` (default ``params.omega``) in ``spin_up`` s. Staged: 0 to
     ``omega_settle`` (default 1.1 ω_d) in ``spin_up`` s, held ``dwell`` s, then to
     ``omega_final`` in ``final_ramp`` s. Both then run ``settle_after`` s at the final speed.
+    ``cancelled`` is passed to :func:`~autobalancer.friction.simulation.simulate`.
     """
     w_final = params.omega if omega_final is None else float(omega_final)
     w_settle = 1.1 * damped_eigenfrequency(params) if omega_settle is None else float(omega_settle)
@@ -93,6 +96,7 @@ def compare_startup(
             dt=dt,
             profile=profile,
             workers=workers,
+            cancelled=cancelled,
         )
         for profile in (direct, staged)
     ]
