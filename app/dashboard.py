@@ -7,10 +7,13 @@ for the drive speed Ω, the Coulomb coefficient μ and the ball damping c, the o
 parameters in a collapsed card, the (β1, β2) map of the equilibrium set, a stick-slip run
 and the start-up strategies; :class:`ShaftSection`: sliders for ω, D and the balancer
 positions, the stability diagram and (ω, D) map, the time responses with and without
-balls). Results follow a released slider or a typed value (``value_throttled``) and are
-computed on worker threads (:mod:`autobalancer.app.background`: a progress bar shows while
-they run, a newer input supersedes them); they are cached on the (hashable) parameter
-sets, and plots update in place (:class:`autobalancer.app.widgets.LivePlot`). An invalid
+balls). Results follow a released slider or a typed value (``value_throttled``). The
+equilibrium-set map takes a few milliseconds and is computed in the input's callback and
+drawn as Bokeh models patched in place (:class:`autobalancer.app.live_map.LiveMap`); the
+longer computations run on worker threads (:mod:`autobalancer.app.background`: a progress
+bar shows while they run, a newer input supersedes them). Results are cached on the
+(hashable) parameter sets, and the other plots update in place
+(:class:`autobalancer.app.widgets.LivePlot`). An invalid
 value shows an alert and keeps the last valid results. docs/dashboard.md describes the
 page and its performance.
 """
@@ -62,7 +65,6 @@ from .export import (
 from .figures import (
     UM_PER_M,
     ball_angle_figure,
-    equilibrium_set_figure,
     shaft_whirl_figure,
     stability_figure,
     stability_map_figure,
@@ -70,12 +72,14 @@ from .figures import (
     stick_slip_figure,
     target_function_mm2,
 )
+from .live_map import LiveMap
 from .widgets import LiveMarkdown, LivePlot, ParameterPanel, label, preset_names, set_throttled
 
 __all__ = [
     "DEFAULT_GRID",
     "DEFAULT_PRESET",
     "HOW_TO_READ",
+    "SYNCHRONOUS_GRID",
     "Dashboard",
     "ShaftSection",
     "cached_balanced",
@@ -96,6 +100,10 @@ DEFAULT_PRESET = "cd-drive"
 
 #: Grid points per axis of the (β1, β2) map.
 DEFAULT_GRID = 256
+
+#: Finest grid whose map is computed in the input's callback (256²: about 1.5 ms, and 3 ms
+#: for the viscous equilibria); finer grids go to a worker thread.
+SYNCHRONOUS_GRID = 256
 
 #: How to read the map, shown next to it.
 HOW_TO_READ = """\
@@ -130,8 +138,9 @@ class Dashboard:
     omega, mu, ball_damping : pn.widgets.EditableFloatSlider
         Inputs; the map follows their ``value_throttled``. Typed values may leave the
         slider range (an invalid one shows :attr:`alert`).
-    plot : LivePlot
-        The (β1, β2) map, updated in place (it keeps the user's zoom).
+    plot : LiveMap
+        The (β1, β2) map, Bokeh models updated in place (it keeps the user's zoom); its
+        ``figure`` is the same map as a HoloViews figure.
     summary : pn.pane.Markdown
         Fractions of the plane, amplitude without balancer, ω_d, equilibria count.
     alert : pn.pane.Alert
@@ -143,7 +152,8 @@ class Dashboard:
     runs, compare, startup_plot, startup_summary, startup
         The start-up comparison of paper 001, Sec. 7 (button :attr:`compare`).
     job, sim_job, startup_job : Job
-        The map, the stick-slip run and the start-up comparison, each on a worker thread.
+        The map (on a worker thread only for grids finer than :data:`SYNCHRONOUS_GRID`),
+        the stick-slip run and the start-up comparison, each on a worker thread.
     """
 
     def __init__(self, preset: str = DEFAULT_PRESET, grid: int = DEFAULT_GRID) -> None:
@@ -209,7 +219,7 @@ class Dashboard:
         )
 
         self.alert = pn.pane.Alert("", alert_type="danger", visible=False)
-        self.plot = LivePlot()
+        self.plot = LiveMap()
         self.summary = LiveMarkdown()
         self.help = pn.pane.Markdown(HOW_TO_READ, sizing_mode="stretch_width")
 
@@ -268,7 +278,13 @@ class Dashboard:
             self._invalid(exc)
             return False
         self.alert.visible = False
-        self.job.start(lambda _emit, _cancelled: self._compute(params))
+        if self.grid <= SYNCHRONOUS_GRID:
+            # A few milliseconds (map and viscous equilibria, both cached): at once, in this
+            # callback, so the new data go out with its reply (no hop through a worker thread).
+            self.job.cancel()  # an older computation on a worker must not overwrite this one
+            self._show(self._compute(params))
+        else:
+            self.job.start(lambda _emit, _cancelled: self._compute(params))
         return True
 
     def refresh(self) -> bool:
@@ -291,16 +307,13 @@ class Dashboard:
         self.reset_inputs()
 
     def _compute(self, params: FrictionParams) -> tuple:
-        """Map, viscous equilibria and figure of ``params`` (runs on a worker thread)."""
-        result = cached_map(params, self.grid)
-        equilibria = cached_equilibria(params)
-        figure = equilibrium_set_figure(result, equilibria, legend=None)  # HOW_TO_READ explains
-        return params, result, equilibria, figure
+        """Map and viscous equilibria of ``params`` (may run on a worker thread)."""
+        return params, cached_map(params, self.grid), cached_equilibria(params)
 
     def _show(self, computed: tuple) -> None:
-        params, result, equilibria, figure = computed
+        params, result, equilibria = computed
         self.params, self.result, self.equilibria = params, result, equilibria
-        self.plot.show(figure)  # same axes for every map: in place, the zoom stays
+        self.plot.show(result, equilibria)  # new data in the same figure: the zoom stays
         self.summary.object = summary_markdown(params, result, equilibria)
 
     def _invalid(self, exc: AutobalancerError) -> None:

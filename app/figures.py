@@ -17,11 +17,11 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Sequence
 
+import contourpy
 import holoviews as hv
 import holoviews.plotting.bokeh  # registers the Bokeh backend that the styles target
 import holoviews.plotting.mpl  # registers matplotlib (loaded second: Bokeh stays current)
 import numpy as np
-from holoviews.operation import contours
 from numpy.typing import NDArray
 
 from autobalancer.friction.equilibrium_set import EquilibriumSetMap
@@ -33,12 +33,21 @@ __all__ = [
     "AMPLITUDE",
     "BETA1",
     "BETA2",
+    "CONTOUR_LABEL",
+    "CONTOUR_STYLE",
+    "EQUILIBRIA_LABELS",
+    "MAP_TICKS",
+    "MARKER_STYLES",
+    "amplitude_field",
     "ball_angle_figure",
     "equilibria_points",
+    "equilibria_rows",
     "equilibrium_set_figure",
     "equilibrium_set_layout",
+    "equilibrium_set_title",
     "format_mu",
     "no_balancer_contour",
+    "no_balancer_lines",
     "response_cases_figure",
     "resting_points",
     "set_fraction_figure",
@@ -80,43 +89,80 @@ def format_mu(mu: Sequence[float]) -> str:
     return "(" + ", ".join(f"{v:.4g}" for v in values) + ")"
 
 
-def _amplitude_image(result: EquilibriumSetMap, masked: bool) -> hv.Image:
-    """Whirl amplitude (µm) on the (β1, β2) grid; NaN outside the set when ``masked``.
+def amplitude_field(
+    result: EquilibriumSetMap, masked: bool
+) -> tuple[NDArray, NDArray, NDArray, tuple[float, float]]:
+    """β1 and β2 (deg), the whirl amplitude (µm, float32, rows = β2, columns = β1) and its
+    colour range; NaN outside the set when ``masked``.
 
-    The masked image carries its colour range on the amplitude dimension: the amplitudes in
-    the set, or of the whole plane when the set is empty (an all-NaN image has no range).
+    The colour range is that of the amplitudes in the set when ``masked`` (of the whole plane
+    when the set is empty: an all-NaN image has no range), else of the whole plane. The
+    HoloViews figure and the dashboard's live map (:mod:`autobalancer.app.live_map`) both
+    draw this.
     """
     x = np.degrees(result.beta1)
     y = np.degrees(result.beta2)
-    # hv.Image wants rows = y = beta2, columns = x = beta1; in_set is indexed [beta1, beta2].
+    # Rows = y = beta2, columns = x = beta1; in_set is indexed [beta1, beta2].
     # float32 (7 digits, far more than the map resolves) halves what the browser receives.
     z = (result.amplitude.T * UM_PER_M).astype(np.float32)
-    vdim = AMPLITUDE
+    shown = z
     if masked:
         inside = result.in_set.T
         shown = z[inside] if inside.any() else z
-        vdim = AMPLITUDE.clone(range=(float(shown.min()), float(shown.max())))
-        z = np.where(inside, z, np.nan)
+        z = np.where(inside, z, np.float32(np.nan))
+    return x, y, z, (float(np.nanmin(shown)), float(np.nanmax(shown)))
+
+
+def _amplitude_image(result: EquilibriumSetMap, masked: bool) -> hv.Image:
+    """Whirl amplitude (µm) on the (β1, β2) grid (:func:`amplitude_field`); the masked image
+    carries its colour range on the amplitude dimension."""
+    x, y, z, span = amplitude_field(result, masked)
+    vdim = AMPLITUDE.clone(range=span) if masked else AMPLITUDE
     return hv.Image((x, y, z), kdims=[BETA1, BETA2], vdims=[vdim])
 
 
-def no_balancer_contour(result: EquilibriumSetMap) -> hv.Contours:
-    """The line a(β1, β2) = a₀, the amplitude without balancer, over the whole plane (may be
-    empty). The label is the same for every map, so that a plot updated in place keeps its
-    layers (the value of a₀ is in the dashboard's summary)."""
+#: Label of the no-balancer contour (the same for every map: a plot updated in place keeps
+#: its layers; the value of a₀ is in the dashboard's summary).
+CONTOUR_LABEL = "a = a₀, the whirl without balancer"
+
+
+def equilibrium_set_title(result: EquilibriumSetMap) -> str:
+    """Title of an equilibrium-set map: Ω and μ."""
+    return f"Equilibrium set at Ω = {result.omega:.4g} rad/s, μ = {format_mu(result.mu)}"
+
+
+def no_balancer_lines(result: EquilibriumSetMap) -> tuple[list[NDArray], list[NDArray]]:
+    """The line a(β1, β2) = a₀, the amplitude without balancer, over the whole plane, as
+    Bokeh ``MultiLine`` columns: one path of β1 and β2 (deg) whose pieces are separated by
+    NaN (empty lists when the amplitude never crosses a₀). The HoloViews figure
+    (:func:`no_balancer_contour`) and the dashboard's live map both draw it."""
     level = result.amplitude_without_abb * UM_PER_M
-    label = "a = a₀, the whirl without balancer"
-    field = _amplitude_image(result, masked=False)
-    low, high = field.range(AMPLITUDE)
-    if not (math.isfinite(level) and low < level < high):
-        return hv.Contours([], kdims=[BETA1, BETA2], vdims=[AMPLITUDE], label=label)
-    lines = contours(field, levels=[level], filled=False)
-    return lines.relabel(label)
+    x, y, z, _span = amplitude_field(result, masked=False)
+    if not (math.isfinite(level) and np.nanmin(z) < level < np.nanmax(z)):
+        return [], []
+    pieces = contourpy.contour_generator(x, y, z, line_type="Separate").lines(level)
+    if not pieces:
+        return [], []
+    gap = np.full((1, 2), np.nan)
+    path = np.concatenate([part for piece in pieces for part in (gap, piece)][1:])
+    return [path[:, 0].copy()], [path[:, 1].copy()]
 
 
-def equilibria_points(equilibria: Iterable[ViscousEquilibrium], stable: bool) -> hv.Points:
-    """Ball angles (deg) of the stable or the unstable viscous equilibria, as points."""
-    rows = [
+def no_balancer_contour(result: EquilibriumSetMap) -> hv.Contours:
+    """:func:`no_balancer_lines` as a HoloViews path of constant amplitude a₀ (µm; may be
+    empty). The label is :data:`CONTOUR_LABEL` for every map."""
+    level = result.amplitude_without_abb * UM_PER_M
+    xs, ys = no_balancer_lines(result)
+    paths = [{"beta1": x, "beta2": y, "amplitude": level} for x, y in zip(xs, ys, strict=True)]
+    return hv.Contours(paths, kdims=[BETA1, BETA2], vdims=[AMPLITUDE], label=CONTOUR_LABEL)
+
+
+def equilibria_rows(
+    equilibria: Iterable[ViscousEquilibrium], stable: bool
+) -> list[tuple[float, float, float, str]]:
+    """(β1 deg in [0, 360), β2 deg, amplitude µm, kind) of the stable or the unstable
+    viscous equilibria (two-ball ones)."""
+    return [
         (
             math.degrees(e.beta[0]) % 360.0,
             math.degrees(e.beta[1]) % 360.0,
@@ -126,8 +172,33 @@ def equilibria_points(equilibria: Iterable[ViscousEquilibrium], stable: bool) ->
         for e in equilibria
         if len(e.beta) == 2 and bool(e.stable) == stable
     ]
-    label = "viscous balancer: stable" if stable else "viscous balancer: unstable"
-    return hv.Points(rows, kdims=[BETA1, BETA2], vdims=[AMPLITUDE, KIND], label=label)
+
+
+#: Legend labels of the viscous equilibria, stable and unstable.
+EQUILIBRIA_LABELS = {True: "viscous balancer: stable", False: "viscous balancer: unstable"}
+
+#: Bokeh styles of the map's layers (the HoloViews figure and the live map share them).
+CONTOUR_STYLE = {"color": "white", "line_width": 2.5, "line_dash": "dashed"}
+MARKER_STYLES = {
+    True: {"marker": "star", "size": 18, "color": MARKER_COLOR, "line_color": "white"},
+    False: {
+        "marker": "circle",
+        "size": 12,
+        "fill_alpha": 0.0,
+        "line_color": MARKER_COLOR,
+        "line_width": 2.5,
+    },
+}
+#: Ticks of both axes of the map (deg).
+MAP_TICKS = list(range(0, 361, 60))
+
+
+def equilibria_points(equilibria: Iterable[ViscousEquilibrium], stable: bool) -> hv.Points:
+    """Ball angles (deg) of the stable or the unstable viscous equilibria, as points."""
+    rows = equilibria_rows(equilibria, stable)
+    return hv.Points(
+        rows, kdims=[BETA1, BETA2], vdims=[AMPLITUDE, KIND], label=EQUILIBRIA_LABELS[stable]
+    )
 
 
 def equilibrium_set_figure(
@@ -154,21 +225,21 @@ def equilibrium_set_figure(
         tools=["hover"],
         width=width,
         height=height,
-        xticks=list(range(0, 361, 60)),
-        yticks=list(range(0, 361, 60)),
+        xticks=MAP_TICKS,
+        yticks=MAP_TICKS,
         backend="bokeh",
     )
     image = image.opts(
         cmap="viridis",
         colorbar=True,
         clipping_colors={"NaN": "white"},
-        xticks=list(range(0, 361, 60)),
-        yticks=list(range(0, 361, 60)),
+        xticks=MAP_TICKS,
+        yticks=MAP_TICKS,
         backend="matplotlib",
     )
     line = (
         no_balancer_contour(result)
-        .opts(color="white", line_width=2.5, line_dash="dashed", backend="bokeh")
+        .opts(**CONTOUR_STYLE, backend="bokeh")
         .opts(color="black", linewidth=1.5, linestyle="dashed", backend="matplotlib")
     )
     layers: list[hv.Element] = [image, line]
@@ -176,27 +247,12 @@ def equilibrium_set_figure(
         equilibria = list(equilibria)
         layers.append(
             equilibria_points(equilibria, stable=True)
-            .opts(
-                marker="star",
-                size=18,
-                color=MARKER_COLOR,
-                line_color="white",
-                tools=["hover"],
-                backend="bokeh",
-            )
+            .opts(**MARKER_STYLES[True], tools=["hover"], backend="bokeh")
             .opts(marker="*", s=220, color=MARKER_COLOR, edgecolors="white", backend="matplotlib")
         )
         layers.append(
             equilibria_points(equilibria, stable=False)
-            .opts(
-                marker="circle",
-                size=12,
-                fill_alpha=0.0,
-                line_color=MARKER_COLOR,
-                line_width=2.5,
-                tools=["hover"],
-                backend="bokeh",
-            )
+            .opts(**MARKER_STYLES[False], tools=["hover"], backend="bokeh")
             .opts(
                 marker="o",
                 s=90,
@@ -206,7 +262,7 @@ def equilibrium_set_figure(
                 backend="matplotlib",
             )
         )
-    title = f"Equilibrium set at Ω = {result.omega:.4g} rad/s, μ = {format_mu(result.mu)}"
+    title = equilibrium_set_title(result)
     return (
         hv.Overlay(layers)
         .opts(

@@ -224,6 +224,57 @@ def test_the_map_updates_in_place_and_keeps_the_zoom(dash):
     np.testing.assert_array_equal(z, image_of(dash.plot.figure).dimension_values(2, flat=False))
 
 
+def _bokeh_map_data(fig) -> dict:
+    """The data a Bokeh equilibrium-set figure shows: title, labels, colour range, layers."""
+    (image,) = [r for r in fig.renderers if isinstance(r.glyph, Image)]
+    (line,) = [r for r in fig.renderers if isinstance(r.glyph, MultiLine)]
+    scatter = {r.glyph.marker: r for r in fig.renderers if isinstance(r.glyph, Scatter)}
+    (bar,) = [r for r in fig.right + fig.center if isinstance(r, ColorBar)]
+    mapper = image.glyph.color_mapper
+    data = {
+        "title": fig.title.text,
+        "labels": (fig.xaxis[0].axis_label, fig.yaxis[0].axis_label, bar.title),
+        "ticks": (list(fig.xaxis[0].ticker.ticks), list(fig.yaxis[0].ticker.ticks)),
+        "colours": (mapper.low, mapper.high, [c.lower() for c in mapper.palette]),
+        "image": {k: np.asarray(v[0]) for k, v in image.data_source.data.items()},
+        # where the image sits (its edges, deg), to rounding
+        "bounds": [round(float(image.data_source.data[k][0]), 9) for k in ("x", "y", "dw", "dh")],
+        "line": [np.asarray(v) for k in ("xs", "ys") for v in line.data_source.data[k]],
+        "line style": (line.glyph.line_color, line.glyph.line_width, line.glyph.line_dash),
+    }
+    for marker, r in scatter.items():
+        columns = ("beta1", "beta2", "amplitude")
+        data[marker] = [np.asarray(r.data_source.data[c], dtype=float) for c in columns]
+        data[marker].append(list(r.data_source.data["kind"]))
+        data[marker + " style"] = (r.glyph.size, r.glyph.fill_alpha, r.glyph.line_color)
+    return data
+
+
+@pytest.mark.parametrize("mu", [0.00275, 0.0])  # the second: an empty set
+def test_live_map_shows_the_same_data_as_the_holoviews_figure(params, mu):
+    from autobalancer.app.live_map import LiveMap
+
+    p = params.replace(mu=mu)
+    result, equilibria = equilibrium_set_map(p, grid=GRID), viscous_equilibria(p)
+    live = LiveMap()
+    live.show(result, equilibria)
+    expected = _bokeh_map_data(render(figures.equilibrium_set_figure(result, equilibria)))
+    shown = _bokeh_map_data(live.bokeh)
+    assert shown.keys() == expected.keys()
+    for key, value in expected.items():
+        if key == "image":
+            np.testing.assert_equal(shown[key]["image"], value["image"], err_msg=key)
+        else:
+            np.testing.assert_equal(shown[key], value, err_msg=key)
+    assert (live.bokeh.width, live.bokeh.height) == (680, 640)
+    assert check_integrity(list(live.bokeh.references())).warning == []
+    # Its HoloViews twin (for export) is the figure of the same map.
+    assert image_of(live.figure).data is not None and live.result is result
+    np.testing.assert_equal(
+        image_of(live.figure).dimension_values(2, flat=False), shown["image"]["image"]
+    )
+
+
 def test_dragging_without_release_does_not_recompute(dash, params):
     result = dash.result
     dash.omega.value = 500.0  # the handle moves, value_throttled does not
@@ -531,16 +582,27 @@ def test_a_job_reports_progress_and_errors():
     assert not job.running and not job.progress.visible
 
 
-def test_updates_run_off_the_calling_thread(dash):
+def test_the_map_is_computed_in_the_callback_and_a_finer_grid_off_the_calling_thread(
+    dash, monkeypatch
+):
     import threading
+
+    from autobalancer.app import dashboard
 
     caller = threading.get_ident()
     threads = []
     original = dash._compute
     dash._compute = lambda p: threads.append(threading.get_ident()) or original(p)
+    with param.edit_constant(dash.omega):  # a few ms: shown before the callback returns
+        dash.omega.param.update(value=415.0, value_throttled=415.0)
+    assert threads == [caller] and dash.params.omega == 415.0
+    assert "Ω = 415 rad/s" in dash.plot.bokeh.title.text
+
+    monkeypatch.setattr(dashboard, "SYNCHRONOUS_GRID", GRID // 2)  # GRID is now "finer"
     release(dash, dash.omega, 420.0)
-    assert threads and threads[0] != caller
+    assert len(threads) == 2 and threads[1] != caller
     assert dash.params.omega == 420.0
+    assert "Ω = 420 rad/s" in dash.plot.bokeh.title.text
 
 
 # -- presets and the parameter panel ---------------------------------------------------------
