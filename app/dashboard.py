@@ -31,6 +31,7 @@ import holoviews as hv
 import numpy as np
 import pandas as pd
 import panel as pn
+from panel.io import hold
 from panel.template.base import BaseTemplate
 
 from autobalancer.errors import AutobalancerError, ParameterError
@@ -73,7 +74,15 @@ from .figures import (
     target_function_mm2,
 )
 from .live_map import LiveMap
-from .widgets import LiveMarkdown, LivePlot, ParameterPanel, label, preset_names, set_throttled
+from .widgets import (
+    LiveMarkdown,
+    LivePlot,
+    ParameterPanel,
+    PromptFloatSlider,
+    label,
+    preset_names,
+    set_throttled,
+)
 
 __all__ = [
     "DEFAULT_GRID",
@@ -135,9 +144,9 @@ class Dashboard:
 
     Attributes
     ----------
-    omega, mu, ball_damping : pn.widgets.EditableFloatSlider
-        Inputs; the map follows their ``value_throttled``. Typed values may leave the
-        slider range (an invalid one shows :attr:`alert`).
+    omega, mu, ball_damping : PromptFloatSlider
+        Inputs (editable sliders); the map follows their ``value_throttled`` at once.
+        Typed values may leave the slider range (an invalid one shows :attr:`alert`).
     plot : LiveMap
         The (β1, β2) map, Bokeh models updated in place (it keeps the user's zoom); its
         ``figure`` is the same map as a HoloViews figure.
@@ -176,7 +185,7 @@ class Dashboard:
         self.result: EquilibriumSetMap | None = None
         self.equilibria: tuple[ViscousEquilibrium, ...] = ()
 
-        self.omega = pn.widgets.EditableFloatSlider(
+        self.omega = PromptFloatSlider(
             **label("Ω, drive speed (rad/s)"),
             start=min(100.0, base.omega),
             end=max(800.0, base.omega),
@@ -185,7 +194,7 @@ class Dashboard:
             format="0.0",
             sizing_mode="stretch_width",
         )
-        self.mu = pn.widgets.EditableFloatSlider(
+        self.mu = PromptFloatSlider(
             **label("μ, Coulomb coefficient (both balls)"),
             start=0.0,
             end=max(0.01, base.mu[0]),
@@ -194,7 +203,7 @@ class Dashboard:
             format="0.00000",
             sizing_mode="stretch_width",
         )
-        self.ball_damping = pn.widgets.EditableFloatSlider(
+        self.ball_damping = PromptFloatSlider(
             **label("c, ball damping of the viscous variant (N m s)"),
             start=0.0,
             end=max(1e-4, base.ball_damping[0]),
@@ -277,13 +286,15 @@ class Dashboard:
         except AutobalancerError as exc:
             self._invalid(exc)
             return False
-        self.alert.visible = False
         if self.grid <= SYNCHRONOUS_GRID:
             # A few milliseconds (map and viscous equilibria, both cached): at once, in this
-            # callback, so the new data go out with its reply (no hop through a worker thread).
+            # callback (no hop through a worker thread), every change in one message.
             self.job.cancel()  # an older computation on a worker must not overwrite this one
-            self._show(self._compute(params))
+            with hold():
+                self.alert.visible = False
+                self._show(self._compute(params))
         else:
+            self.alert.visible = False
             self.job.start(lambda _emit, _cancelled: self._compute(params))
         return True
 
@@ -313,8 +324,9 @@ class Dashboard:
     def _show(self, computed: tuple) -> None:
         params, result, equilibria = computed
         self.params, self.result, self.equilibria = params, result, equilibria
-        self.plot.show(result, equilibria)  # new data in the same figure: the zoom stays
-        self.summary.object = summary_markdown(params, result, equilibria)
+        with hold():  # the browser receives the map and the summary in one message
+            self.plot.show(result, equilibria)  # new data in the same figure: the zoom stays
+            self.summary.object = summary_markdown(params, result, equilibria)
 
     def _invalid(self, exc: AutobalancerError) -> None:
         kept = "" if self.result is None else " The map still shows the last valid values."

@@ -4,6 +4,7 @@ plots that update in place."""
 from __future__ import annotations
 
 from collections.abc import Callable, Collection
+from typing import ClassVar
 
 import holoviews as hv
 import panel as pn
@@ -13,7 +14,15 @@ from markdown_it import MarkdownIt
 from autobalancer.parameters import ParameterSet
 from autobalancer.presets import available, load
 
-__all__ = ["LiveMarkdown", "LivePlot", "ParameterPanel", "label", "preset_names", "set_throttled"]
+__all__ = [
+    "LiveMarkdown",
+    "LivePlot",
+    "ParameterPanel",
+    "PromptFloatSlider",
+    "label",
+    "preset_names",
+    "set_throttled",
+]
 
 
 def label(text: str) -> dict[str, str]:
@@ -25,6 +34,28 @@ def set_throttled(widget: pn.widgets.Widget, value: float) -> None:
     """Set ``value`` and ``value_throttled`` together, as a released slider does."""
     with param.edit_constant(widget):
         widget.param.update(value=value, value_throttled=value)
+
+
+class _PromptSlider(pn.widgets.FloatSlider):
+    """A FloatSlider whose release reaches the Python side at once (Panel waits 50 ms for
+    further changes of a property before processing it; dragging still waits)."""
+
+    _priority_changes: ClassVar[list[str]] = ["value_throttled"]
+
+
+class _PromptInput(pn.widgets.FloatInput):
+    """A FloatInput whose entered value reaches the Python side at once (it changes only on
+    Enter, leaving the box or the arrows, so there is nothing to wait for)."""
+
+    _priority_changes: ClassVar[list[str]] = ["value", "value_throttled"]
+
+
+class PromptFloatSlider(pn.widgets.EditableFloatSlider):
+    """``pn.widgets.EditableFloatSlider`` whose released or entered value is processed
+    without Panel's 50 ms wait for more changes (the equilibrium-set map follows it)."""
+
+    _slider_widget: ClassVar[type] = _PromptSlider
+    _input_widget: ClassVar[type] = _PromptInput
 
 
 def preset_names(model: str, accept: Callable[[ParameterSet], bool] = lambda p: True) -> list[str]:

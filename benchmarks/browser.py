@@ -12,9 +12,9 @@ Measures, with Playwright driving chromium against ``autobalancer serve`` on 127
 * the same for the shaft speed to the redrawn stability diagram (target < 300 ms).
 
 Each update uses a speed no earlier update used, so no result comes from a cache. Times
-run from the key press in the page to the new plot title in the page's Bokeh document,
-one animation frame later (the browser has drawn it); the median of ``--repeat`` updates
-is compared with the target.
+run from the key press in the page (the time stamp of the Enter ``keydown`` event) to the
+new plot title in the page's Bokeh document, one animation frame later (the browser has
+drawn it); the median of ``--repeat`` updates is compared with the target.
 """
 
 from __future__ import annotations
@@ -89,10 +89,25 @@ def load_page(browser, url: str) -> tuple[object, float]:
     return page, time.perf_counter() - start
 
 
+#: Records in the page when Enter goes down (the time stamp of the key event itself, so that
+#: Playwright's own delay in delivering the key press is not counted).
+RECORD_ENTER = """
+() => {
+  window.__pressed = null;
+  if (!window.__enter_listener) {
+    window.__enter_listener = true;
+    document.addEventListener('keydown', (e) => {
+      if (e.key == 'Enter') { window.__pressed = e.timeStamp; }
+    }, true);
+  }
+}
+"""
+
+
 def timed_entry(page, field, value: str, fragment: str) -> float:
     """Seconds from Enter in ``field`` (with ``value`` typed) to a title with ``fragment``."""
     field.fill(value)
-    page.evaluate("() => { window.__pressed = performance.now(); }")
+    page.evaluate(RECORD_ENTER)
     field.press("Enter")
     drawn = page.evaluate(WAIT_FOR_TITLE, fragment)
     return (drawn - page.evaluate("() => window.__pressed")) / 1000.0
