@@ -25,7 +25,9 @@ import math
 import threading
 import time
 from collections import OrderedDict
+from collections.abc import Callable
 from functools import lru_cache
+from typing import Any
 
 import holoviews as hv
 import numpy as np
@@ -88,8 +90,12 @@ __all__ = [
     "DEFAULT_GRID",
     "DEFAULT_PRESET",
     "HOW_TO_READ",
+    "RESPONSES",
+    "STARTUPS",
+    "STICK_SLIPS",
     "SYNCHRONOUS_GRID",
     "Dashboard",
+    "Finished",
     "ShaftSection",
     "cached_balanced",
     "cached_equilibria",
@@ -344,11 +350,13 @@ class Dashboard:
             return False
         self.alert.visible = False
         params = self.params
-        self.sim_job.start(lambda _emit, _cancelled: self._stick_slip(params, seed, t_end))
+        self.sim_job.start(
+            lambda _emit, cancelled: self._stick_slip(params, seed, t_end, cancelled)
+        )
         return True
 
-    def _stick_slip(self, params: FrictionParams, seed: int, t_end: float) -> tuple:
-        result = cached_stick_slip(params, seed, t_end)
+    def _stick_slip(self, params: FrictionParams, seed: int, t_end: float, cancelled) -> tuple:
+        result = cached_stick_slip(params, seed, t_end, cancelled)
         title = stick_slip_title(params, seed, result)
         return result, stick_slip_figure(
             result.trajectory, result.amplitude_without_abb, title=title
@@ -370,7 +378,7 @@ class Dashboard:
         self.startup_summary.object = (
             f"Simulating {2 * runs} start-ups (about {STARTUP_SECONDS_PER_RUN * runs:.0f} s) …"
         )
-        self.startup_job.start(lambda _emit, _cancelled: cached_startup(params, runs))
+        self.startup_job.start(lambda _emit, cancelled: cached_startup(params, runs, cancelled))
         return True
 
     def _show_startup(self, comparison: StartupComparison) -> None:
@@ -463,16 +471,60 @@ in a rolling mode during the dwell, and the staged start did not balance better 
 """
 
 
-@lru_cache(maxsize=16)
-def cached_stick_slip(params: FrictionParams, seed: int, t_end: float) -> StickSlipResult:
-    """:func:`stick_slip_run`, cached."""
-    return stick_slip_run(params, seed, t_end)
+class Finished:
+    """Results of long computations by key, kept once complete (a cancelled computation
+    raises or returns None and is not kept); beyond ``size`` the oldest goes. Shared by
+    every session of the process, thread-safe."""
+
+    def __init__(self, size: int) -> None:
+        self.size = size
+        self._results: OrderedDict[Any, Any] = OrderedDict()
+        self._lock = threading.Lock()
+
+    def get(self, key: Any) -> Any:
+        """The result for ``key`` if complete, else None."""
+        with self._lock:
+            if key in self._results:
+                self._results.move_to_end(key)
+                return self._results[key]
+        return None
+
+    def put(self, key: Any, value: Any) -> Any:
+        with self._lock:
+            self._results[key] = value
+            while len(self._results) > self.size:
+                self._results.popitem(last=False)
+        return value
+
+    def compute(self, key: Any, work: Callable[[], Any]) -> Any:
+        """The kept result for ``key``, or ``work()`` (kept when it returns)."""
+        found = self.get(key)
+        return found if found is not None else self.put(key, work())
 
 
-@lru_cache(maxsize=8)
-def cached_startup(params: FrictionParams, runs: int) -> StartupComparison:
-    """:func:`compare_startup` with ``runs`` runs per strategy (seed 0), cached."""
-    return compare_startup(params, runs=runs)
+#: Finished stick-slip runs by (parameters, seed, t_end) and start-up comparisons by
+#: (parameters, runs).
+STICK_SLIPS, STARTUPS = Finished(16), Finished(8)
+
+
+def cached_stick_slip(
+    params: FrictionParams, seed: int, t_end: float, cancelled: Callable[[], bool] | None = None
+) -> StickSlipResult:
+    """:func:`stick_slip_run`, kept once finished; ``cancelled`` stops it (it raises
+    :class:`~autobalancer.errors.Cancelled`)."""
+    return STICK_SLIPS.compute(
+        (params, seed, t_end), lambda: stick_slip_run(params, seed, t_end, cancelled=cancelled)
+    )
+
+
+def cached_startup(
+    params: FrictionParams, runs: int, cancelled: Callable[[], bool] | None = None
+) -> StartupComparison:
+    """:func:`compare_startup` with ``runs`` runs per strategy (seed 0), kept once
+    finished; ``cancelled`` stops it (it raises :class:`~autobalancer.errors.Cancelled`)."""
+    return STARTUPS.compute(
+        (params, runs), lambda: compare_startup(params, runs=runs, cancelled=cancelled)
+    )
 
 
 def _checked_int(value: int | None, name: str, low: int, high: int) -> int:
@@ -727,7 +779,7 @@ class ShaftSection:
         self.response_job = Job(self._response_done, self._invalid, self._response_partial)
         # The first page arrives with the diagrams and the summary.
         self._show_summary(self._compute(base, lambda value, _fraction: self._show_diagrams(value)))
-        cached = _cached_response(base, self.t_end.value)
+        cached = RESPONSES.get((base, self.t_end.value))
         if cached is None:
             self.response_summary.object = RESPONSE_PROMPT
         else:
@@ -895,24 +947,14 @@ def _checked_t_end(t_end: float | None) -> float:
     return _checked_time(t_end, "t_end", MAX_T_END)
 
 
-#: Finished time responses by (parameters, t_end); the oldest goes beyond 16.
-_RESPONSES: OrderedDict[tuple[ShaftParams, float], Table] = OrderedDict()
-_RESPONSES_LOCK = threading.Lock()
-
-
-def _cached_response(params: ShaftParams, t_end: float) -> Table | None:
-    """The finished time responses of ``params`` up to ``t_end`` s, if computed before."""
-    with _RESPONSES_LOCK:
-        if (params, t_end) in _RESPONSES:
-            _RESPONSES.move_to_end((params, t_end))
-            return _RESPONSES[params, t_end]
-    return None
+#: Finished time responses by (parameters, t_end).
+RESPONSES = Finished(16)
 
 
 def _responses(params: ShaftParams, t_end: float, emit, cancelled) -> Table | None:
     """The responses with and without balls (:func:`response_blocks`), emitted in blocks at
     most every :data:`EMIT_INTERVAL` s, and cached once complete (None when cancelled)."""
-    cached = _cached_response(params, t_end)
+    cached = RESPONSES.get((params, t_end))
     if cached is not None:
         return cached
     blocks: list[Table] = []
@@ -928,12 +970,7 @@ def _responses(params: ShaftParams, t_end: float, emit, cancelled) -> Table | No
         return None
     if pending:
         emit(concat_tables(pending), 1.0)
-    table = concat_tables(blocks)
-    with _RESPONSES_LOCK:
-        _RESPONSES[params, t_end] = table
-        while len(_RESPONSES) > 16:
-            _RESPONSES.popitem(last=False)
-    return table
+    return RESPONSES.put((params, t_end), concat_tables(blocks))
 
 
 def response_summary(table: Table) -> str:

@@ -320,16 +320,19 @@ def _resting_points(
     return figure, table
 
 
-def stick_slip_run(params, seed: int = 1, t_end: float = 3.0):
+def stick_slip_run(
+    params, seed: int = 1, t_end: float = 3.0, cancelled: Callable[[], bool] | None = None
+):
     """One stick-slip run from the random initial state ``seed`` of paper 001, Sec. 5 (a
     :class:`~autobalancer.friction.simulation.StickSlipResult` with its trajectory), until
-    the balls rest or ``t_end`` s."""
+    the balls rest or ``t_end`` s (``cancelled``: see
+    :func:`~autobalancer.friction.simulation.simulate`)."""
     from autobalancer.friction.simulation import random_initial_conditions, simulate
 
     if not (math.isfinite(t_end) and t_end > 0):
         raise ParameterError(f"t_end must be > 0 s (got {t_end!r})")
     q0, v0 = random_initial_conditions(params, 1, seed)
-    return simulate(params, q0, v0, t_end=t_end, record=0, record_every=10)
+    return simulate(params, q0, v0, t_end=t_end, record=0, record_every=10, cancelled=cancelled)
 
 
 def stick_slip_title(params, seed: int, result) -> str:

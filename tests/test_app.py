@@ -411,9 +411,15 @@ def test_startup_comparison_shows_both_strategies(dash, monkeypatch):
     from autobalancer.app import dashboard
     from autobalancer.friction.startup import compare_startup
 
-    def short(params, runs):  # the dashboard's wiring, with seconds instead of minutes
+    def short(params, runs, cancelled):  # the dashboard's wiring, seconds instead of minutes
         return compare_startup(
-            params, runs=runs, spin_up=0.2, dwell=0.1, final_ramp=0.1, settle_after=0.1
+            params,
+            runs=runs,
+            spin_up=0.2,
+            dwell=0.1,
+            final_ramp=0.1,
+            settle_after=0.1,
+            cancelled=cancelled,
         )
 
     monkeypatch.setattr(dashboard, "cached_startup", short)
@@ -652,3 +658,17 @@ def test_shaft_parameters_and_reset(shaft):
     shaft.response_job.wait()
     assert shaft.params == base and not shaft.alert.visible
     assert shaft.parameters.inputs["balls_per_balancer"].disabled
+
+
+def test_a_cancelled_start_up_comparison_stops_at_once_and_is_not_kept(dash):
+    from autobalancer.app import dashboard
+
+    dash.runs.value = 3
+    future = dash.startup_job.start(
+        lambda _emit, cancelled: dashboard.cached_startup(dash.params, 3, cancelled)
+    )
+    start = time.monotonic()
+    dash.startup_job.cancel()  # as a newer input or a closed tab does
+    future.result(timeout=30)
+    assert time.monotonic() - start < 5  # the full comparison takes tens of seconds
+    assert dashboard.STARTUPS.get((dash.params, 3)) is None
