@@ -1,9 +1,12 @@
 """Time responses of the flexible shaft (paper 000, Sec. 5) by generalized-α integration.
 
 :func:`simulate` integrates the equations of :class:`~autobalancer.shaft.model.ShaftModel`
-from the initial state of Table 2 (or a given one) and reports every station's whirl
-radius and the ball angles over time, the converged values at the end, the target
-function and whether the response has settled.
+from the initial state of Table 2 (or a given one), at the constant ω or under a drive-speed
+profile ω(t), and reports every station's whirl radius (with its extremes between samples)
+and the ball angles over time, the converged values at the end, the target function and
+whether the response has settled; :func:`stream_response` hands the same out in
+:class:`Samples` while it is computed. The equations and the stepping loop run compiled
+(:mod:`autobalancer.shaft.compiled`); method, accuracy and speed: docs/shaft-response.md.
 """
 
 from __future__ import annotations
@@ -30,6 +33,7 @@ __all__ = [
     "RHO_INF",
     "SAMPLE",
     "H",
+    "Samples",
     "ShaftResponse",
     "initial_state",
     "simulate",
@@ -43,8 +47,8 @@ H = 5e-5
 #: Default spectral radius at infinity: a little numerical damping of what a step cannot
 #: resolve; none measurable on what it can.
 RHO_INF = 0.9
-#: Default sample interval (s): eight samples per period of the fastest ringing mode
-#: (3200 rad/s) still show its peaks.
+#: Default sample interval (s): about ten samples per period of the fastest ringing mode
+#: (3200 rad/s); the extremes of the whirl radii between samples are kept exactly anyway.
 SAMPLE = 2e-4
 
 
