@@ -11,6 +11,8 @@ from autobalancer.shaft.equilibria import (
     capacity_exceeded,
     equilibria,
     jacobians,
+    linearised_branch,
+    stability_map,
     stability_sweep,
 )
 from autobalancer.shaft.frequencies import natural_frequencies
@@ -184,3 +186,32 @@ def test_no_balanced_state_when_the_balls_cannot_cancel_the_unbalance():
     assert balanced_equilibrium(params) is None
     sweep = stability_sweep(params, np.linspace(100.0, 300.0, 5))
     assert sweep["max_real_eigenvalue"] == [None] * 5 and not any(sweep["stable"])
+
+
+def test_a_linearised_branch_gives_the_stability_at_another_drag(shaft):
+    """The branch linearised at the preset's D and re-dragged agrees with a sweep solved
+    and linearised at that D (C is linear in D; the equilibria do not depend on it), and
+    its thinned speeds agree with a branch followed over those speeds only."""
+    speeds = np.linspace(60.0, 330.0, 28)
+    branch = linearised_branch(shaft, speeds)
+    assert branch.found.sum() >= 20
+    for drag in (0.0, 1.0, 7.5):
+        direct = stability_sweep(shaft.replace(ball_damping=drag), speeds)
+        redragged = branch.sweep(drag)
+        assert redragged["stable"] == direct["stable"]
+        expected = np.array([np.nan if g is None else g for g in direct["max_real_eigenvalue"]])
+        got = np.array([np.nan if g is None else g for g in redragged["max_real_eigenvalue"]])
+        np.testing.assert_allclose(got, expected, rtol=1e-7, atol=1e-9)
+    assert branch.sweep() == stability_sweep(shaft, speeds)
+    np.testing.assert_allclose(
+        branch.growth(np.repeat(shaft.ball_damping, shaft.balls_per_balancer))[0],
+        branch.growth()[0],
+        rtol=1e-12,
+    )
+    thinned = branch.thinned(3)
+    np.testing.assert_array_equal(thinned.omega, speeds[::3])
+    mapped = stability_map(shaft, speeds[::3], np.array([0.5, 3.6]))
+    for row, drag in enumerate((0.5, 3.6)):
+        np.testing.assert_allclose(
+            thinned.growth(drag)[0], mapped["max_real_eigenvalue"][row], rtol=1e-6, atol=1e-9
+        )

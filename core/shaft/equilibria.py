@@ -39,12 +39,17 @@ from autobalancer.shaft.model import ShaftModel
 from autobalancer.shaft.params import ShaftParams
 
 __all__ = [
+    "LinearisedBranch",
     "ShaftEquilibrium",
+    "branch_stability_map",
     "capacity_exceeded",
     "equilibria",
     "jacobians",
     "linear_eigenvalues",
+    "linearised_branch",
     "newton",
+    "stability_map",
+    "stability_sweep",
 ]
 
 _STEP = 1e-30  # complex-step size: exact derivatives, no truncation error
@@ -513,50 +518,111 @@ def balanced_branch(params: ShaftParams, omegas: NDArray, coarse: int = 8) -> ND
     return out
 
 
+@dataclass(frozen=True)
+class LinearisedBranch:
+    r"""The balanced branch over drive speeds, linearised at every speed where it was found.
+
+    :math:`M\,\Delta\ddot q + C\,\Delta\dot q + K\,\Delta q = 0` with ``stiffness`` K,
+    ``damping`` C (with the ball drag ``drag`` of the parameters it was computed for) and
+    ``mass`` M, each (found speeds, ndof, ndof). The equilibria do not depend on the ball
+    drag D (it acts on velocities only), and C is linear in it (the term :math:`D\dot\varphi`),
+    so :meth:`growth` gives the stability for any other D without solving again.
+
+    Attributes
+    ----------
+    omega : NDArray
+        Drive speeds (S,), rad/s.
+    states : NDArray
+        Balanced states (S, ndof); NaN rows where the branch was not found.
+    stiffness, damping, mass : NDArray
+        K, C, M at the speeds where it was found, (F, ndof, ndof).
+    balls : slice
+        The ball coordinates among the ndof.
+    drag : NDArray
+        Fluid drag D of every ball coordinate in ``damping``, N m s.
+    """
+
+    omega: NDArray
+    states: NDArray
+    stiffness: NDArray
+    damping: NDArray
+    mass: NDArray
+    balls: slice
+    drag: NDArray
+
+    @property
+    def found(self) -> NDArray:
+        """Where the balanced state was found (S,) bool."""
+        return ~np.isnan(self.states[:, 0])
+
+    def thinned(self, step: int) -> LinearisedBranch:
+        """The branch at every ``step``-th speed (the first and every step-th after it)."""
+        chosen = np.arange(self.omega.size)[::step]
+        rows = np.searchsorted(np.flatnonzero(self.found), chosen[self.found[chosen]])
+        return LinearisedBranch(
+            self.omega[::step],
+            self.states[::step],
+            self.stiffness[rows],
+            self.damping[rows],
+            self.mass[rows],
+            self.balls,
+            self.drag,
+        )
+
+    def growth(self, ball_damping: float | NDArray | None = None) -> tuple[NDArray, NDArray]:
+        """max Re(λ) (S,), 1/s, NaN where no balanced state, and stability (S,) bool, with
+        the ball drag ``ball_damping`` (N m s: one value for every ball, or one per ball
+        coordinate; None: the drag it was computed with)."""
+        growth = np.full(self.omega.size, np.nan)
+        stable = np.zeros(self.omega.size, dtype=bool)
+        if not self.found.any():
+            return growth, stable
+        C = self.damping
+        if ball_damping is not None:
+            C = C.copy()
+            idx = np.arange(self.balls.start, self.balls.stop)
+            C[:, idx, idx] += (
+                np.broadcast_to(np.asarray(ball_damping, float), idx.shape) - self.drag
+            )
+        lam = eigenvalues(self.stiffness, C, self.mass)
+        largest = lam.real.max(axis=1)
+        tol = 1e-9 * np.maximum(1.0, np.abs(lam).max(axis=1))
+        growth[self.found] = largest
+        stable[self.found] = largest < tol
+        return growth, stable
+
+    def sweep(self, ball_damping: float | NDArray | None = None) -> dict[str, list]:
+        """:meth:`growth` as :func:`stability_sweep` returns it (lists, None for NaN)."""
+        growth, stable = self.growth(ball_damping)
+        return {
+            "omega": self.omega.tolist(),
+            "max_real_eigenvalue": [None if np.isnan(g) else float(g) for g in growth],
+            "stable": [bool(s) for s in stable],
+        }
+
+
+def linearised_branch(params: ShaftParams, omegas: NDArray) -> LinearisedBranch:
+    """:func:`balanced_branch` over ``omegas`` (rad/s), linearised where it was found."""
+    omegas = np.asarray(omegas, dtype=float)
+    model = ShaftModel(params)
+    states = balanced_branch(params, omegas)
+    found = ~np.isnan(states[:, 0])
+    if found.any():
+        K, C, M = linearise(model, states[found], omegas[found])
+    else:
+        K = C = M = np.zeros((0, model.ndof, model.ndof))
+    return LinearisedBranch(omegas, states, K, C, M, model.ball_slice(), model.ball_drag())
+
+
 def stability_sweep(params: ShaftParams, omegas: NDArray) -> dict[str, list]:
     """max Re(λ) of the balanced equilibrium over drive speeds (Fig. 5a).
 
     The balanced branch is followed by :func:`balanced_branch` and linearised at all
-    speeds at once. Returns lists ``omega``, ``max_real_eigenvalue`` (None where the
-    balanced equilibrium does not exist or cannot be followed) and ``stable``.
+    speeds at once (:func:`linearised_branch`). Returns lists ``omega``,
+    ``max_real_eigenvalue`` (None where the balanced equilibrium does not exist or cannot
+    be followed) and ``stable``.
     """
-    omegas = np.asarray(omegas, dtype=float)
-    growth, stable = _branch_growth(params, omegas, None)
-    return {
-        "omega": omegas.tolist(),
-        "max_real_eigenvalue": [None if np.isnan(g) else float(g) for g in growth[0]],
-        "stable": [bool(s) for s in stable[0]],
-    }
-
-
-def _branch_growth(params: ShaftParams, omegas: NDArray, dampings: NDArray | None):
-    """max Re(λ) and stability (len(D), len(ω)) of the balanced branch.
-
-    The equilibria do not depend on the ball drag D (it acts on velocities only), so the
-    branch is solved once and only the damping matrix changes with D.
-    """
-    model = ShaftModel(params)
-    states = balanced_branch(params, omegas)
-    found = ~np.isnan(states[:, 0])
-    rows = 1 if dampings is None else len(dampings)
-    growth = np.full((rows, omegas.size), np.nan)
-    stable = np.zeros((rows, omegas.size), dtype=bool)
-    if not found.any():
-        return growth, stable
-    K, C, M = linearise(model, states[found], omegas[found])
-    balls = model.ball_slice()
-    drag = model.ball_drag()
-    for r in range(rows):
-        C_r = C.copy()
-        if dampings is not None:
-            idx = np.arange(balls.start, balls.stop)
-            C_r[:, idx, idx] += float(dampings[r]) - drag
-        lam = eigenvalues(K, C_r, M)
-        largest = lam.real.max(axis=1)
-        tol = 1e-9 * np.maximum(1.0, np.abs(lam).max(axis=1))
-        growth[r, found] = largest
-        stable[r, found] = largest < tol
-    return growth, stable
+    return linearised_branch(params, omegas).sweep()
 
 
 def stability_map(params: ShaftParams, omegas: NDArray, dampings: NDArray) -> dict[str, NDArray]:
@@ -566,12 +632,17 @@ def stability_map(params: ShaftParams, omegas: NDArray, dampings: NDArray) -> di
     ``max_real_eigenvalue`` (len(D) x len(ω), NaN where no balanced equilibrium) and
     ``stable`` of the same shape.
     """
-    omegas = np.asarray(omegas, dtype=float)
+    return branch_stability_map(linearised_branch(params, omegas), dampings)
+
+
+def branch_stability_map(branch: LinearisedBranch, dampings: NDArray) -> dict[str, NDArray]:
+    """:func:`stability_map` of an already linearised branch over ball drags ``dampings``."""
     dampings = np.asarray(dampings, dtype=float)
-    growth, stable = _branch_growth(params, omegas, dampings)
+    rows = [branch.growth(d) for d in dampings]
+    shape = (dampings.size, branch.omega.size)
     return {
-        "omega": omegas,
+        "omega": branch.omega,
         "ball_damping": dampings,
-        "max_real_eigenvalue": growth,
-        "stable": stable,
+        "max_real_eigenvalue": np.array([g for g, _ in rows]).reshape(shape),
+        "stable": np.array([s for _, s in rows]).reshape(shape),
     }
