@@ -8,13 +8,14 @@ parameters in a collapsed card, the (β1, β2) map of the equilibrium set, a sti
 and the start-up strategies; :class:`ShaftSection`: sliders for ω, D and the balancer
 positions, the stability diagram and (ω, D) map, the time responses with and without
 balls). Results follow a released slider or a typed value (``value_throttled``). The
-equilibrium-set map takes a few milliseconds and is computed in the input's callback and
-drawn as Bokeh models patched in place (:class:`autobalancer.app.live_map.LiveMap`); the
-longer computations run on worker threads (:mod:`autobalancer.app.background`: a progress
-bar shows while they run, a newer input supersedes them). Results are cached on the
-(hashable) parameter sets, and the other plots update in place
-(:class:`autobalancer.app.widgets.LivePlot`). An invalid
-value shows an alert and keeps the last valid results. docs/dashboard.md describes the
+equilibrium-set map takes a few milliseconds, and a new speed or drag of the shaft's
+stability diagrams little more once their branch is known: they are computed in the
+input's callback and drawn as Bokeh models patched in place
+(:class:`autobalancer.app.live_map.LiveMap`,
+:mod:`autobalancer.app.live_stability`). The longer computations run on worker threads
+(:mod:`autobalancer.app.background`: a progress bar shows while they run, a newer input
+supersedes them). Results are cached on the (hashable) parameter sets. An invalid value
+shows an alert and keeps the last valid results. docs/dashboard.md describes the
 page and its performance.
 """
 
@@ -44,10 +45,11 @@ from autobalancer.friction.startup import StartupComparison, compare_startup
 from autobalancer.friction.viscous import ViscousEquilibrium, viscous_equilibria
 from autobalancer.presets import load
 from autobalancer.shaft.equilibria import (
+    LinearisedBranch,
     ShaftEquilibrium,
     balanced_equilibrium,
-    stability_map,
-    stability_sweep,
+    branch_stability_map,
+    linearised_branch,
 )
 from autobalancer.shaft.frequencies import natural_frequencies
 from autobalancer.shaft.params import ShaftParams
@@ -69,16 +71,14 @@ from .figures import (
     UM_PER_M,
     ball_angle_figure,
     shaft_whirl_figure,
-    stability_figure,
-    stability_map_figure,
     startup_figure,
     stick_slip_figure,
     target_function_mm2,
 )
 from .live_map import LiveMap
+from .live_stability import LiveStability, LiveStabilityMap
 from .widgets import (
     LiveMarkdown,
-    LivePlot,
     ParameterPanel,
     PromptFloatSlider,
     label,
@@ -97,13 +97,12 @@ __all__ = [
     "Dashboard",
     "Finished",
     "ShaftSection",
-    "cached_balanced",
+    "balanced_state",
+    "cached_branch",
     "cached_equilibria",
     "cached_map",
-    "cached_stability_map",
     "cached_startup",
     "cached_stick_slip",
-    "cached_sweep",
     "create_app",
     "response_summary",
     "startup_markdown",
@@ -600,8 +599,13 @@ is impossible, and in our model the balanced state becomes stable only above the
 balancers towards the unbalance (at mid-span) to see the whirl shrink.
 """
 
-#: Speeds of the shaft's stability diagram, rad/s.
+#: Speeds of the shaft's stability diagram, rad/s: (start, stop, count).
 SHAFT_SPEEDS = (10.0, 330.0, 161)
+
+#: The (ω, D) stability map uses every SHAFT_MAP_STEP-th of those speeds (41, 8 rad/s
+#: apart) and the ball drags SHAFT_MAP_DAMPINGS (start, stop, count; N m s).
+SHAFT_MAP_STEP = 4
+SHAFT_MAP_DAMPINGS = (0.0, 10.0, 40)
 
 #: Simulated time of the time responses: default and largest value, s.
 DEFAULT_T_END = 2.0
@@ -613,30 +617,48 @@ EMIT_INTERVAL = 0.25
 #: Rows the streamed time responses keep (t_end / h + 1 at MAX_T_END and h = 1 ms).
 BUFFER_ROWS = 20001
 
-
-@lru_cache(maxsize=32)
-def cached_sweep(params: ShaftParams) -> dict:
-    """:func:`stability_sweep` over :data:`SHAFT_SPEEDS`, cached; the speed is irrelevant."""
-    start, stop, count = SHAFT_SPEEDS
-    return stability_sweep(params, np.linspace(start, stop, count))
+#: Linearised balanced branches over SHAFT_SPEEDS by parameters (with the preset's ω and D:
+#: the branch starts at the preset's speed and does not depend on D), their (ω, D) maps by
+#: the same key, and stability diagrams by parameters with the preset's ω.
+BRANCHES, STABILITY_MAPS, SWEEPS = Finished(16), Finished(16), Finished(64)
 
 
-#: Speeds and ball drags of the (ω, D) stability map: (start, stop, count), rad/s and N m s.
-SHAFT_MAP_SPEEDS = (20.0, 330.0, 40)
-SHAFT_MAP_DAMPINGS = (0.0, 10.0, 40)
+def cached_branch(key: ShaftParams) -> LinearisedBranch:
+    """:func:`linearised_branch` of ``key`` over :data:`SHAFT_SPEEDS`, kept (0.3–0.5 s)."""
+    return BRANCHES.compute(key, lambda: linearised_branch(key, np.linspace(*SHAFT_SPEEDS)))
 
 
-@lru_cache(maxsize=16)
-def cached_stability_map(params: ShaftParams) -> dict:
-    """:func:`stability_map` over :data:`SHAFT_MAP_SPEEDS` x :data:`SHAFT_MAP_DAMPINGS`,
-    cached; ω and D of ``params`` are irrelevant (pass the preset's to share the cache)."""
-    return stability_map(params, np.linspace(*SHAFT_MAP_SPEEDS), np.linspace(*SHAFT_MAP_DAMPINGS))
+def _branch_key(params: ShaftParams, base: ShaftParams) -> ShaftParams:
+    return params.replace(omega=base.omega, ball_damping=base.ball_damping)
+
+
+def _ball_drag(params: ShaftParams) -> np.ndarray:
+    """The fluid drag of every ball coordinate, N m s."""
+    return np.repeat(np.asarray(params.ball_damping, float), params.balls_per_balancer)
 
 
 @lru_cache(maxsize=64)
-def cached_balanced(params: ShaftParams) -> ShaftEquilibrium | None:
-    """:func:`balanced_equilibrium` at ``params.omega``, cached."""
-    return balanced_equilibrium(params)
+def first_natural_frequency(params: ShaftParams) -> float:
+    """ω₁ at rest, rad/s (independent of ω and D)."""
+    return float(natural_frequencies(params)[0])
+
+
+#: Balanced states by parameters, each as a 1-tuple (the state, or None: there is none).
+BALANCED = Finished(64)
+
+
+def balanced_state(
+    params: ShaftParams, branch: LinearisedBranch, search: bool = True
+) -> tuple[ShaftEquilibrium | None] | None:
+    """The balanced state at ``params.omega`` as a 1-tuple, kept: Newton's method from
+    ``branch`` (the same branch the diagrams show; a few ms), else the full search of
+    :func:`balanced_equilibrium` (0.1 s to seconds) unless ``search`` is False (then None
+    if Newton's method did not reach it)."""
+    kept = BALANCED.get(params)
+    if kept is not None:
+        return kept
+    found = balanced_equilibrium(params, branch.state_at(params.omega), search=search)
+    return BALANCED.put(params, (found,)) if found is not None or search else None
 
 
 class ShaftSection:
@@ -645,16 +667,16 @@ class ShaftSection:
 
     Attributes
     ----------
-    omega, damping, z1, z2 : pn.widgets.EditableFloatSlider
+    omega, damping, z1, z2 : PromptFloatSlider
         Inputs (ω rad/s, D N m s, balancer positions m); the results follow ``value_throttled``.
     t_end : pn.widgets.FloatInput
         Simulated time of the responses, s (0 < t_end <= :data:`MAX_T_END`).
     run : pn.widgets.Button
         Starts the time responses (:meth:`run_responses`); they are not computed for every
         visitor of the page, only on request (or shown at once from the cache).
-    plot, map_plot : LivePlot
-        max Re λ against ω, and over (ω, D) with the current point starred; in place while
-        only the marked point moves.
+    plot, map_plot : LiveStability, LiveStabilityMap
+        max Re λ against ω, and over (ω, D) with the current point starred; patched in
+        place (a new ω or D with a known branch: in the input's callback).
     whirl_plot, angle_plot : pn.pane.HoloViews
         The time responses; they grow while :attr:`response_job` streams them.
     job, response_job : Job
@@ -684,7 +706,7 @@ class ShaftSection:
         )
         self.reset = pn.widgets.Button(**label("Reset to preset"))
         self.reset.on_click(lambda _event: self.reset_inputs())
-        self.omega = pn.widgets.EditableFloatSlider(
+        self.omega = PromptFloatSlider(
             **label("ω, shaft speed (rad/s)"),
             start=10.0,
             end=330.0,
@@ -693,7 +715,7 @@ class ShaftSection:
             sizing_mode="stretch_width",
             css_classes=["shaft-speed"],
         )
-        self.damping = pn.widgets.EditableFloatSlider(
+        self.damping = PromptFloatSlider(
             **label("D, fluid drag per ball (N m s)"),
             start=0.0,
             end=10.0,
@@ -701,7 +723,7 @@ class ShaftSection:
             value=base.ball_damping[0],
             sizing_mode="stretch_width",
         )
-        self.z1 = pn.widgets.EditableFloatSlider(
+        self.z1 = PromptFloatSlider(
             **label("z_b1, balancer 1 position (m)"),
             start=0.0,
             end=base.shaft_length,
@@ -709,7 +731,7 @@ class ShaftSection:
             value=base.balancer_z[0],
             sizing_mode="stretch_width",
         )
-        self.z2 = pn.widgets.EditableFloatSlider(
+        self.z2 = PromptFloatSlider(
             **label("z_b2, balancer 2 position (m)"),
             start=0.0,
             end=base.shaft_length,
@@ -724,8 +746,8 @@ class ShaftSection:
             sizing_mode="stretch_width",
         )
         self.alert = pn.pane.Alert("", alert_type="danger", visible=False)
-        self.plot = LivePlot()
-        self.map_plot = LivePlot()
+        self.plot = LiveStability()
+        self.map_plot = LiveStabilityMap()
         self.summary = LiveMarkdown()
         self.help = pn.pane.Markdown(SHAFT_HOW_TO_READ, sizing_mode="stretch_width")
         self.map_help = pn.pane.Markdown(SHAFT_MAP_HOW_TO_READ, sizing_mode="stretch_width")
@@ -778,7 +800,8 @@ class ShaftSection:
         self.job = Job(self._show_summary, self._invalid, self._show_diagrams)
         self.response_job = Job(self._response_done, self._invalid, self._response_partial)
         # The first page arrives with the diagrams and the summary.
-        self._show_summary(self._compute(base, lambda value, _fraction: self._show_diagrams(value)))
+        emit = lambda value, _fraction: self._show_diagrams(value)  # noqa: E731
+        self._show_summary(self._compute(base, emit, shown=False))
         cached = RESPONSES.get((base, self.t_end.value))
         if cached is None:
             self.response_summary.object = RESPONSE_PROMPT
@@ -794,9 +817,23 @@ class ShaftSection:
         except AutobalancerError as exc:
             self._invalid(exc)
             return False
-        self.alert.visible = False
         self.requested = params
-        self.job.start(lambda emit, _cancelled: self._compute(params, emit))
+        diagrams = self._cached_diagrams(params)
+        balanced = None
+        if diagrams is not None:
+            key = _branch_key(params, self.base)
+            balanced = balanced_state(params, BRANCHES.get(key), search=False)
+        with hold():  # one message: what is known at once, and the cleared alert
+            self.alert.visible = False
+            if diagrams is not None:
+                self._show_diagrams(diagrams)
+            if balanced is not None:
+                self._show_summary((params, balanced[0], diagrams[2]))
+        if balanced is None:  # the rest on a worker thread
+            shown = diagrams is not None
+            self.job.start(lambda emit, _cancelled: self._compute(params, emit, shown))
+        else:
+            self.job.cancel()  # an older computation must not overwrite these
         self._restart_responses()
         return True
 
@@ -844,26 +881,49 @@ class ShaftSection:
         self._start_response(self.requested, t_end)
         return True
 
-    def _compute(self, params: ShaftParams, emit: Emit) -> tuple:
-        """Sweep, map and their figures of ``params``, emitted as soon as they are ready (the
-        balanced state at a new speed takes longer); returns the summary's inputs. Runs on a
-        worker thread."""
-        sweep_key = params.replace(omega=self.base.omega)
-        map_key = sweep_key.replace(ball_damping=self.base.ball_damping)
-        sweep, stability = cached_sweep(sweep_key), cached_stability_map(map_key)
-        w1 = float(natural_frequencies(params)[0])
-        figure = stability_figure(sweep, w1, params.omega)
-        map_figure = stability_map_figure(stability, params.omega, float(params.ball_damping[0]))
-        emit((params, sweep, (figure, sweep_key), (map_figure, map_key)), None)
-        return params, cached_balanced(params), w1
+    def _cached_diagrams(self, params: ShaftParams) -> tuple | None:
+        """The diagrams of ``params`` (see :meth:`_show_diagrams`) when their linearised
+        branch and (ω, D) map are kept (then a new speed costs nothing and a new drag D one
+        batch of eigenvalues, 25 ms, here in the callback); else None."""
+        key = _branch_key(params, self.base)
+        branch, stability = BRANCHES.get(key), STABILITY_MAPS.get(key)
+        if branch is None or stability is None:
+            return None
+        return params, self._sweep(params, branch), first_natural_frequency(key), stability
+
+    def _sweep(self, params: ShaftParams, branch: LinearisedBranch) -> dict:
+        """The stability diagram's sweep of ``params`` on its (linearised) ``branch``."""
+        key = params.replace(omega=self.base.omega)
+        return SWEEPS.compute(key, lambda: branch.sweep(_ball_drag(params)))
+
+    def _compute(self, params: ShaftParams, emit: Emit, shown: bool) -> tuple:
+        """Unless ``shown``: the stability diagram, then the (ω, D) map, each emitted when
+        ready; then the balanced state at the speed of ``params``. Returns the summary's
+        inputs. Runs on a worker thread."""
+        key = _branch_key(params, self.base)
+        w1 = first_natural_frequency(key)
+        branch = cached_branch(key)
+        if not shown:
+            sweep = self._sweep(params, branch)
+            emit((params, sweep, w1, None), 0.3)
+            stability = STABILITY_MAPS.compute(
+                key,
+                lambda: branch_stability_map(
+                    branch.thinned(SHAFT_MAP_STEP), np.linspace(*SHAFT_MAP_DAMPINGS)
+                ),
+            )
+            emit((params, sweep, w1, stability), 0.6)
+        return params, balanced_state(params, branch)[0], w1
 
     def _show_diagrams(self, computed: tuple) -> None:
-        params, sweep, figure, map_figure = computed
+        """Show (params, sweep, ω₁, (ω, D) map or None) in place: a new speed moves the
+        dashed line and the star, new data replace the curve or the image (the plots keep
+        the user's zoom)."""
+        params, sweep, w1, stability = computed
         self.params, self.sweep = params, sweep
-        # In place (keeping the zoom) while only the marked speed or drag moves; new data
-        # (other balancer positions or parameters) gets a new plot with its own ranges.
-        self.plot.show(*figure)
-        self.map_plot.show(*map_figure)
+        self.plot.show(sweep, w1, params.omega)
+        if stability is not None:
+            self.map_plot.show(stability, params.omega, float(params.ball_damping[0]))
 
     def _show_summary(self, computed: tuple) -> None:
         self.summary.object = shaft_summary(*computed)

@@ -363,6 +363,34 @@ def _overlay(
     )
 
 
+#: Colours and line styles of the stability diagram (shared with the live dashboard's).
+STABILITY_COLORS = {"curve": "#1f77b4", "stable": "#2ca02c"}
+NATURAL_FREQUENCY_LINE = ("dotted", "#d62728")
+CURRENT_SPEED_LINE = ("dashed", "#444444")
+STABILITY_LABELS = {"curve": "balanced state", "stable": "stable speeds"}
+
+
+def stability_columns(sweep: dict) -> tuple[NDArray, NDArray, NDArray]:
+    """Speeds (rad/s), max Re λ (1/s, NaN where no balanced state) and stability (bool) of
+    a :func:`~autobalancer.shaft.equilibria.stability_sweep` result, as arrays."""
+    w = np.asarray(sweep["omega"], dtype=float)
+    return w, _nan_list(sweep["max_real_eigenvalue"]), np.asarray(sweep["stable"], dtype=bool)
+
+
+def _finite(value: float | None) -> bool:
+    return value is not None and math.isfinite(value)
+
+
+def stability_title(natural_frequency: float | None, omega: float | None) -> str:
+    """The stability diagram's title, naming the marked speeds that are given."""
+    notes = []
+    if _finite(natural_frequency):
+        notes.append(f"ω₁ = {natural_frequency:.4g} rad/s ({NATURAL_FREQUENCY_LINE[0]})")
+    if _finite(omega):
+        notes.append(f"ω = {omega:.4g} rad/s ({CURRENT_SPEED_LINE[0]})")
+    return "Stability of the balanced state" + (": " + ", ".join(notes) if notes else "")
+
+
 def stability_figure(
     sweep: dict,
     natural_frequency: float | None,
@@ -379,18 +407,18 @@ def stability_figure(
     ``natural_frequency`` (rad/s) and a dashed one the current speed ``omega`` (rad/s);
     either may be None.
     """
-    w = np.asarray(sweep["omega"], dtype=float)
-    growth = _nan_list(sweep["max_real_eigenvalue"])
-    stable = np.asarray(sweep["stable"], dtype=bool)
+    w, growth, stable = stability_columns(sweep)
     curve = (
-        hv.Curve((w, growth), kdims=[OMEGA], vdims=[MAX_RE], label="balanced state")
-        .opts(color="#1f77b4", line_width=2, tools=["hover"], backend="bokeh")
-        .opts(color="#1f77b4", linewidth=1.8, backend="matplotlib")
+        hv.Curve((w, growth), kdims=[OMEGA], vdims=[MAX_RE], label=STABILITY_LABELS["curve"])
+        .opts(color=STABILITY_COLORS["curve"], line_width=2, tools=["hover"], backend="bokeh")
+        .opts(color=STABILITY_COLORS["curve"], linewidth=1.8, backend="matplotlib")
     )
     marks = (
-        hv.Points((w[stable], growth[stable]), kdims=[OMEGA, MAX_RE], label="stable speeds")
-        .opts(color="#2ca02c", size=5, backend="bokeh")
-        .opts(color="#2ca02c", s=12, backend="matplotlib")
+        hv.Points(
+            (w[stable], growth[stable]), kdims=[OMEGA, MAX_RE], label=STABILITY_LABELS["stable"]
+        )
+        .opts(color=STABILITY_COLORS["stable"], size=5, backend="bokeh")
+        .opts(color=STABILITY_COLORS["stable"], s=12, backend="matplotlib")
     )
     zero = (
         hv.HLine(0.0)
@@ -398,15 +426,40 @@ def stability_figure(
         .opts(color="black", linewidth=0.8, backend="matplotlib")
     )
     layers: list[hv.Element] = [curve, marks, zero]  # the curve first: its axes name the plot
-    notes = []
-    if natural_frequency is not None and math.isfinite(natural_frequency):
-        layers.append(_vline(natural_frequency, "dotted", "#d62728"))
-        notes.append(f"ω₁ = {natural_frequency:.4g} rad/s (dotted)")
-    if omega is not None and math.isfinite(omega):
-        layers.append(_vline(omega, "dashed", "#444444"))
-        notes.append(f"ω = {omega:.4g} rad/s (dashed)")
-    title = "Stability of the balanced state" + (": " + ", ".join(notes) if notes else "")
+    if _finite(natural_frequency):
+        layers.append(_vline(natural_frequency, *NATURAL_FREQUENCY_LINE))
+    if _finite(omega):
+        layers.append(_vline(omega, *CURRENT_SPEED_LINE))
+    title = stability_title(natural_frequency, omega)
     return _overlay(layers, title, width, height, legend="top_right")
+
+
+#: Colours of the (ω, D) stability map: diverging about zero, grey where no balanced state.
+STABILITY_MAP_CMAP = "RdBu_r"
+NO_BALANCED_STATE_COLOR = "lightgrey"
+STAR_STYLE = {"marker": "star", "size": 18, "color": "gold", "line_color": "black"}
+
+
+def stability_map_field(result: dict) -> tuple[NDArray, NDArray, NDArray, float]:
+    """Speeds ω (rad/s), drags D (N m s), max Re λ (len(D), len(ω); 1/s) of a
+    :func:`~autobalancer.shaft.equilibria.stability_map` result and the half-width of its
+    colour range: the largest |max Re λ| of the stable side (so the boundary stands out;
+    of all values if none is stable, 1 if there are none)."""
+    w = np.asarray(result["omega"], dtype=float)
+    d = np.asarray(result["ball_damping"], dtype=float)
+    growth = np.asarray(result["max_real_eigenvalue"], dtype=float)
+    finite = growth[np.isfinite(growth)]
+    negative = finite[finite < 0]
+    span = float(-negative.min()) if negative.size else float(np.abs(finite).max(initial=1.0))
+    return w, d, growth, span if span > 0 else 1.0
+
+
+def stability_map_title(omega: float | None, damping: float | None) -> str:
+    """The (ω, D) map's title, naming the starred point when both are given."""
+    title = "Stability of the balanced state over speed ω and ball drag D"
+    if _finite(omega) and _finite(damping):
+        title += f" (star: ω = {omega:.4g} rad/s, D = {damping:.3g} N m s)"
+    return title
 
 
 def stability_map_figure(
@@ -425,38 +478,26 @@ def stability_map_figure(
     balanced state exists. A star marks the current point (``omega`` rad/s, ``damping``
     N m s) when both are given.
     """
-    w = np.asarray(result["omega"], dtype=float)
-    d = np.asarray(result["ball_damping"], dtype=float)
-    growth = np.asarray(result["max_real_eigenvalue"], dtype=float)
-    finite = growth[np.isfinite(growth)]
-    negative = finite[finite < 0]
-    span = float(-negative.min()) if negative.size else float(np.abs(finite).max(initial=1.0))
-    span = span if span > 0 else 1.0
+    w, d, growth, span = stability_map_field(result)
     mesh = hv.QuadMesh((w, d, growth), kdims=[OMEGA, BALL_DAMPING], vdims=[MAX_RE])
-    mesh = mesh.opts(
-        cmap="RdBu_r",
-        clim=(-span, span),
-        colorbar=True,
-        clipping_colors={"NaN": "lightgrey"},
-        tools=["hover"],
-        backend="bokeh",
-    ).opts(
-        cmap="RdBu_r",
-        clim=(-span, span),
-        colorbar=True,
-        clipping_colors={"NaN": "lightgrey"},
-        backend="matplotlib",
+    colours = {
+        "cmap": STABILITY_MAP_CMAP,
+        "clim": (-span, span),
+        "colorbar": True,
+        "clipping_colors": {"NaN": NO_BALANCED_STATE_COLOR},
+    }
+    mesh = mesh.opts(tools=["hover"], **colours, backend="bokeh").opts(
+        **colours, backend="matplotlib"
     )
     layers: list[hv.Element] = [mesh]
-    title = "Stability of the balanced state over speed ω and ball drag D"
-    if omega is not None and damping is not None:
+    if _finite(omega) and _finite(damping):
+        star = dict(STAR_STYLE)
         layers.append(
             hv.Points([(omega, damping)], kdims=[OMEGA, BALL_DAMPING], label="current")
-            .opts(marker="star", size=18, color="gold", line_color="black", backend="bokeh")
-            .opts(marker="*", s=250, color="gold", edgecolors="black", backend="matplotlib")
+            .opts(**star, backend="bokeh")
+            .opts(marker="*", s=250, color=star["color"], edgecolors="black", backend="matplotlib")
         )
-        title += f" (star: ω = {omega:.4g} rad/s, D = {damping:.3g} N m s)"
-    return _overlay(layers, title, width, height, legend=None)
+    return _overlay(layers, stability_map_title(omega, damping), width, height, legend=None)
 
 
 def set_fraction_figure(

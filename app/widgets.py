@@ -1,12 +1,11 @@
-"""Widgets shared by the dashboard's sections: captions, the model-parameter panel and
-plots that update in place."""
+"""Widgets shared by the dashboard's sections: captions, prompt sliders, the model-parameter
+panel and Markdown that is cheap to change."""
 
 from __future__ import annotations
 
 from collections.abc import Callable, Collection
 from typing import ClassVar
 
-import holoviews as hv
 import panel as pn
 import param
 from markdown_it import MarkdownIt
@@ -16,7 +15,6 @@ from autobalancer.presets import available, load
 
 __all__ = [
     "LiveMarkdown",
-    "LivePlot",
     "ParameterPanel",
     "PromptFloatSlider",
     "label",
@@ -139,40 +137,6 @@ class ParameterPanel:
                 widget.value = _text(getattr(params, name))
         finally:
             self._quiet = False
-
-
-class LivePlot:
-    """A HoloViews pane whose figure is updated in place while its ``key`` stays the same.
-
-    :meth:`show` sends a new figure (an element or overlay of the same layers) through a
-    :class:`holoviews.streams.Pipe` into a :class:`holoviews.DynamicMap`: the browser keeps
-    its Bokeh plot and only receives the changed data and title, so the view keeps the
-    user's zoom and pan and the update costs tens of milliseconds instead of a new plot.
-    A different ``key`` (e.g. new data with other axis ranges) replaces the plot.
-
-    Attributes
-    ----------
-    pane : pn.pane.HoloViews
-        What the page shows.
-    figure
-        The figure shown last (None before the first :meth:`show`).
-    """
-
-    def __init__(self) -> None:
-        self.pane = pn.pane.HoloViews(None, linked_axes=False)
-        self.figure = None
-        self._key: object = None
-        self._pipe: hv.streams.Pipe | None = None
-
-    def show(self, figure, key: object = None) -> None:
-        """Show ``figure``; in place if ``key`` equals the previous call's."""
-        self.figure = figure
-        if self._pipe is not None and key == self._key:
-            self._pipe.send(figure)
-            return
-        self._key = key
-        self._pipe = hv.streams.Pipe(data=figure)
-        self.pane.object = hv.DynamicMap(lambda data: data, streams=[self._pipe])
 
 
 #: Table style of :class:`LiveMarkdown` (what Panel's Markdown pane gives its tables).

@@ -18,7 +18,7 @@ import pytest
 from bokeh.client import pull_session
 from bokeh.core.validation import check_integrity
 from bokeh.document import Document
-from bokeh.models import ColorBar, Image, MultiLine, Scatter, Tabs
+from bokeh.models import ColorBar, Image, MultiLine, Scatter, Span, Tabs
 from bokeh.plotting import figure
 
 from autobalancer.app import figures
@@ -463,24 +463,139 @@ def test_shaft_section_updates_and_reports_bad_positions(shaft):
     section.response_job.wait()
 
 
-def test_shaft_map_marks_the_current_point(shaft):
+def test_shaft_diagrams_follow_speed_and_drag_in_the_callback_and_in_place(shaft):
+    from autobalancer.app.dashboard import SHAFT_SPEEDS
+    from autobalancer.shaft.equilibria import balanced_equilibrium, stability_sweep
+
     shaft.refresh()  # the sliders' values (the test above called update directly)
     shaft.job.wait()
-    diagram, stability = shaft.plot.pane.object, shaft.map_plot.pane.object
-    release(shaft, shaft.omega, 280.0)  # only the dashed speed and the star move: in place
-    assert shaft.plot.pane.object is diagram and shaft.map_plot.pane.object is stability
-    release(shaft, shaft.omega, 300.0)
-    release(shaft, shaft.damping, 5.0)  # a new curve against ω, the same (ω, D) map
-    assert shaft.plot.pane.object is not diagram and shaft.map_plot.pane.object is stability
-    fig = render(shaft.map_plot.figure)
-    assert "ω = 300 rad/s, D = 5 N m s" in fig.title.text
-    (star,) = [r for r in fig.renderers if isinstance(r.glyph, Scatter)]
-    assert list(star.data_source.data["omega"]) == [300.0]
-    assert list(star.data_source.data["ball_damping"]) == [5.0]
-    before = shaft.map_plot.figure
+    plot, stability = shaft.plot, shaft.map_plot
+    curve, image = plot.curve_source.data, stability.image_source.data
+    plot.bokeh.x_range.update(start=100.0, end=200.0)  # the user zooms in
+    # A new speed: drawn before the callback returns (no worker), only the marks move.
+    with param.edit_constant(shaft.omega):
+        shaft.omega.param.update(value=280.0, value_throttled=280.0)
+    assert plot.speed_line.location == 280.0 and "ω = 280 rad/s (dashed)" in plot.bokeh.title.text
+    assert list(stability.star_source.data["omega"]) == [280.0]
+    assert "ω = 280 rad/s, D = 3.6 N m s" in stability.bokeh.title.text
+    assert plot.curve_source.data is curve and stability.image_source.data is image
+    assert (plot.bokeh.x_range.start, plot.bokeh.x_range.end) == (100.0, 200.0)
+    # The balanced state too (Newton's method from the branch): the full search's.
+    assert not shaft.job.running
+    full = balanced_equilibrium(shaft.params)
+    assert f"{full.target_function_mm2:.4g} mm²" in shaft.summary.object
+    # A new drag: a new curve, also in the callback; the same (ω, D) map, the star moves.
+    with param.edit_constant(shaft.damping):
+        shaft.damping.param.update(value=5.0, value_throttled=5.0)
+    assert plot.curve_source.data is not curve and stability.image_source.data is image
+    assert list(stability.star_source.data["ball_damping"]) == [5.0]
+    # ... and it is the sweep solved and linearised at that drag from scratch.
+    direct = stability_sweep(
+        shaft.params.replace(omega=shaft.base.omega), np.linspace(*SHAFT_SPEEDS)
+    )
+    expected = np.array([np.nan if g is None else g for g in direct["max_real_eigenvalue"]])
+    np.testing.assert_allclose(
+        plot.curve_source.data["max_real_eigenvalue"], expected, rtol=1e-7, atol=1e-9
+    )
+    shaft.job.wait()
+    # New balancer positions: a new branch, on a worker thread; then both plots are new.
+    with param.edit_constant(shaft.z1):
+        shaft.z1.param.update(value=0.6, value_throttled=0.6)
+    assert shaft.job.running and plot.curve_source.data is not curve
+    shaft.job.wait()
+    assert stability.image_source.data is not image
+    assert shaft.params.balancer_z == (0.6, shaft.z2.value)
+    assert (plot.bokeh.x_range.start, plot.bokeh.x_range.end) == (100.0, 200.0)  # still zoomed
+    release(shaft, shaft.z1, shaft.base.balancer_z[0])
     release(shaft, shaft.damping, 3.6)
-    assert shaft.map_plot.figure is not before
     shaft.response_job.wait()
+
+
+def _bokeh_stability_data(fig) -> dict:
+    """What a Bokeh stability diagram or (ω, D) map shows: title, labels, lines, points,
+    marked speeds, colours, the field of max Re λ."""
+    data = {
+        "title": fig.title.text,
+        "labels": (fig.xaxis[0].axis_label, fig.yaxis[0].axis_label),
+        "spans": sorted(
+            (r.dimension, r.location, r.line_dash, r.line_color)
+            for r in fig.renderers + fig.center
+            if isinstance(r, Span) and r.location is not None
+        ),
+    }
+    for r in fig.renderers:
+        if isinstance(r, Span):
+            continue
+        glyph, columns = r.glyph, r.data_source.data
+        name = type(glyph).__name__
+        if name == "Line":
+            data["curve"] = (
+                np.asarray(columns["omega"]),
+                np.asarray(columns["max_real_eigenvalue"]),
+            )
+            data["curve style"] = (glyph.line_color, glyph.line_width)
+        elif name == "Scatter" and "max_real_eigenvalue" in columns:
+            data["stable"] = (
+                np.asarray(columns["omega"]),
+                np.asarray(columns["max_real_eigenvalue"]),
+            )
+            data["stable style"] = (glyph.fill_color, glyph.size)
+        elif name == "Scatter":
+            data["star"] = (list(columns["omega"]), list(columns["ball_damping"]))
+            data["star style"] = (glyph.marker, glyph.size, glyph.fill_color, glyph.line_color)
+        elif name in ("Image", "Quad"):
+            mapper = glyph.color_mapper if name == "Image" else glyph.fill_color.transform
+            data["colours"] = (mapper.low, mapper.high, list(mapper.palette), mapper.nan_color)
+            if name == "Image":
+                field = np.asarray(columns["image"][0])
+                x, dw = columns["x"][0], columns["dw"][0]
+                y, dh = columns["y"][0], columns["dh"][0]
+                rows, cols = field.shape
+                centres = (
+                    x + dw * (np.arange(cols) + 0.5) / cols,
+                    y + dh * (np.arange(rows) + 0.5) / rows,
+                )
+            else:  # HoloViews' QuadMesh: one quad per cell, cell centres in the columns
+                w, d = np.unique(columns["omega"]), np.unique(columns["ball_damping"])
+                field = np.full((d.size, w.size), np.nan)
+                field[
+                    np.searchsorted(d, columns["ball_damping"]),
+                    np.searchsorted(w, columns["omega"]),
+                ] = columns["max_real_eigenvalue"]
+                centres = (w, d)
+            data["field"] = field
+            data["centres"] = tuple(np.round(c, 9) for c in centres)
+    items = fig.legend[0].items if fig.legend else []
+    data["legend"] = [getattr(i.label, "value", None) or i.label["value"] for i in items]
+    return data
+
+
+def test_live_stability_plots_show_the_same_data_as_the_holoviews_figures():
+    from autobalancer.app.live_stability import LiveStability, LiveStabilityMap
+    from autobalancer.shaft.equilibria import linearised_branch, stability_map
+
+    shaft = load("flexible-shaft").params
+    sweep = linearised_branch(shaft, np.linspace(10.0, 330.0, 41)).sweep()
+    result = stability_map(shaft, np.linspace(20.0, 330.0, 12), np.linspace(0.0, 10.0, 6))
+    for live, expected in (
+        (LiveStability(), figures.stability_figure(sweep, 52.5, 250.0)),
+        (LiveStabilityMap(), figures.stability_map_figure(result, 250.0, 3.6)),
+    ):
+        if isinstance(live, LiveStability):
+            live.show(sweep, 52.5, 250.0)
+        else:
+            live.show(result, 250.0, 3.6)
+        want, got = _bokeh_stability_data(render(expected)), _bokeh_stability_data(live.bokeh)
+        assert got.keys() == want.keys()
+        for key, value in want.items():
+            np.testing.assert_equal(got[key], value, err_msg=key)
+        assert check_integrity(list(live.bokeh.references())).warning == []
+        assert isinstance(live.figure, hv.Overlay)  # its HoloViews twin, for export
+    # Marks that are not given are hidden.
+    diagram = LiveStability()
+    diagram.show(sweep, None, float("nan"))
+    assert diagram.bokeh.title.text == "Stability of the balanced state"
+    assert diagram.speed_line.location is None and diagram.natural_frequency_line.location is None
 
 
 def test_shaft_time_responses_stream_and_end_with_the_target_function(shaft):

@@ -215,3 +215,20 @@ def test_a_linearised_branch_gives_the_stability_at_another_drag(shaft):
         np.testing.assert_allclose(
             thinned.growth(drag)[0], mapped["max_real_eigenvalue"][row], rtol=1e-6, atol=1e-9
         )
+
+
+def test_the_balanced_state_from_the_branch_is_the_searched_one(shaft):
+    """Newton's method from the branch interpolated at a speed between its grid speeds
+    reaches the balanced state the full search finds; without the search, a start that
+    leads nowhere gives None."""
+    branch = linearised_branch(shaft, np.linspace(60.0, 330.0, 28))
+    for omega in (97.0, 213.3, 251.0):
+        here = shaft.replace(omega=omega)
+        quick = balanced_equilibrium(here, branch.state_at(omega), search=False)
+        full = balanced_equilibrium(here)
+        assert quick is not None and quick.stable == full.stable
+        np.testing.assert_allclose(quick.q, full.q, atol=1e-9)
+        assert quick.target_function_mm2 == pytest.approx(full.target_function_mm2, rel=1e-9)
+    assert branch.state_at(20.0) is None and branch.state_at(400.0) is None
+    far = np.zeros_like(branch.states[0])  # all balls together at zero: not balanced
+    assert balanced_equilibrium(shaft, far, search=False) is None

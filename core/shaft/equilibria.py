@@ -382,13 +382,16 @@ def _reference_whirl(params: ShaftParams) -> float:
 
 
 def balanced_equilibrium(
-    params: ShaftParams, start: NDArray | None = None
+    params: ShaftParams, start: NDArray | None = None, *, search: bool = True
 ) -> ShaftEquilibrium | None:
     """The balanced equilibrium with the least whirl, or None if there is none (at once
     when the balls cannot cancel the unbalance: :func:`capacity_exceeded`).
 
-    With ``start`` (a state near it, e.g. at a neighbouring speed) Newton's method is tried
-    from there first; the full search of :func:`equilibria` is the fallback.
+    With ``start`` (a state near it, e.g. at a neighbouring speed, or
+    :meth:`LinearisedBranch.state_at`) Newton's method is tried from there first (a few
+    milliseconds); the full search of :func:`equilibria` (0.1 s to seconds) is the
+    fallback unless ``search`` is False (then None means only that Newton's method did not
+    reach a balanced state from ``start``).
     """
     if capacity_exceeded(params):
         return None
@@ -404,6 +407,8 @@ def balanced_equilibrium(
                 station_amplitudes(model, q[0]),
                 ball_angles(model, q[0]),
             )
+    if not search:
+        return None
     model = ShaftModel(params)
     try:
         found = equilibria(params, starts=_balanced_starts(model, diagonal=True))
@@ -554,6 +559,20 @@ class LinearisedBranch:
     def found(self) -> NDArray:
         """Where the balanced state was found (S,) bool."""
         return ~np.isnan(self.states[:, 0])
+
+    def state_at(self, omega: float) -> NDArray | None:
+        """A start for Newton's method at speed ``omega`` (rad/s; the speeds ascending): the
+        branch interpolated linearly between the two speeds around it, or None outside the
+        speeds or where it was not found at either."""
+        w = self.omega
+        if w.size < 2 or not w[0] <= omega <= w[-1]:
+            return None
+        hi = int(np.clip(np.searchsorted(w, omega), 1, w.size - 1))
+        lo = hi - 1
+        if not (self.found[lo] and self.found[hi]):
+            return None
+        t = (omega - w[lo]) / (w[hi] - w[lo])
+        return (1.0 - t) * self.states[lo] + t * self.states[hi]
 
     def thinned(self, step: int) -> LinearisedBranch:
         """The branch at every ``step``-th speed (the first and every step-th after it)."""
