@@ -34,6 +34,7 @@ import holoviews as hv
 import numpy as np
 import pandas as pd
 import panel as pn
+import param
 from panel.io import hold
 from panel.template.base import BaseTemplate
 
@@ -438,6 +439,7 @@ class Dashboard:
             sidebar=sidebar,
             main=main,
             sidebar_width=340,
+            busy_indicator=None,
         )
 
 
@@ -722,6 +724,7 @@ class ShaftSection:
             step=0.1,
             value=base.ball_damping[0],
             sizing_mode="stretch_width",
+            css_classes=["shaft-drag"],
         )
         self.z1 = PromptFloatSlider(
             **label("z_b1, balancer 1 position (m)"),
@@ -799,9 +802,8 @@ class ShaftSection:
         self.t_end.param.watch(lambda _event: self._restart_responses(), "value")
         self.job = Job(self._show_summary, self._invalid, self._show_diagrams)
         self.response_job = Job(self._response_done, self._invalid, self._response_partial)
-        # The first page arrives with the diagrams and the summary.
-        emit = lambda value, _fraction: self._show_diagrams(value)  # noqa: E731
-        self._show_summary(self._compute(base, emit, shown=False))
+        # Known results at once (with the section), else from a worker thread.
+        self.refresh()
         cached = RESPONSES.get((base, self.t_end.value))
         if cached is None:
             self.response_summary.object = RESPONSE_PROMPT
@@ -1114,10 +1116,21 @@ def create_app(preset: str = DEFAULT_PRESET, grid: int = DEFAULT_GRID) -> BaseTe
     friction = page.main.objects[0]
     # One tab per paper. Only the open tab is in the browser's document (dynamic): every
     # update of a plot makes Bokeh re-index the whole document, so a smaller one is faster.
-    page.main[0] = pn.Tabs(
+    # The shaft's section is built when its tab is first opened (a lighter first page).
+    shaft = pn.Column(sizing_mode="stretch_width")
+    tabs = pn.Tabs(
         ("Dry friction (paper 001)", friction),
-        ("Flexible shaft (paper 000)", ShaftSection().panel()),
+        ("Flexible shaft (paper 000)", shaft),
         dynamic=True,
         sizing_mode="stretch_width",
     )
+
+    def open_shaft(event: param.parameterized.Event) -> None:
+        if event.new == 1 and not shaft.objects:
+            with pn.config.set(design=None):  # the page's design, not one of its own
+                section = ShaftSection().panel()
+            shaft.objects = [section]
+
+    tabs.param.watch(open_shaft, "active")
+    page.main[0] = tabs
     return page

@@ -9,7 +9,8 @@ Measures, with Playwright driving chromium against ``autobalancer serve`` on 127
 * a released speed slider of the dry-friction section (a typed value and Enter, which is
   what a release sends: ``value_throttled``) to the redrawn equilibrium-set map
   (target < 150 ms);
-* the same for the shaft speed to the redrawn stability diagram (target < 300 ms).
+* the same for the shaft speed ω to the redrawn stability diagram (the current speed
+  marked; target < 300 ms), and for the ball drag D (a new curve; same target).
 
 Each update uses a speed no earlier update used, so no result comes from a cache. Times
 run from the key press in the page (the time stamp of the Enter ``keydown`` event) to the
@@ -34,15 +35,19 @@ from playwright.sync_api import sync_playwright
 TARGETS = {"map": 0.150, "stability": 0.300}
 
 #: Resolves with the time (performance.now(), ms) at which a plot title containing the
-#: fragment is in the Bokeh document and one more frame has been drawn.
+#: fragment is in the Bokeh document and one more frame has been drawn. The document's
+#: titles are collected once (then every 30th frame, for new plots) and their texts checked
+#: every frame: walking all models every frame would itself load the page being measured.
 WAIT_FOR_TITLE = """
 (fragment) => new Promise((resolve, reject) => {
   const given_up = performance.now() + 60000;
+  let titles = [], frame = 0;
   const check = () => {
     const doc = Bokeh.documents[0];
-    const found = doc && Array.from(doc.all_models).some(
-      (m) => m.constructor.__name__ == 'Title' && m.text.includes(fragment));
-    if (found) {
+    if (doc && frame++ % 30 == 0) {
+      titles = Array.from(doc.all_models).filter((m) => m.constructor.__name__ == 'Title');
+    }
+    if (titles.some((m) => m.text.includes(fragment))) {
       requestAnimationFrame(() => resolve(performance.now()));
     } else if (performance.now() > given_up) {
       reject(new Error('no plot title with ' + fragment + ' within 60 s'));
@@ -152,12 +157,18 @@ def main() -> None:
 
             page.get_by_text("Flexible shaft (paper 000)").first.click()
             page.evaluate(WAIT_FOR_TITLE, "Stability of the balanced state:")
+            page.evaluate(WAIT_FOR_TITLE, "Stability of the balanced state over speed")
             shaft = page.locator(".shaft-speed input").first
             stability_times = [
                 timed_entry(page, shaft, f"{200 + 7 * k}", f"ω = {200 + 7 * k} rad/s (dashed)")
                 for k in range(args.repeat)
             ]
-            report("released speed -> stability diagram", stability_times, TARGETS["stability"])
+            report("released ω -> stability diagram", stability_times, TARGETS["stability"])
+            drag = page.locator(".shaft-drag input").first
+            drags = [f"{1.05 + 0.5 * k:.3g}" for k in range(args.repeat)]  # 1.05, 1.55, ...
+            # the (ω, D) map's title names D; it arrives in the message with the new curve
+            drag_times = [timed_entry(page, drag, d, f"D = {d} N m s)") for d in drags]
+            report("released D -> stability diagram (new curve)", drag_times, TARGETS["stability"])
             browser.close()
     finally:
         server.terminate()

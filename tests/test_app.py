@@ -175,6 +175,15 @@ def test_create_app_builds_a_document():
     app.server_doc(doc)
     assert doc.title == "autobalancer"
     assert check_integrity(list(doc.models)).warning == []
+    # The shaft's tab is built when first opened (the first page is the friction map only).
+    (model,) = doc.select({"type": Tabs})
+    titles = [panel.title for panel in model.tabs]
+    assert titles == ["Dry friction (paper 001)", "Flexible shaft (paper 000)"]
+    tabs = app.main.objects[0]
+    assert tabs[1].objects == []
+    tabs.active = 1
+    (section,) = tabs[1].objects
+    assert "Flexible shaft with two ball balancers" in section[0].object
 
 
 def test_dashboard_starts_from_the_preset(dash, params):
@@ -441,6 +450,8 @@ def shaft():
     from autobalancer.app.dashboard import ShaftSection
 
     section = ShaftSection(t_end=0.1)
+    section.job.wait()  # the diagrams of a new branch come from a worker thread
+    assert section.plot.sweep is not None and section.map_plot.result is not None
     assert section.response == {} and "Press **Run" in section.response_summary.object
     assert section.run_responses()
     section.response_job.wait()

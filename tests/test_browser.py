@@ -102,6 +102,22 @@ def _shaft_tab(page) -> None:
     _wait_for_title(page, "Stability of the balanced state")
 
 
+#: How many elements of the page (shadow roots included) link the stylesheet named.
+LINKS_TO = """
+(name) => {
+  let count = 0;
+  const walk = (root) => {
+    for (const el of root.querySelectorAll('*')) {
+      if (el.tagName == 'LINK' && el.href.split('?')[0].endsWith('/' + name)) { count++; }
+      if (el.shadowRoot) { walk(el.shadowRoot); }
+    }
+  };
+  walk(document);
+  return count;
+}
+"""
+
+
 def test_page_loads_without_console_errors(server, browser):
     page, errors = _open(browser, server)
     assert page.title() == "autobalancer"
@@ -109,6 +125,9 @@ def test_page_loads_without_console_errors(server, browser):
     _shaft_tab(page)
     _wait_for_title(page, "Stability of the balanced state over speed ω and ball drag D")
     assert errors == []
+    # The shaft's tab, built when opened, shares the page's design: Bootstrap's stylesheet is
+    # linked once, not in every component (that made each redraw 0.1 s slower).
+    assert page.evaluate(LINKS_TO, "bootstrap.min.css") == 1
     page.close()
 
 
