@@ -41,7 +41,11 @@ from panel.template.base import BaseTemplate
 from autobalancer.errors import AutobalancerError, ParameterError
 from autobalancer.friction.equilibrium_set import EquilibriumSetMap, equilibrium_set_map
 from autobalancer.friction.params import FrictionParams
-from autobalancer.friction.simulation import StickSlipResult
+from autobalancer.friction.simulation import (
+    StickSlipResult,
+    random_initial_conditions,
+    simulate,
+)
 from autobalancer.friction.startup import StartupComparison, compare_startup
 from autobalancer.friction.viscous import ViscousEquilibrium, viscous_equilibria
 from autobalancer.presets import load
@@ -63,10 +67,14 @@ from .export import (
     map_table,
     response_blocks,
     response_columns,
+    rest_table,
+    stability_map_table,
+    startup_table,
     stick_slip_run,
     stick_slip_title,
     sweep_table,
     table_csv,
+    trajectory_table,
 )
 from .figures import (
     UM_PER_M,
@@ -129,7 +137,7 @@ points at least one ball must slide. The dashed white line is the amplitude of t
 rotor without balls, so coloured points with a larger amplitude than that line are rest \
 positions where the balancer makes the vibration worse. Filled stars and open circles \
 mark the stable and the unstable equilibria of the same balancer with viscous instead \
-of dry ball resistance.
+of dry ball resistance; black dots, where simulated random starts came to rest.
 """
 
 
@@ -257,6 +265,22 @@ class Dashboard:
         self.sim_help = pn.pane.Markdown(STICK_SLIP_HOW_TO_READ, sizing_mode="stretch_width")
         self.sim_job = Job(self._show_stick_slip, self._invalid)
         self.sim_result = None
+        self.download_run = _download(
+            lambda: trajectory_table(self.sim_result.trajectory), "stick-slip-run.csv", "run"
+        )
+
+        self.rest_runs = pn.widgets.IntInput(
+            **label(f"random starts (at most {MAX_REST_RUNS})"),
+            value=16,
+            sizing_mode="stretch_width",
+        )
+        self.scatter = pn.widgets.Button(**label("Where do they come to rest?"))
+        self.scatter.on_click(lambda _event: self.run_rests())
+        self.rest_job = Job(self._show_rests, self._invalid)
+        self.rests: tuple[FrictionParams, StickSlipResult] | None = None
+        self.download_rests = _download(
+            lambda: rest_table(self.rests[1]), "resting-positions.csv", "resting positions"
+        )
 
         self.runs = pn.widgets.IntInput(
             **label(f"runs per strategy (at most {MAX_STARTUP_RUNS})"),
@@ -270,6 +294,9 @@ class Dashboard:
         self.startup_help = pn.pane.Markdown(STARTUP_HOW_TO_READ, sizing_mode="stretch_width")
         self.startup_job = Job(self._show_startup, self._invalid)
         self.startup = None
+        self.download_startup = _download(
+            lambda: startup_table(self.startup), "startup-runs.csv", "start-up runs"
+        )
 
         pn.bind(
             self.update,
@@ -330,9 +357,13 @@ class Dashboard:
     def _show(self, computed: tuple) -> None:
         params, result, equilibria = computed
         self.params, self.result, self.equilibria = params, result, equilibria
+        rests = self.rests[1] if self.rests is not None and self.rests[0] == params else None
+        shown = (
+            None if rests is None else (rests.beta[rests.settled], rests.amplitude[rests.settled])
+        )
         with hold():  # the browser receives the map and the summary in one message
-            self.plot.show(result, equilibria)  # new data in the same figure: the zoom stays
-            self.summary.object = summary_markdown(params, result, equilibria)
+            self.plot.show(result, equilibria, shown)  # new data, same figure: the zoom stays
+            self.summary.object = summary_markdown(params, result, equilibria, rests)
 
     def _invalid(self, exc: AutobalancerError) -> None:
         kept = "" if self.result is None else " The map still shows the last valid values."
@@ -364,6 +395,29 @@ class Dashboard:
 
     def _show_stick_slip(self, computed: tuple) -> None:
         self.sim_result, self.sim_plot.object = computed
+        self.download_run.disabled = False
+
+    def run_rests(self) -> bool:
+        """Simulate runs from random initial states at the current parameters off the event
+        loop (the button) and mark where they rest on the map; False (alert shown) if the
+        number of runs is invalid."""
+        try:
+            runs = _checked_int(self.rest_runs.value, "random starts", 1, MAX_REST_RUNS)
+        except AutobalancerError as exc:
+            self._invalid(exc)
+            return False
+        self.alert.visible = False
+        params = self.params
+        self.rest_job.start(
+            lambda _emit, cancelled: (params, cached_rests(params, runs, cancelled))
+        )
+        return True
+
+    def _show_rests(self, computed: tuple[FrictionParams, StickSlipResult]) -> None:
+        self.rests = computed
+        self.download_rests.disabled = False
+        if computed[0] == self.params and self.result is not None:
+            self._show((self.params, self.result, self.equilibria))
 
     def run_startup(self) -> bool:
         """Compare the direct and the staged start-up at the current parameters (Ω is the
@@ -383,6 +437,7 @@ class Dashboard:
 
     def _show_startup(self, comparison: StartupComparison) -> None:
         self.startup = comparison
+        self.download_startup.disabled = False
         self.startup_plot.object = startup_figure(comparison)
         self.startup_summary.object = startup_markdown(comparison)
 
@@ -420,14 +475,25 @@ class Dashboard:
                 pn.pane.Markdown("### Stick-slip time response"),
                 self.sim_job.progress,
                 pn.Row(
-                    pn.Column(self.seed, self.sim_t_end, self.simulate, width=260),
+                    pn.Column(
+                        self.seed,
+                        self.sim_t_end,
+                        self.simulate,
+                        self.download_run,
+                        pn.pane.Markdown("**Resting positions on the map**"),
+                        self.rest_runs,
+                        self.scatter,
+                        self.rest_job.progress,
+                        self.download_rests,
+                        width=260,
+                    ),
                     self.sim_plot,
                     pn.Column(self.sim_help, **side),
                 ),
                 pn.pane.Markdown("### Start-up: direct or staged (paper 001, Sec. 7)"),
                 self.startup_job.progress,
                 pn.Row(
-                    pn.Column(self.runs, self.compare, width=260),
+                    pn.Column(self.runs, self.compare, self.download_startup, width=260),
                     self.startup_plot,
                     pn.Column(self.startup_summary, self.startup_help, **side),
                 ),
@@ -457,7 +523,9 @@ force that drives it along the race is smaller than μ times the normal force, i
 stays there. So the balls stop wherever that first happens inside the equilibrium set, not \
 at the balancing position, and the whirl ends above the dashed line (no balancer) in some \
 runs. In our model some runs keep one ball rolling backwards near the table's natural \
-frequency and never come to rest (docs/friction-results.md).
+frequency and never come to rest (docs/friction-results.md). *Where do they come to \
+rest?* simulates many random starts at once (6 s each) and marks every resting position \
+on the map as a black dot: they fill the equilibrium set, not only its balancing corner.
 """
 
 STARTUP_HOW_TO_READ = """\
@@ -507,6 +575,27 @@ class Finished:
 #: (parameters, runs).
 STICK_SLIPS, STARTUPS = Finished(16), Finished(8)
 
+#: Most random starts of one scatter of resting positions, and their simulated time, s.
+MAX_REST_RUNS = 64
+REST_T_END = 6.0
+
+#: Finished scatters of resting positions by (parameters, runs).
+RESTS = Finished(16)
+
+
+def cached_rests(
+    params: FrictionParams, runs: int, cancelled: Callable[[], bool] | None = None
+) -> StickSlipResult:
+    """Where ``runs`` stick-slip runs from random initial states (seed 0, paper 001, Sec. 5)
+    come to rest within :data:`REST_T_END` s, kept once finished (``cancelled``: see
+    :func:`~autobalancer.friction.simulation.simulate`)."""
+
+    def work() -> StickSlipResult:
+        q0, v0 = random_initial_conditions(params, runs, 0)
+        return simulate(params, q0, v0, t_end=REST_T_END, cancelled=cancelled)
+
+    return RESTS.compute((params, runs), work)
+
 
 def cached_stick_slip(
     params: FrictionParams, seed: int, t_end: float, cancelled: Callable[[], bool] | None = None
@@ -525,6 +614,17 @@ def cached_startup(
     finished; ``cancelled`` stops it (it raises :class:`~autobalancer.errors.Cancelled`)."""
     return STARTUPS.compute(
         (params, runs), lambda: compare_startup(params, runs=runs, cancelled=cancelled)
+    )
+
+
+def _download(table: Callable[[], Table], filename: str, what: str) -> pn.widgets.FileDownload:
+    """A CSV download of ``table()``, disabled until the section enables it (its data exist)."""
+    return pn.widgets.FileDownload(
+        callback=lambda: io.StringIO(table_csv(table())),
+        filename=filename,
+        label=f"Download the {what} (CSV)",
+        disabled=True,
+        sizing_mode="stretch_width",
     )
 
 
@@ -766,6 +866,14 @@ class ShaftSection:
             filename="shaft-stability.csv",
             label="Download diagram data (CSV)",
         )
+        self.download_map = _download(
+            lambda: stability_map_table(self.map_plot.result),
+            "shaft-stability-map.csv",
+            "(ω, D) map data",
+        )
+        self.download_responses = _download(
+            lambda: self.response, "shaft-responses.csv", "time responses"
+        )
         self.response: Table = {}
         self.buffer = hv.streams.Buffer(
             pd.DataFrame({k: np.zeros(0) for k in response_columns(base)}),
@@ -926,6 +1034,7 @@ class ShaftSection:
         self.plot.show(sweep, w1, params.omega)
         if stability is not None:
             self.map_plot.show(stability, params.omega, float(params.ball_damping[0]))
+            self.download_map.disabled = False
 
     def _show_summary(self, computed: tuple) -> None:
         self.summary.object = shaft_summary(*computed)
@@ -939,6 +1048,7 @@ class ShaftSection:
     def _start_response(self, params: ShaftParams, t_end: float) -> None:
         """Clear the response plots and stream the responses of ``params`` up to ``t_end`` s."""
         self.response = {}
+        self.download_responses.disabled = True
         self._shown_t_end = t_end
         self.buffer.clear()
         self.response_summary.object = f"Computing the time responses up to t = {t_end:g} s …"
@@ -952,6 +1062,7 @@ class ShaftSection:
             self.buffer.clear()
             self.buffer.send(pd.DataFrame(table))
         self.response = table
+        self.download_responses.disabled = False
         self.response_summary.object = response_summary(table)
 
     def panel(self) -> pn.Column:
@@ -981,7 +1092,9 @@ class ShaftSection:
             ),
             pn.Row(
                 self.map_plot.pane,
-                pn.Column(self.map_help, sizing_mode="stretch_width", min_width=280),
+                pn.Column(
+                    self.map_help, self.download_map, sizing_mode="stretch_width", min_width=280
+                ),
                 sizing_mode="stretch_width",
             ),
             pn.pane.Markdown("### Time responses"),
@@ -990,6 +1103,7 @@ class ShaftSection:
                 pn.Column(self.whirl_plot, self.angle_plot),
                 pn.Column(
                     self.response_summary,
+                    self.download_responses,
                     self.response_help,
                     sizing_mode="stretch_width",
                     min_width=280,
@@ -1081,8 +1195,10 @@ def summary_markdown(
     params: FrictionParams,
     result: EquilibriumSetMap,
     equilibria: tuple[ViscousEquilibrium, ...],
+    rests: StickSlipResult | None = None,
 ) -> str:
-    """The scalar results as a Markdown table (percentages, µm, rad/s)."""
+    """The scalar results as a Markdown table (percentages, µm, rad/s), with where the
+    random starts ``rests`` came to rest when given."""
     stable = sum(1 for e in equilibria if e.stable)
     unstable = len(equilibria) - stable
     ratio = result.omega / result.omega_d if result.omega_d > 0 else float("nan")
@@ -1100,6 +1216,16 @@ def summary_markdown(
             f"{stable} stable, {unstable} unstable (c = {damping} N m s)",
         ),
     ]
+    if rests is not None:
+        settled = int(rests.settled.sum())
+        worse = int(np.sum(rests.amplitude[rests.settled] > result.amplitude_without_abb))
+        rows.append(
+            (
+                "random starts (black dots)",
+                f"{settled} of {rests.settled.size} at rest within {rests.t_end:g} s, "
+                f"{worse} of them worse than without balancer",
+            )
+        )
     lines = ["| result | value |", "|:--|--:|"]
     lines += [f"| {name} | {value} |" for name, value in rows]
     return "\n".join(lines)

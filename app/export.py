@@ -49,6 +49,8 @@ __all__ = [
     "map_table",
     "response_blocks",
     "response_columns",
+    "rest_table",
+    "stability_map_table",
     "startup_table",
     "stick_slip_run",
     "stick_slip_title",
@@ -191,15 +193,20 @@ def _shaft_stability_map(
     if min(damping_range[0], damping_range[1]) < 0:
         raise ParameterError(f"ball drags must be >= 0 N m s (got {damping_range})")
     result = stability_map(params, np.linspace(*omega_range), np.linspace(*damping_range))
+    figure = figures.stability_map_figure(result, params.omega, float(params.ball_damping[0]))
+    return figure, stability_map_table(result)
+
+
+def stability_map_table(result: Mapping[str, Any]) -> Table:
+    """One row per (ω, D) cell of a stability map: omega (rad/s), ball_damping (N m s),
+    max_real_eigenvalue (1/s, NaN where no balanced state), stable (0/1)."""
     w, d = np.meshgrid(result["omega"], result["ball_damping"])  # shape (len(D), len(ω))
-    table = {
+    return {
         "omega": w.ravel(),
         "ball_damping": d.ravel(),
-        "max_real_eigenvalue": result["max_real_eigenvalue"].ravel(),
-        "stable": result["stable"].ravel().astype(int),
+        "max_real_eigenvalue": np.asarray(result["max_real_eigenvalue"]).ravel(),
+        "stable": np.asarray(result["stable"]).ravel().astype(int),
     }
-    figure = figures.stability_map_figure(result, params.omega, float(params.ball_damping[0]))
-    return figure, table
 
 
 #: Stations whose whirl radii the time responses show (paper 000's target function).
@@ -311,13 +318,17 @@ def _resting_points(
             backend="matplotlib",
         )
     )
-    table = {
-        "beta1": result.beta[:, 0],
-        "beta2": result.beta[:, 1],
-        "amplitude": result.amplitude,
-        "settled": settled.astype(int),
-    }
-    return figure, table
+    return figure, rest_table(result)
+
+
+def rest_table(result) -> Table:
+    """Where the runs of a :class:`~autobalancer.friction.simulation.StickSlipResult` ended:
+    beta1.. (rad, in [0, 2π)), amplitude (m), settled (0/1), settle_time (s, NaN if not)."""
+    table: Table = {f"beta{i + 1}": result.beta[:, i] for i in range(result.beta.shape[1])}
+    table["amplitude"] = result.amplitude
+    table["settled"] = result.settled.astype(int)
+    table["settle_time"] = result.settle_time
+    return table
 
 
 def stick_slip_run(

@@ -208,15 +208,18 @@ def equilibrium_set_figure(
     width: int = 680,
     height: int = 640,
     legend: str | None = "bottom",
+    rests: tuple[NDArray, NDArray] | None = None,
 ) -> hv.Overlay:
     """Map of the equilibrium set over (β1, β2), coloured by whirl amplitude.
 
     Layers: the amplitude (µm) where both balls can rest under dry friction, blank (NaN)
-    elsewhere; a dashed contour at the amplitude without balancer; and, when
-    ``equilibria`` is given, the viscous equilibria (stable: filled star, unstable: open
-    circle). The title gives Ω and μ. ``width`` and ``height`` (pixels) include the axes,
-    colour bar and legend; ``legend`` is its Bokeh position (None: no legend, which a plot
-    updated in place needs: Bokeh re-attaches a legend outside the axes on every update).
+    elsewhere; a dashed contour at the amplitude without balancer; when ``equilibria`` is
+    given, the viscous equilibria (stable: filled star, unstable: open circle); when
+    ``rests`` is given (ball angles (runs, 2) rad, amplitudes (runs,) m), where simulated
+    runs came to rest (:func:`resting_points`). The title gives Ω and μ. ``width`` and
+    ``height`` (pixels) include the axes, colour bar and legend; ``legend`` is its Bokeh
+    position (None: no legend, which a plot updated in place needs: Bokeh re-attaches a
+    legend outside the axes on every update).
     """
     image = _amplitude_image(result, masked=True).opts(
         cmap="viridis",
@@ -262,6 +265,8 @@ def equilibrium_set_figure(
                 backend="matplotlib",
             )
         )
+    if rests is not None:
+        layers.append(resting_points(*rests))
     title = equilibrium_set_title(result)
     return (
         hv.Overlay(layers)
@@ -313,15 +318,28 @@ def equilibrium_set_layout(
     )
 
 
-def resting_points(beta: NDArray, amplitude: NDArray) -> hv.Points:
-    """Where simulated runs came to rest: ball angles ``beta`` (runs, 2) in rad, amplitude m."""
-    rows = np.column_stack(
+#: Marker and legend label of simulated resting positions on the (β1, β2) map.
+RESTING_STYLE = {"marker": "circle", "size": 6, "color": "black", "line_color": "white"}
+RESTING_LABEL = "simulated rest"
+
+
+def resting_rows(beta: NDArray, amplitude: NDArray) -> NDArray:
+    """(β1, β2) in degrees within [0, 360) and the amplitude in µm of resting positions:
+    ball angles ``beta`` (runs, 2) in rad, ``amplitude`` (runs,) in m."""
+    beta = np.asarray(beta, dtype=float).reshape(-1, 2)
+    return np.column_stack(
         [np.degrees(np.mod(beta, 2 * np.pi)), np.asarray(amplitude, dtype=float) * UM_PER_M]
     )
-    points = hv.Points(rows, kdims=[BETA1, BETA2], vdims=[AMPLITUDE], label="simulated rest")
-    return points.opts(
-        marker="circle", size=6, color="black", line_color="white", backend="bokeh"
-    ).opts(marker="o", s=16, color="black", edgecolors="white", linewidth=0.5, backend="matplotlib")
+
+
+def resting_points(beta: NDArray, amplitude: NDArray) -> hv.Points:
+    """Where simulated runs came to rest: ball angles ``beta`` (runs, 2) in rad, amplitude m."""
+    points = hv.Points(
+        resting_rows(beta, amplitude), kdims=[BETA1, BETA2], vdims=[AMPLITUDE], label=RESTING_LABEL
+    )
+    return points.opts(**RESTING_STYLE, tools=["hover"], backend="bokeh").opts(
+        marker="o", s=16, color="black", edgecolors="white", linewidth=0.5, backend="matplotlib"
+    )
 
 
 def _nan_list(values: Iterable[float | None]) -> NDArray:

@@ -9,6 +9,11 @@ draws the same layers from the same data helpers of :mod:`autobalancer.app.figur
 :func:`~autobalancer.app.figures.equilibria_rows`, the title, labels and styles) with one
 Bokeh figure whose data sources, colour range and title are replaced on each update: the
 browser receives only the new data, and the figure keeps its ranges (the user's zoom).
+
+The image arrives coloured (:func:`rgba_image`, the rule of Bokeh's ``LinearColorMapper``
+applied here): the browser would otherwise colour it again for each of the new data, the
+new lower and the new upper end of the colour range (6–9 ms each on a 2-core machine).
+The amplitudes travel alongside for the hover, and the colour bar has the range.
 """
 
 from __future__ import annotations
@@ -31,26 +36,53 @@ from .figures import (
     CONTOUR_STYLE,
     MAP_TICKS,
     MARKER_STYLES,
+    RESTING_LABEL,
+    RESTING_STYLE,
     amplitude_field,
     equilibria_rows,
     equilibrium_set_figure,
     equilibrium_set_title,
     no_balancer_lines,
+    resting_rows,
 )
 
-__all__ = ["LiveMap", "map_columns"]
+__all__ = ["PALETTE", "LiveMap", "map_columns", "rgba_image"]
+
+#: The map's colours (the HoloViews figure's default, viridis).
+PALETTE = list(Viridis256)
+
+
+def rgba_image(values: np.ndarray, low: float, high: float, palette: list[str]) -> np.ndarray:
+    """``values`` coloured as Bokeh's ``LinearColorMapper(palette, low, high)`` colours
+    them, packed for ``image_rgba`` (uint32, bytes R, G, B, A): colour
+    ``floor((v - low) / (high - low) * N)`` of the N colours, clipped to the first and the
+    last; NaN transparent."""
+    colours = np.array(
+        [[int(c[i : i + 2], 16) for i in (1, 3, 5)] + [255] for c in palette], dtype=np.uint8
+    )
+    finite = np.isfinite(values)
+    scaled = (np.where(finite, values, low) - low) / (high - low) * len(palette)
+    index = np.clip(np.floor(scaled), 0, len(palette) - 1).astype(np.intp)
+    rgba = colours[index]
+    rgba[~finite] = 0
+    return np.ascontiguousarray(rgba).view(np.uint32).reshape(values.shape)
 
 
 def map_columns(
     result: EquilibriumSetMap, equilibria: Iterable[ViscousEquilibrium]
 ) -> tuple[dict, dict, dict[bool, dict], tuple[float, float]]:
-    """The data of the live map: the image's, the contour's and the stable and unstable
-    equilibria's ColumnDataSource columns, and the colour range."""
+    """The data of the live map: the image's (``image`` RGBA, ``amplitude`` µm), the
+    contour's and the stable and unstable equilibria's ColumnDataSource columns, and the
+    colour range."""
     x, y, z, span = amplitude_field(result, masked=True)
     dx = float(x[1] - x[0]) if len(x) > 1 else 1.0
     dy = float(y[1] - y[0]) if len(y) > 1 else 1.0
+    low, high = span
+    if not high > low:  # a constant image still needs a colour range
+        low, high = low - 0.5, high + 0.5
     image = {
-        "image": [z],
+        "image": [rgba_image(z, low, high, PALETTE)],
+        "amplitude": [z],
         "x": [float(x[0]) - dx / 2],
         "y": [float(y[0]) - dy / 2],
         "dw": [float(x[-1] - x[0]) + dx],
@@ -68,9 +100,6 @@ def map_columns(
             "amplitude": np.asarray(columns[2], dtype=float),
             "kind": list(columns[3]),
         }
-    low, high = span
-    if not high > low:  # a constant image still needs a colour range
-        low, high = low - 0.5, high + 0.5
     return image, {"xs": xs, "ys": ys}, points, (low, high)
 
 
@@ -83,13 +112,15 @@ class LiveMap:
         What the page shows.
     bokeh : bokeh.plotting.figure
         The figure; :meth:`show` changes only its data sources, colour range and title.
-    result, equilibria
-        The map shown last (None and () before the first :meth:`show`).
+    result, equilibria, rests
+        The map shown last (None and () before the first :meth:`show`) and the resting
+        positions on it (ball angles (runs, 2) rad, amplitudes (runs,) m; or None).
     """
 
     def __init__(self, width: int = 680, height: int = 640) -> None:
         self.result: EquilibriumSetMap | None = None
         self.equilibria: tuple[ViscousEquilibrium, ...] = ()
+        self.rests: tuple[np.ndarray, np.ndarray] | None = None
         self._figure = None
         fig = figure(
             width=width,
@@ -104,13 +135,13 @@ class LiveMap:
         fig.yaxis.axis_label = BETA2.pprint_label
         fig.xaxis.ticker = fig.yaxis.ticker = MAP_TICKS
         fig.xgrid.visible = fig.ygrid.visible = False
-        self.mapper = LinearColorMapper(
-            palette=Viridis256, low=0.0, high=1.0, nan_color=(0, 0, 0, 0)
+        self.mapper = LinearColorMapper(  # of the colour bar (the image comes coloured)
+            palette=PALETTE, low=0.0, high=1.0, nan_color=(0, 0, 0, 0)
         )
-        self.image_source = ColumnDataSource({"image": [], "x": [], "y": [], "dw": [], "dh": []})
-        image = fig.image(
-            source=self.image_source, color_mapper=self.mapper, x="x", y="y", dw="dw", dh="dh"
+        self.image_source = ColumnDataSource(
+            {"image": [], "amplitude": [], "x": [], "y": [], "dw": [], "dh": []}
         )
+        image = fig.image_rgba(source=self.image_source, x="x", y="y", dw="dw", dh="dh")
         fig.add_layout(ColorBar(color_mapper=self.mapper, title=AMPLITUDE.pprint_label), "right")
         self.line_source = ColumnDataSource({"xs": [], "ys": []})
         style = dict(CONTOUR_STYLE)
@@ -131,11 +162,31 @@ class LiveMap:
             if color is not None:
                 style.update(fill_color=color)
             point_renderers.append(fig.scatter(x="beta1", y="beta2", source=source, **style))
+        self.rest_source = ColumnDataSource({"beta1": [], "beta2": [], "amplitude": []})
+        style = dict(RESTING_STYLE)
+        rests = fig.scatter(
+            x="beta1",
+            y="beta2",
+            source=self.rest_source,
+            fill_color=style.pop("color"),
+            legend_label=RESTING_LABEL,
+            **style,
+        )
+        fig.legend.visible = False  # only the resting positions have a legend entry
         labels = [BETA1.pprint_label, BETA2.pprint_label, AMPLITUDE.pprint_label]
         fig.add_tools(
             HoverTool(
                 renderers=[image],
-                tooltips=[(labels[0], "$x"), (labels[1], "$y"), (labels[2], "@image")],
+                tooltips=[(labels[0], "$x"), (labels[1], "$y"), (labels[2], "@amplitude")],
+            ),
+            HoverTool(
+                renderers=[rests],
+                tooltips=[
+                    (labels[0], "@{beta1}"),
+                    (labels[1], "@{beta2}"),
+                    (labels[2], "@{amplitude}"),
+                    ("", RESTING_LABEL),
+                ],
             ),
             HoverTool(
                 renderers=point_renderers,
@@ -154,16 +205,27 @@ class LiveMap:
     def figure(self):
         """The same map as a HoloViews figure (export; built on first use after a change)."""
         if self._figure is None and self.result is not None:
-            self._figure = equilibrium_set_figure(self.result, self.equilibria, legend=None)
+            self._figure = equilibrium_set_figure(
+                self.result, self.equilibria, legend=None, rests=self.rests
+            )
         return self._figure
 
-    def show(self, result: EquilibriumSetMap, equilibria: Iterable[ViscousEquilibrium]) -> None:
-        """Show ``result`` and ``equilibria``: new data in the same figure (the zoom stays).
+    def show(
+        self,
+        result: EquilibriumSetMap,
+        equilibria: Iterable[ViscousEquilibrium],
+        rests: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> None:
+        """Show ``result``, ``equilibria`` and the resting positions ``rests`` (ball angles
+        (runs, 2) rad, amplitudes (runs,) m) of simulated runs at the same parameters: new
+        data in the same figure (the zoom stays).
 
         In a server session the models change on the session's event loop (at once in a
         callback that holds the document, else on its next tick)."""
-        self.result, self.equilibria = result, tuple(equilibria)
+        self.result, self.equilibria, self.rests = result, tuple(equilibria), rests
         self._figure = None
+        rows = resting_rows(*rests) if rests is not None else np.zeros((0, 3))
+        rest = {"beta1": rows[:, 0], "beta2": rows[:, 1], "amplitude": rows[:, 2]}
         image, lines, points, (low, high) = map_columns(result, self.equilibria)
         title = equilibrium_set_title(result)
 
@@ -173,6 +235,8 @@ class LiveMap:
             self.line_source.data = lines
             for stable, source in self.point_sources.items():
                 source.data = points[stable]
+            self.rest_source.data = rest
+            self.bokeh.legend.visible = rests is not None
             self.bokeh.title.text = title
 
         pn.state.execute(apply, schedule="auto")

@@ -18,7 +18,7 @@ import pytest
 from bokeh.client import pull_session
 from bokeh.core.validation import check_integrity
 from bokeh.document import Document
-from bokeh.models import ColorBar, Image, MultiLine, Scatter, Span, Tabs
+from bokeh.models import ColorBar, Image, ImageRGBA, MultiLine, Scatter, Span, Tabs
 from bokeh.plotting import figure
 
 from autobalancer.app import figures
@@ -228,24 +228,29 @@ def test_the_map_updates_in_place_and_keeps_the_zoom(dash):
     assert [m for m in root.references() if isinstance(m, Plot)] == [plot]
     assert plot.title.text.startswith("Equilibrium set at Ω = 410 rad/s")
     assert (plot.x_range.start, plot.x_range.end) == (40.0, 120.0)
-    (image,) = [r for r in plot.renderers if isinstance(r.glyph, Image)]
-    z = image.data_source.data["image"][0]
+    (image,) = [r for r in plot.renderers if isinstance(r.glyph, ImageRGBA)]
+    z = image.data_source.data["amplitude"][0]
     np.testing.assert_array_equal(z, image_of(dash.plot.figure).dimension_values(2, flat=False))
 
 
 def _bokeh_map_data(fig) -> dict:
-    """The data a Bokeh equilibrium-set figure shows: title, labels, colour range, layers."""
-    (image,) = [r for r in fig.renderers if isinstance(r.glyph, Image)]
+    """The data a Bokeh equilibrium-set figure shows: title, labels, colour range, layers
+    (the amplitudes of the image: an ``image`` coloured in the browser, or the ``amplitude``
+    column of an ``image_rgba`` coloured on the server)."""
+    (image,) = [r for r in fig.renderers if isinstance(r.glyph, Image | ImageRGBA)]
     (line,) = [r for r in fig.renderers if isinstance(r.glyph, MultiLine)]
-    scatter = {r.glyph.marker: r for r in fig.renderers if isinstance(r.glyph, Scatter)}
+    scatters = [r for r in fig.renderers if isinstance(r.glyph, Scatter)]
+    scatter = {r.glyph.marker: r for r in scatters if "kind" in r.data_source.data}
+    rests = [r for r in scatters if "kind" not in r.data_source.data]
     (bar,) = [r for r in fig.right + fig.center if isinstance(r, ColorBar)]
-    mapper = image.glyph.color_mapper
+    mapper = bar.color_mapper
+    amplitude = "image" if isinstance(image.glyph, Image) else "amplitude"
     data = {
         "title": fig.title.text,
         "labels": (fig.xaxis[0].axis_label, fig.yaxis[0].axis_label, bar.title),
         "ticks": (list(fig.xaxis[0].ticker.ticks), list(fig.yaxis[0].ticker.ticks)),
         "colours": (mapper.low, mapper.high, [c.lower() for c in mapper.palette]),
-        "image": {k: np.asarray(v[0]) for k, v in image.data_source.data.items()},
+        "image": np.asarray(image.data_source.data[amplitude][0]),
         # where the image sits (its edges, deg), to rounding
         "bounds": [round(float(image.data_source.data[k][0]), 9) for k in ("x", "y", "dw", "dh")],
         "line": [np.asarray(v) for k in ("xs", "ys") for v in line.data_source.data[k]],
@@ -256,32 +261,58 @@ def _bokeh_map_data(fig) -> dict:
         data[marker] = [np.asarray(r.data_source.data[c], dtype=float) for c in columns]
         data[marker].append(list(r.data_source.data["kind"]))
         data[marker + " style"] = (r.glyph.size, r.glyph.fill_alpha, r.glyph.line_color)
+    for r in rests:  # simulated resting positions, when there are any
+        if len(r.data_source.data["beta1"]):
+            columns = ("beta1", "beta2", "amplitude")
+            data["rests"] = [np.asarray(r.data_source.data[c], dtype=float) for c in columns]
+            data["rests style"] = (r.glyph.marker, r.glyph.size, r.glyph.fill_color)
     return data
 
 
-@pytest.mark.parametrize("mu", [0.00275, 0.0])  # the second: an empty set
-def test_live_map_shows_the_same_data_as_the_holoviews_figure(params, mu):
+@pytest.mark.parametrize(
+    ("mu", "rested"), [(0.00275, False), (0.0, False), (0.00275, True)]
+)  # the second: an empty set; the third with resting positions of simulated runs
+def test_live_map_shows_the_same_data_as_the_holoviews_figure(params, mu, rested):
     from autobalancer.app.live_map import LiveMap
 
     p = params.replace(mu=mu)
     result, equilibria = equilibrium_set_map(p, grid=GRID), viscous_equilibria(p)
+    rests = (np.array([[0.5, 7.0], [3.0, -1.0]]), np.array([20e-6, 35e-6])) if rested else None
     live = LiveMap()
-    live.show(result, equilibria)
-    expected = _bokeh_map_data(render(figures.equilibrium_set_figure(result, equilibria)))
+    live.show(result, equilibria, rests)
+    figure = figures.equilibrium_set_figure(result, equilibria, rests=rests)
+    expected = _bokeh_map_data(render(figure))
     shown = _bokeh_map_data(live.bokeh)
     assert shown.keys() == expected.keys()
     for key, value in expected.items():
-        if key == "image":
-            np.testing.assert_equal(shown[key]["image"], value["image"], err_msg=key)
-        else:
-            np.testing.assert_equal(shown[key], value, err_msg=key)
+        np.testing.assert_equal(shown[key], value, err_msg=key)
     assert (live.bokeh.width, live.bokeh.height) == (680, 640)
     assert check_integrity(list(live.bokeh.references())).warning == []
     # Its HoloViews twin (for export) is the figure of the same map.
     assert image_of(live.figure).data is not None and live.result is result
-    np.testing.assert_equal(
-        image_of(live.figure).dimension_values(2, flat=False), shown["image"]["image"]
-    )
+    np.testing.assert_equal(image_of(live.figure).dimension_values(2, flat=False), shown["image"])
+
+
+def test_the_live_map_colours_its_image_as_the_colour_bar_says():
+    """Bokeh's LinearColorMapper rule: the lowest value takes the first colour, the highest
+    the last, the middle of the range colour N/2; outside the range the end colours; NaN
+    transparent."""
+    from autobalancer.app.live_map import PALETTE, rgba_image
+
+    values = np.array([[2.0, 6.0, 4.0], [np.nan, 1.0, 9.0], [4.0 - 1e-9, 2.0 + 4.0 / 256, 5.0]])
+    rgba = rgba_image(values, 2.0, 6.0, PALETTE).view(np.uint8).reshape(3, 3, 4)
+    assert rgba.shape == (3, 3, 4)
+
+    def colour(k):
+        c = PALETTE[k]
+        return [int(c[1:3], 16), int(c[3:5], 16), int(c[5:7], 16), 255]
+
+    expected = [
+        [colour(0), colour(255), colour(128)],
+        [[0, 0, 0, 0], colour(0), colour(255)],
+        [colour(127), colour(1), colour(192)],
+    ]
+    np.testing.assert_array_equal(rgba, np.array(expected, dtype=np.uint8))
 
 
 def test_dragging_without_release_does_not_recompute(dash, params):
@@ -414,6 +445,33 @@ def test_stick_slip_run_off_the_event_loop(dash):
     dash.seed.value = None  # an emptied box
     dash.sim_t_end.value = 0.3
     assert not dash.run_stick_slip() and "seed" in dash.alert.object
+
+
+def test_random_starts_rest_on_the_map_and_leave_it_with_other_parameters(dash, params):
+    from autobalancer.app.dashboard import RESTS
+    from autobalancer.friction.equilibrium_set import in_equilibrium_set
+
+    assert dash.download_rests.disabled and dash.download_run.disabled
+    dash.rest_runs.value = 3
+    assert dash.run_rests()
+    dash.rest_job.wait()
+    rests = RESTS.get((params, 3))
+    assert rests is not None and rests.beta.shape == (3, 2)
+    shown = dash.plot.rest_source.data
+    settled = rests.beta[rests.settled]
+    assert len(settled) >= 1
+    np.testing.assert_allclose(shown["beta1"], np.degrees(settled[:, 0]))
+    np.testing.assert_allclose(shown["amplitude"], rests.amplitude[rests.settled] * 1e6)
+    assert "of 3 at rest within 6 s" in dash.summary.object and not dash.download_rests.disabled
+    # Where a run rests, dry friction can hold both balls: in the equilibrium set.
+    assert all(in_equilibrium_set(params, beta) for beta in settled)
+    release(dash, dash.omega, 260.0)  # other parameters: the dots belong to the old ones
+    assert len(dash.plot.rest_source.data["beta1"]) == 0
+    assert "random starts" not in dash.summary.object
+    release(dash, dash.omega, params.omega)  # back: shown again
+    assert len(dash.plot.rest_source.data["beta1"]) == int(rests.settled.sum())
+    dash.rest_runs.value = 0
+    assert not dash.run_rests() and "random starts" in dash.alert.object
 
 
 def test_startup_comparison_shows_both_strategies(dash, monkeypatch):

@@ -258,10 +258,18 @@ def test_a_long_run_in_one_session_does_not_block_another(server, browser):
     busy.close()
 
 
-def test_a_stick_slip_run_appears_and_a_bad_model_parameter_shows_a_message(server, browser):
+def test_a_stick_slip_run_appears_and_a_bad_model_parameter_shows_a_message(
+    server, browser, tmp_path
+):
     page, errors = _open(browser, server)
     page.get_by_text("Simulate stick-slip").first.click()
     _wait_for_title(page, "Stick-slip run 1 at Ω = 216.4 rad/s", timeout=60)
+    with page.expect_download(timeout=30000) as info:  # enabled once the run is there
+        page.get_by_text("Download the run (CSV)").first.click()
+    csv_path = tmp_path / "run.csv"
+    info.value.save_as(csv_path)
+    header = csv_path.read_text().splitlines()[0]
+    assert header == "t,x,y,beta1,beta2,stick1,stick2,omega"
     page.get_by_text("Model parameters").first.click()  # the card opens
     field = page.get_by_label("table_mass (kg)", exact=False)
     field.fill("-1")

@@ -40,7 +40,7 @@ CASES = {
     ),
     "resting-points": (
         ["runs=3", "t_end=0.5", "grid=16"],
-        ["beta1", "beta2", "amplitude", "settled"],
+        ["beta1", "beta2", "amplitude", "settled", "settle_time"],
         "ball 2 from the unbalance (deg)",
         None,
     ),
