@@ -53,7 +53,20 @@ from .figures import (
 
 __all__ = ["LiveStability", "LiveStabilityMap"]
 
-_TOOLS = "pan,wheel_zoom,box_zoom,save,reset"
+
+def _speed_figure(width: int, height: int, vertical) -> figure:
+    """An empty figure with the speed ω across and the dimension ``vertical`` up."""
+    fig = figure(
+        width=width,
+        height=height,
+        x_range=Range1d(0.0, 1.0),
+        tools="pan,wheel_zoom,box_zoom,save,reset",
+        title="",
+        min_border=10,
+    )
+    fig.xaxis.axis_label = OMEGA.pprint_label
+    fig.yaxis.axis_label = vertical.pprint_label
+    return fig
 
 
 def _padded(speeds) -> tuple[float, float]:
@@ -91,16 +104,7 @@ class LiveStability:
         self.natural_frequency: float | None = None
         self.omega: float | None = None
         self._extent: tuple[float, float] | None = None
-        fig = figure(
-            width=width,
-            height=height,
-            x_range=Range1d(0.0, 1.0),
-            tools=_TOOLS,
-            title="",
-            min_border=10,
-        )
-        fig.xaxis.axis_label = OMEGA.pprint_label
-        fig.yaxis.axis_label = MAX_RE.pprint_label
+        fig = _speed_figure(width, height, MAX_RE)
         self.curve_source = ColumnDataSource({"omega": [], "max_real_eigenvalue": []})
         self.stable_source = ColumnDataSource({"omega": [], "max_real_eigenvalue": []})
         curve = fig.line(
@@ -208,17 +212,8 @@ class LiveStabilityMap:
         self.omega: float | None = None
         self.damping: float | None = None
         self._extent: tuple[float, float, float, float] | None = None
-        fig = figure(
-            width=width,
-            height=height,
-            x_range=Range1d(0.0, 1.0),
-            y_range=Range1d(0.0, 1.0),
-            tools=_TOOLS,
-            title="",
-            min_border=10,
-        )
-        fig.xaxis.axis_label = OMEGA.pprint_label
-        fig.yaxis.axis_label = BALL_DAMPING.pprint_label
+        fig = _speed_figure(width, height, BALL_DAMPING)
+        fig.y_range = Range1d(0.0, 1.0)
         fig.xgrid.visible = fig.ygrid.visible = False
         self.mapper = LinearColorMapper(
             palette=process_cmap(STABILITY_MAP_CMAP, 256),
