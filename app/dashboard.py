@@ -172,11 +172,17 @@ class Dashboard:
         The last valid parameter set and its results.
     seed, sim_t_end, simulate, sim_plot, sim_result
         One stick-slip run at the current Ω, μ (button :attr:`simulate`, off the event loop).
+    rest_runs, scatter, rests
+        Runs from random initial states (button :attr:`scatter`) and, as (parameters,
+        result), where they came to rest: dots on the map while those parameters are shown.
     runs, compare, startup_plot, startup_summary, startup
         The start-up comparison of paper 001, Sec. 7 (button :attr:`compare`).
-    job, sim_job, startup_job : Job
+    download_parameters, download_data, download_run, download_rests, download_startup
+        TOML of the parameters and CSV of each plot's data (enabled once the data exist).
+    job, sim_job, rest_job, startup_job : Job
         The map (on a worker thread only for grids finer than :data:`SYNCHRONOUS_GRID`),
-        the stick-slip run and the start-up comparison, each on a worker thread.
+        the stick-slip run, the resting positions and the start-up comparison, each on a
+        worker thread.
     """
 
     def __init__(self, preset: str = DEFAULT_PRESET, grid: int = DEFAULT_GRID) -> None:
@@ -779,6 +785,8 @@ class ShaftSection:
     plot, map_plot : LiveStability, LiveStabilityMap
         max Re λ against ω, and over (ω, D) with the current point starred; patched in
         place (a new ω or D with a known branch: in the input's callback).
+    download_parameters, download_data, download_map, download_responses
+        TOML of the parameters and CSV of the diagram, the (ω, D) map and the responses.
     whirl_plot, angle_plot : pn.pane.HoloViews
         The time responses; they grow while :attr:`response_job` streams them.
     job, response_job : Job
@@ -861,10 +869,8 @@ class ShaftSection:
             filename="shaft-parameters.toml",
             label="Download parameters (TOML)",
         )
-        self.download_data = pn.widgets.FileDownload(
-            callback=lambda: io.StringIO(table_csv(sweep_table(self.sweep))),
-            filename="shaft-stability.csv",
-            label="Download diagram data (CSV)",
+        self.download_data = _download(
+            lambda: sweep_table(self.sweep), "shaft-stability.csv", "diagram data"
         )
         self.download_map = _download(
             lambda: stability_map_table(self.map_plot.result),
@@ -1032,6 +1038,7 @@ class ShaftSection:
         params, sweep, w1, stability = computed
         self.params, self.sweep = params, sweep
         self.plot.show(sweep, w1, params.omega)
+        self.download_data.disabled = False
         if stability is not None:
             self.map_plot.show(stability, params.omega, float(params.ball_damping[0]))
             self.download_map.disabled = False

@@ -536,6 +536,8 @@ def test_shaft_diagrams_follow_speed_and_drag_in_the_callback_and_in_place(shaft
     from autobalancer.app.dashboard import SHAFT_SPEEDS
     from autobalancer.shaft.equilibria import balanced_equilibrium, stability_sweep
 
+    speeds = np.linspace(*SHAFT_SPEEDS)
+
     shaft.refresh()  # the sliders' values (the test above called update directly)
     shaft.job.wait()
     plot, stability = shaft.plot, shaft.map_plot
@@ -578,6 +580,13 @@ def test_shaft_diagrams_follow_speed_and_drag_in_the_callback_and_in_place(shaft
     release(shaft, shaft.z1, shaft.base.balancer_z[0])
     release(shaft, shaft.damping, 3.6)
     shaft.response_job.wait()
+    # The plots' data as CSV: the diagram's sweep and every (ω, D) cell of the map.
+    assert not shaft.download_data.disabled and not shaft.download_map.disabled
+    lines = shaft.download_map.callback().getvalue().splitlines()
+    assert lines[0] == "omega,ball_damping,max_real_eigenvalue,stable"
+    assert len(lines) == 1 + stability.result["max_real_eigenvalue"].size
+    lines = shaft.download_data.callback().getvalue().splitlines()
+    assert len(lines) == 1 + len(speeds)
 
 
 def _bokeh_stability_data(fig) -> dict:
