@@ -857,8 +857,8 @@ class ShaftSection:
             sizing_mode="stretch_width",
         )
         self.alert = pn.pane.Alert("", alert_type="danger", visible=False)
-        self.plot = LiveStability()
-        self.map_plot = LiveStabilityMap()
+        self.plot = LiveStability(width=640, height=400)
+        self.map_plot = LiveStabilityMap(width=720, height=500)
         self.summary = LiveMarkdown()
         self.help = pn.pane.Markdown(SHAFT_HOW_TO_READ, sizing_mode="stretch_width")
         self.map_help = pn.pane.Markdown(SHAFT_MAP_HOW_TO_READ, sizing_mode="stretch_width")
@@ -1088,32 +1088,31 @@ class ShaftSection:
             self.download_data,
             width=320,
         )
+        # Side by side where the window is wide enough, else the text below the plot.
+        text = {"min_width": 280, "max_width": 560, "sizing_mode": "stretch_width"}
         return pn.Column(
             pn.pane.Markdown("## Flexible shaft with two ball balancers (paper 000)"),
             self.alert,
             pn.Row(
                 controls,
-                self.plot.pane,
-                pn.Column(self.summary.view, self.help, sizing_mode="stretch_width", min_width=280),
+                pn.FlexBox(
+                    self.plot.pane,
+                    pn.Column(self.summary.view, self.help, **text),
+                    sizing_mode="stretch_width",
+                ),
                 sizing_mode="stretch_width",
             ),
-            pn.Row(
+            pn.FlexBox(
                 self.map_plot.pane,
-                pn.Column(
-                    self.map_help, self.download_map, sizing_mode="stretch_width", min_width=280
-                ),
+                pn.Column(self.map_help, self.download_map, **text),
                 sizing_mode="stretch_width",
             ),
             pn.pane.Markdown("### Time responses"),
             self.response_job.progress,
-            pn.Row(
+            pn.FlexBox(
                 pn.Column(self.whirl_plot, self.angle_plot),
                 pn.Column(
-                    self.response_summary,
-                    self.download_responses,
-                    self.response_help,
-                    sizing_mode="stretch_width",
-                    min_width=280,
+                    self.response_summary, self.download_responses, self.response_help, **text
                 ),
                 sizing_mode="stretch_width",
             ),

@@ -66,6 +66,7 @@ def _speed_figure(width: int, height: int, vertical) -> figure:
     )
     fig.xaxis.axis_label = OMEGA.pprint_label
     fig.yaxis.axis_label = vertical.pprint_label
+    fig.title.text_font_size = "12px"  # the titles name the marked values: long
     return fig
 
 
