@@ -172,7 +172,7 @@ class LiveMap:
             legend_label=RESTING_LABEL,
             **style,
         )
-        fig.legend.visible = False  # only the resting positions have a legend entry
+        fig.legend.visible = False  # its one entry, the resting positions: shown with them
         labels = [BETA1.pprint_label, BETA2.pprint_label, AMPLITUDE.pprint_label]
         fig.add_tools(
             HoverTool(
