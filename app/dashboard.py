@@ -934,11 +934,9 @@ class ShaftSection:
             self._invalid(exc)
             return False
         self.requested = params
-        diagrams = self._cached_diagrams(params)
-        balanced = None
-        if diagrams is not None:
-            key = _branch_key(params, self.base)
-            balanced = balanced_state(params, BRANCHES.get(key), search=False)
+        branch = BRANCHES.get(_branch_key(params, self.base))
+        diagrams = self._cached_diagrams(params, branch)
+        balanced = None if diagrams is None else balanced_state(params, branch, search=False)
         with hold():  # one message: what is known at once, and the cleared alert
             self.alert.visible = False
             if diagrams is not None:
@@ -997,12 +995,14 @@ class ShaftSection:
         self._start_response(self.requested, t_end)
         return True
 
-    def _cached_diagrams(self, params: ShaftParams) -> tuple | None:
+    def _cached_diagrams(
+        self, params: ShaftParams, branch: LinearisedBranch | None
+    ) -> tuple | None:
         """The diagrams of ``params`` (see :meth:`_show_diagrams`) when their linearised
-        branch and (ω, D) map are kept (then a new speed costs nothing and a new drag D one
-        batch of eigenvalues, 25 ms, here in the callback); else None."""
+        ``branch`` (None: not kept) and (ω, D) map are kept (then a new speed costs nothing
+        and a new drag D one batch of eigenvalues, 25 ms, here in the callback); else None."""
         key = _branch_key(params, self.base)
-        branch, stability = BRANCHES.get(key), STABILITY_MAPS.get(key)
+        stability = STABILITY_MAPS.get(key)
         if branch is None or stability is None:
             return None
         return params, self._sweep(params, branch), first_natural_frequency(key), stability
