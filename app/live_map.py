@@ -222,6 +222,9 @@ class LiveMap:
 
         In a server session the models change on the session's event loop (at once in a
         callback that holds the document, else on its next tick)."""
+        # The legend (of the resting positions) re-renders its items whenever their data
+        # change: leave an empty layer untouched.
+        new_rests = rests is not None or self.rests is not None
         self.result, self.equilibria, self.rests = result, tuple(equilibria), rests
         self._figure = None
         rows = resting_rows(*rests) if rests is not None else np.zeros((0, 3))
@@ -235,8 +238,9 @@ class LiveMap:
             self.line_source.data = lines
             for stable, source in self.point_sources.items():
                 source.data = points[stable]
-            self.rest_source.data = rest
-            self.bokeh.legend.visible = rests is not None
+            if new_rests:
+                self.rest_source.data = rest
+                self.bokeh.legend.visible = rests is not None
             self.bokeh.title.text = title
 
         pn.state.execute(apply, schedule="auto")

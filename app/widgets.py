@@ -9,11 +9,13 @@ from typing import ClassVar
 import panel as pn
 import param
 from markdown_it import MarkdownIt
+from panel.custom import JSComponent
 
 from autobalancer.parameters import ParameterSet
 from autobalancer.presets import available, load
 
 __all__ = [
+    "HTMLText",
     "LiveMarkdown",
     "ParameterPanel",
     "PromptFloatSlider",
@@ -146,17 +148,38 @@ _TABLE_CSS = """
 """
 
 
+class HTMLText(JSComponent):
+    """HTML whose change replaces the content of one element and nothing else.
+
+    A Bokeh ``Div`` (``pn.widgets.StaticText``, ``pn.pane.HTML``) re-renders on any change
+    and then lays out the whole page again from its root (20–25 ms on the dashboard's
+    page); this component's browser side only sets ``innerHTML``. (Public name: Bokeh does
+    not resolve data models whose names start with an underscore.)
+    """
+
+    html = param.String(default="", doc="The HTML shown.")
+
+    _esm = """
+    export function render({ model }) {
+      const box = document.createElement("div");
+      box.innerHTML = model.html;
+      model.on("html", () => { box.innerHTML = model.html; });
+      return box;
+    }
+    """
+
+
 class LiveMarkdown:
     """Markdown text that is cheap to change on a large page.
 
     A ``pn.pane.Markdown`` re-sends its stylesheets with every new text, and Bokeh then
     re-indexes every model of the document (about 0.1 s on the dashboard's page); this
     renders the Markdown (CommonMark with tables, markdown-it as Panel does) to HTML and
-    changes only the text of a ``pn.widgets.StaticText``.
+    changes only the content of an :class:`HTMLText` (which does not lay out the page).
 
     Attributes
     ----------
-    view : pn.widgets.StaticText
+    view : HTMLText
         What the page shows.
     object : str
         The Markdown source; setting it updates the view.
@@ -165,9 +188,7 @@ class LiveMarkdown:
     _renderer = MarkdownIt("commonmark").enable("table")
 
     def __init__(self, text: str = "") -> None:
-        self.view = pn.widgets.StaticText(
-            value="", sizing_mode="stretch_width", stylesheets=[_TABLE_CSS]
-        )
+        self.view = HTMLText(sizing_mode="stretch_width", stylesheets=[_TABLE_CSS])
         self.object = text
 
     @property
@@ -177,4 +198,4 @@ class LiveMarkdown:
     @object.setter
     def object(self, text: str) -> None:
         self._text = text
-        self.view.value = self._renderer.render(text)
+        self.view.html = self._renderer.render(text)

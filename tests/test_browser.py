@@ -142,6 +142,56 @@ def test_typing_a_speed_redraws_the_map(server, browser):
     page.close()
 
 
+#: Counts, in the page, BokehJS's layout passes from the page root (each measures every
+#: component of the page) in ``window.__layouts``.
+COUNT_LAYOUTS = """
+() => {
+  window.__layouts = 0;
+  const View = Bokeh.require("models/layouts/layout_dom").LayoutDOMView;
+  const compute_layout = View.prototype.compute_layout;
+  View.prototype.compute_layout = function(...args) {
+    if (this.is_layout_root) { window.__layouts++; }
+    return compute_layout.apply(this, args);
+  };
+}
+"""
+
+#: The text of the friction section's summary (in its component's shadow root).
+SUMMARY_TEXT = """
+() => {
+  const texts = [];
+  const walk = (root) => {
+    for (const el of root.querySelectorAll('*')) {
+      if (el.shadowRoot) { walk(el.shadowRoot); }
+      else if (el.tagName == 'TABLE') { texts.push(el.textContent); }
+    }
+  };
+  walk(document);
+  return texts.join(' ');
+}
+"""
+
+
+def test_a_new_map_and_summary_do_not_lay_out_the_page_again(server, browser):
+    page, errors = _open(browser, server)
+    _wait_for_title(page, "Equilibrium set at Ω = 216.4 rad/s")
+    before = page.evaluate(SUMMARY_TEXT)
+    page.evaluate(COUNT_LAYOUTS)
+    field = page.locator("input").first
+    field.fill("260")
+    field.press("Enter")
+    _wait_for_title(page, "Equilibrium set at Ω = 260 rad/s")
+    deadline = time.monotonic() + 10
+    while page.evaluate(SUMMARY_TEXT) == before and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert page.evaluate(SUMMARY_TEXT) != before  # the summary follows the map
+    # A Bokeh Div (or Panel's HTML pane) as the summary lays out the whole page again on
+    # every new text (20–25 ms of each update, docs/dashboard.md).
+    assert page.evaluate("() => window.__layouts") == 0
+    assert errors == []
+    page.close()
+
+
 def test_dragging_the_speed_slider_redraws_the_map(server, browser):
     page, errors = _open(browser, server)
     handle = page.locator(".noUi-handle").first
