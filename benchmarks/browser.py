@@ -129,7 +129,7 @@ def report(name: str, times: list[float], target: float | None) -> None:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--repeat", type=int, default=7, help="updates per measurement (7)")
+    parser.add_argument("--repeat", type=int, default=15, help="updates per measurement (15)")
     parser.add_argument(
         "--chromium",
         default=shutil.which("chromium") or "/usr/bin/chromium",
