@@ -224,7 +224,7 @@ class Dashboard:
             sizing_mode="stretch_width",
         )
         self.ball_damping = PromptFloatSlider(
-            **label("c, ball damping of the viscous variant (N m s)"),
+            **label("c, viscous ball damping (N m s)"),
             start=0.0,
             end=max(1e-4, base.ball_damping[0]),
             step=1e-7,
