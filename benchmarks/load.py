@@ -12,7 +12,8 @@ another, as a browser does on Enter (the input's ``value``, then ``value_throttl
 messages), each as soon as the previous map has arrived; no speed repeats, so no map comes
 from a cache. Reported per N: the median and the 90th percentile of the time from sending
 a change to receiving the new map (the message that gives the map's title the new Ω), the
-slowest, the maps per second served, and the median against that of one session.
+slowest, the maps per second served, and the median against that of the first N (one
+session by default).
 """
 
 from __future__ import annotations
@@ -167,14 +168,17 @@ def main() -> None:
         for index, n in enumerate(levels):
             # Speeds of each level start 70 rad/s higher: no map of an earlier level repeats
             # (a level spans 0.1 * 31 + 3.1 * 19 < 70 rad/s).
-            times, wall = asyncio.run(measure(port, n, args.updates, 230.0 + 70 * index))
+            try:
+                times, wall = asyncio.run(measure(port, n, args.updates, 230.0 + 70 * index))
+            except (TimeoutError, ConnectionError, OSError) as exc:
+                raise SystemExit(f"{n} sessions: {type(exc).__name__}: {exc}") from None
             median = statistics.median(times)
             baseline = baseline or median
             p90 = statistics.quantiles(times, n=10)[-1] if len(times) > 1 else times[0]
             print(
                 f"{n:2d} sessions: median {median * 1e3:.0f} ms, 90 % {p90 * 1e3:.0f} ms, "
                 f"slowest {max(times) * 1e3:.0f} ms, {len(times) / wall:.1f} maps/s; "
-                f"median {median / baseline:.2f} x one session's"
+                f"median {median / baseline:.2f} x that of {levels[0]}"
             )
     finally:
         server.terminate()
