@@ -174,7 +174,11 @@ def main() -> None:
                 raise SystemExit(f"{n} sessions: {type(exc).__name__}: {exc}") from None
             median = statistics.median(times)
             baseline = baseline or median
-            p90 = statistics.quantiles(times, n=10)[-1] if len(times) > 1 else times[0]
+            p90 = (
+                statistics.quantiles(times, n=10, method="inclusive")[-1]
+                if len(times) > 1
+                else times[0]
+            )
             print(
                 f"{n:2d} sessions: median {median * 1e3:.0f} ms, 90 % {p90 * 1e3:.0f} ms, "
                 f"slowest {max(times) * 1e3:.0f} ms, {len(times) / wall:.1f} maps/s; "
