@@ -731,9 +731,15 @@ BUFFER_ROWS = 20001
 BRANCHES, STABILITY_MAPS, SWEEPS = Finished(16), Finished(16), Finished(64)
 
 
-def cached_branch(key: ShaftParams) -> LinearisedBranch:
-    """:func:`linearised_branch` of ``key`` over :data:`SHAFT_SPEEDS`, kept (0.3–0.5 s)."""
-    return BRANCHES.compute(key, lambda: linearised_branch(key, np.linspace(*SHAFT_SPEEDS)))
+def cached_branch(
+    key: ShaftParams, cancelled: Callable[[], bool] | None = None
+) -> LinearisedBranch:
+    """:func:`linearised_branch` of ``key`` over :data:`SHAFT_SPEEDS`, kept (0.1 s to
+    seconds); raises :class:`~autobalancer.errors.Cancelled` if ``cancelled()`` turns true
+    (then nothing is kept)."""
+    return BRANCHES.compute(
+        key, lambda: linearised_branch(key, np.linspace(*SHAFT_SPEEDS), cancelled=cancelled)
+    )
 
 
 def _branch_key(params: ShaftParams, base: ShaftParams) -> ShaftParams:
@@ -841,6 +847,7 @@ class ShaftSection:
             step=0.05,
             value=base.balancer_z[0],
             sizing_mode="stretch_width",
+            css_classes=["shaft-z1"],
         )
         self.z2 = PromptFloatSlider(
             **label("z_b2, balancer 2 position (m)"),
@@ -849,6 +856,7 @@ class ShaftSection:
             step=0.05,
             value=base.balancer_z[-1],
             sizing_mode="stretch_width",
+            css_classes=["shaft-z2"],
         )
         self.t_end = pn.widgets.FloatInput(
             **label(f"t_end, simulated time of the responses (s, at most {MAX_T_END:g})"),
@@ -945,7 +953,7 @@ class ShaftSection:
                 self._show_summary((params, balanced[0], diagrams[2]))
         if balanced is None:  # the rest on a worker thread
             shown = diagrams is not None
-            self.job.start(lambda emit, _cancelled: self._compute(params, emit, shown))
+            self.job.start(lambda emit, cancelled: self._compute(params, emit, shown, cancelled))
         else:
             self.job.cancel()  # an older computation must not overwrite these
         self._restart_responses()
@@ -1012,16 +1020,30 @@ class ShaftSection:
         key = params.replace(omega=self.base.omega)
         return SWEEPS.compute(key, lambda: branch.sweep(_ball_drag(params)))
 
-    def _compute(self, params: ShaftParams, emit: Emit, shown: bool) -> tuple:
+    def _compute(
+        self, params: ShaftParams, emit: Emit, shown: bool, cancelled: Callable[[], bool]
+    ) -> tuple | None:
         """Unless ``shown``: the stability diagram, then the (ω, D) map, each emitted when
         ready; then the balanced state at the speed of ``params``. Returns the summary's
-        inputs. Runs on a worker thread."""
+        inputs (None if superseded). Runs on a worker thread.
+
+        A branch not kept yet is first followed without searching where it is lost
+        (:func:`~autobalancer.shaft.equilibria.linearised_branch` with ``search=False``,
+        0.1–0.3 s; the same states where found), and its diagram emitted; the full branch
+        (up to seconds more, where the searches run) follows unless superseded by then."""
         key = _branch_key(params, self.base)
         w1 = first_natural_frequency(key)
-        branch = cached_branch(key)
+        quick = None
+        if not shown and BRANCHES.get(key) is None:
+            quick = linearised_branch(key, np.linspace(*SHAFT_SPEEDS), search=False)
+            emit((params, quick.sweep(_ball_drag(params)), w1, None), 0.2)
+            if cancelled():
+                return None
+        branch = cached_branch(key, cancelled)
         if not shown:
             sweep = self._sweep(params, branch)
-            emit((params, sweep, w1, None), 0.3)
+            if quick is None or not np.array_equal(quick.states, branch.states, equal_nan=True):
+                emit((params, sweep, w1, None), 0.3)
             stability = STABILITY_MAPS.compute(
                 key,
                 lambda: branch_stability_map(

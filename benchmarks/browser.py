@@ -32,6 +32,9 @@ import urllib.request
 
 from playwright.sync_api import sync_playwright
 
+from autobalancer.app.dashboard import first_natural_frequency
+from autobalancer.presets import load
+
 TARGETS = {"map": 0.150, "stability": 0.300}
 
 #: Resolves with the time (performance.now(), ms) at which a plot title containing the
@@ -169,6 +172,22 @@ def main() -> None:
             # the (ω, D) map's title names D; it arrives in the message with the new curve
             drag_times = [timed_entry(page, drag, d, f"D = {d} N m s)") for d in drags]
             report("released D -> stability diagram (new curve)", drag_times, TARGETS["stability"])
+            # A new balancer position needs a new branch (on a worker); the diagram's title
+            # names the new first natural frequency, which the position changes.
+            shaft_params = load("flexible-shaft").params
+            position = page.locator(".shaft-z1 input").first
+            position_times = []
+            for k in range(args.repeat):
+                z1 = round(0.25 + 0.02 * k + (0.02 if k >= 12 else 0.0), 2)  # never 0.5
+                z = (z1, shaft_params.balancer_z[1])
+                w1 = first_natural_frequency(shaft_params.replace(balancer_z=z))
+                fragment = f"ω₁ = {w1:.4g} rad/s"
+                position_times.append(timed_entry(page, position, f"{z1:g}", fragment))
+            report(
+                "released z_b1 -> stability diagram (new branch)",
+                position_times,
+                TARGETS["stability"],
+            )
             browser.close()
     finally:
         server.terminate()

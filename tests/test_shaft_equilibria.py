@@ -232,3 +232,46 @@ def test_the_balanced_state_from_the_branch_is_the_searched_one(shaft):
     assert branch.state_at(20.0) is None and branch.state_at(400.0) is None
     far = np.zeros_like(branch.states[0])  # all balls together at zero: not balanced
     assert balanced_equilibrium(shaft, far, search=False) is None
+
+
+def test_a_branch_followed_without_searches_equals_the_full_one_where_found(shaft, monkeypatch):
+    """``search=False`` skips the searches where continuation loses the branch (here the
+    balanced state ends below about 210 rad/s with balancer 1 at 0.33 m, and the full
+    procedure searches for it again, in vain): the same states where it found them."""
+    import autobalancer.shaft.equilibria as module
+
+    searches = []
+    search = module.balanced_equilibrium
+
+    def counted(params, start=None, **kwargs):  # called without a start: a search
+        searches.append(params.omega)
+        return search(params, start, **kwargs)
+
+    monkeypatch.setattr(module, "balanced_equilibrium", counted)
+    params = shaft.replace(balancer_z=(0.33, shaft.balancer_z[1]))
+    speeds = np.linspace(10.0, 330.0, 161)  # the dashboard's speeds
+    quick = linearised_branch(params, speeds, search=False)
+    quick_searches = len(searches)
+    full = linearised_branch(params, speeds)
+    assert quick_searches == 1  # only the first, at the preset's speed
+    assert len(searches) - quick_searches >= 2  # the full branch searches again where lost
+    assert 5 <= quick.found.sum() < speeds.size
+    assert not (quick.found & ~full.found).any()
+    np.testing.assert_array_equal(quick.states[quick.found], full.states[quick.found])
+    assert quick.sweep() == full.sweep()
+
+
+def test_following_a_branch_can_be_cancelled(shaft):
+    from autobalancer.errors import Cancelled
+
+    polls = []
+
+    def cancelled():
+        polls.append(1)
+        return len(polls) > 3
+
+    with pytest.raises(Cancelled):
+        linearised_branch(shaft, np.linspace(60.0, 330.0, 28), cancelled=cancelled)
+    assert len(polls) == 4  # it stopped at the first poll that said so
+    branch = linearised_branch(shaft, np.linspace(60.0, 330.0, 28), cancelled=lambda: False)
+    assert branch.sweep() == linearised_branch(shaft, np.linspace(60.0, 330.0, 28)).sweep()

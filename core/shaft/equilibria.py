@@ -29,12 +29,13 @@ no equilibrium is balanced and :func:`capacity_exceeded` says so.
 from __future__ import annotations
 
 import itertools
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from autobalancer.errors import ConvergenceError
+from autobalancer.errors import Cancelled, ConvergenceError
 from autobalancer.shaft.model import ShaftModel
 from autobalancer.shaft.params import ShaftParams
 
@@ -459,7 +460,14 @@ def _continued(model: ShaftModel, q: NDArray, w_from: float, w_to: float, depth:
     return None if q_mid is None else _continued(model, q_mid, w_mid, w_to, depth + 1)
 
 
-def balanced_branch(params: ShaftParams, omegas: NDArray, coarse: int = 8) -> NDArray:
+def balanced_branch(
+    params: ShaftParams,
+    omegas: NDArray,
+    coarse: int = 8,
+    *,
+    search: bool = True,
+    cancelled: Callable[[], bool] | None = None,
+) -> NDArray:
     """States (len(ω), ndof) of the balanced equilibrium along the speeds; NaN rows where
     it does not exist or cannot be followed.
 
@@ -468,7 +476,18 @@ def balanced_branch(params: ShaftParams, omegas: NDArray, coarse: int = 8) -> ND
     ``coarse``-th speed (halving steps where Newton fails, searching again where the
     branch is lost), then at the speeds in between all at once by Newton's method from
     the interpolated states. Speeds beyond a point where it cannot be followed are NaN.
+
+    With ``search`` False a lost branch is not searched for again (each such search takes
+    0.1 s to seconds, and one that finds nothing the longest): the states are those of
+    ``search=True`` where found, and NaN from where continuation alone loses the branch.
+    ``cancelled()``, if given, is polled before each speed followed and each search; it
+    returning True raises :class:`~autobalancer.errors.Cancelled`.
     """
+
+    def check() -> None:
+        if cancelled is not None and cancelled():
+            raise Cancelled("balanced branch cancelled")
+
     omegas = np.asarray(omegas, dtype=float)
     model = ShaftModel(params)
     out = np.full((omegas.size, model.ndof), np.nan)
@@ -486,6 +505,9 @@ def balanced_branch(params: ShaftParams, omegas: NDArray, coarse: int = 8) -> ND
         here = params.replace(omega=float(omegas[k_to]))
         if q is not None and _is_balanced(here, model, q):
             return q
+        if not search:
+            return None
+        check()
         found = balanced_equilibrium(here)
         return None if found is None else found.q
 
@@ -494,6 +516,7 @@ def balanced_branch(params: ShaftParams, omegas: NDArray, coarse: int = 8) -> ND
         for i in [*range(coarse, order.size, coarse), order.size - 1]:
             if i <= anchors[-1]:
                 continue
+            check()
             q = follow(order[anchors[-1]], order[i])
             if q is None:
                 break
@@ -620,11 +643,18 @@ class LinearisedBranch:
         }
 
 
-def linearised_branch(params: ShaftParams, omegas: NDArray) -> LinearisedBranch:
-    """:func:`balanced_branch` over ``omegas`` (rad/s), linearised where it was found."""
+def linearised_branch(
+    params: ShaftParams,
+    omegas: NDArray,
+    *,
+    search: bool = True,
+    cancelled: Callable[[], bool] | None = None,
+) -> LinearisedBranch:
+    """:func:`balanced_branch` over ``omegas`` (rad/s), linearised where it was found
+    (``search`` and ``cancelled`` as there)."""
     omegas = np.asarray(omegas, dtype=float)
     model = ShaftModel(params)
-    states = balanced_branch(params, omegas)
+    states = balanced_branch(params, omegas, search=search, cancelled=cancelled)
     found = ~np.isnan(states[:, 0])
     if found.any():
         K, C, M = linearise(model, states[found], omegas[found])
