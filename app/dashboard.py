@@ -913,6 +913,7 @@ class ShaftSection:
         self.run.on_click(lambda _event: self.run_responses())
         self.responses_on = False  # after the first run, new inputs restart the responses
         self.requested: ShaftParams = base  # the latest valid inputs
+        self._shown_branch: LinearisedBranch | None = None  # the diagram's, last computed
         pn.bind(
             self.update,
             omega=self.omega.param.value_throttled,
@@ -943,6 +944,8 @@ class ShaftSection:
             return False
         self.requested = params
         branch = BRANCHES.get(_branch_key(params, self.base))
+        if branch is not None:
+            self._shown_branch = branch
         diagrams = self._cached_diagrams(params, branch)
         balanced = None if diagrams is None else balanced_state(params, branch, search=False)
         with hold():  # one message: what is known at once, and the cleared alert
@@ -1028,18 +1031,24 @@ class ShaftSection:
         inputs (None if superseded). Runs on a worker thread.
 
         A branch not kept yet is first followed without searching where it is lost
-        (:func:`~autobalancer.shaft.equilibria.linearised_branch` with ``search=False``,
-        0.1–0.3 s; the same states where found), and its diagram emitted; the full branch
-        (up to seconds more, where the searches run) follows unless superseded by then."""
+        (:func:`~autobalancer.shaft.equilibria.linearised_branch` with ``search=False``;
+        the same states where found) and from the last branch shown (its state at the
+        preset's speed starts Newton's method there instead of a search): 0.06–0.15 s,
+        and its diagram is emitted. The full branch (up to seconds more, where searches
+        run) follows unless superseded by then; a superseded one stops."""
         key = _branch_key(params, self.base)
         w1 = first_natural_frequency(key)
         quick = None
         if not shown and BRANCHES.get(key) is None:
-            quick = linearised_branch(key, np.linspace(*SHAFT_SPEEDS), search=False)
+            shown_branch = self._shown_branch  # the nearby parameters' branch, as a start
+            start = None if shown_branch is None else shown_branch.state_at(key.omega)
+            quick = linearised_branch(key, np.linspace(*SHAFT_SPEEDS), search=False, start=start)
+            self._shown_branch = quick
             emit((params, quick.sweep(_ball_drag(params)), w1, None), 0.2)
             if cancelled():
                 return None
         branch = cached_branch(key, cancelled)
+        self._shown_branch = branch
         if not shown:
             sweep = self._sweep(params, branch)
             if quick is None or not np.array_equal(quick.states, branch.states, equal_nan=True):

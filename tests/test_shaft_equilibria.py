@@ -275,3 +275,31 @@ def test_following_a_branch_can_be_cancelled(shaft):
     assert len(polls) == 4  # it stopped at the first poll that said so
     branch = linearised_branch(shaft, np.linspace(60.0, 330.0, 28), cancelled=lambda: False)
     assert branch.sweep() == linearised_branch(shaft, np.linspace(60.0, 330.0, 28)).sweep()
+
+
+def test_a_branch_started_from_a_nearby_one_needs_no_search(shaft, monkeypatch):
+    """The state of a branch of nearby parameters (balancer 1 moved by 5 cm) at the preset's
+    speed starts Newton's method there: no search, and the same branch."""
+    import autobalancer.shaft.equilibria as module
+
+    speeds = np.linspace(60.0, 330.0, 28)
+    nearby = linearised_branch(shaft, speeds)
+    params = shaft.replace(balancer_z=(0.55, shaft.balancer_z[1]))
+    searched = linearised_branch(params, speeds, search=False)
+    searches = []
+    search = module.equilibria
+
+    def counted(*args, **kwargs):
+        searches.append(1)
+        return search(*args, **kwargs)
+
+    monkeypatch.setattr(module, "equilibria", counted)
+    started = linearised_branch(params, speeds, search=False, start=nearby.state_at(shaft.omega))
+    assert searches == []
+    np.testing.assert_array_equal(started.found, searched.found)
+    np.testing.assert_allclose(
+        started.states[started.found], searched.states[searched.found], atol=1e-8
+    )
+    # a start of another model (other coordinates) is no start: the search runs
+    linearised_branch(params, speeds, search=False, start=np.zeros(3))
+    assert searches

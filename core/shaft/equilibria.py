@@ -467,6 +467,7 @@ def balanced_branch(
     *,
     search: bool = True,
     cancelled: Callable[[], bool] | None = None,
+    start: NDArray | None = None,
 ) -> NDArray:
     """States (len(ω), ndof) of the balanced equilibrium along the speeds; NaN rows where
     it does not exist or cannot be followed.
@@ -481,7 +482,10 @@ def balanced_branch(
     0.1 s to seconds, and one that finds nothing the longest): the states are those of
     ``search=True`` where found, and NaN from where continuation alone loses the branch.
     ``cancelled()``, if given, is polled before each speed followed and each search; it
-    returning True raises :class:`~autobalancer.errors.Cancelled`.
+    returning True raises :class:`~autobalancer.errors.Cancelled`. ``start``, a state near
+    the balanced one at the first speed (e.g. of a branch of nearby parameters), is tried
+    there by Newton's method before the search (where several balanced states exist, it
+    may reach another one than the search).
     """
 
     def check() -> None:
@@ -494,7 +498,9 @@ def balanced_branch(
     if omegas.size == 0:
         return out
     k0 = int(np.argmin(np.abs(omegas - params.omega)))
-    eq = balanced_equilibrium(params.replace(omega=float(omegas[k0])))
+    if start is not None and np.shape(start) != (model.ndof,):
+        start = None  # of another model (other coordinates): not a start here
+    eq = balanced_equilibrium(params.replace(omega=float(omegas[k0])), start)
     if eq is None:
         return out
     out[k0] = eq.q
@@ -649,12 +655,13 @@ def linearised_branch(
     *,
     search: bool = True,
     cancelled: Callable[[], bool] | None = None,
+    start: NDArray | None = None,
 ) -> LinearisedBranch:
     """:func:`balanced_branch` over ``omegas`` (rad/s), linearised where it was found
-    (``search`` and ``cancelled`` as there)."""
+    (``search``, ``cancelled`` and ``start`` as there)."""
     omegas = np.asarray(omegas, dtype=float)
     model = ShaftModel(params)
-    states = balanced_branch(params, omegas, search=search, cancelled=cancelled)
+    states = balanced_branch(params, omegas, search=search, cancelled=cancelled, start=start)
     found = ~np.isnan(states[:, 0])
     if found.any():
         K, C, M = linearise(model, states[found], omegas[found])
