@@ -731,6 +731,15 @@ BUFFER_ROWS = 20001
 BRANCHES, STABILITY_MAPS, SWEEPS = Finished(16), Finished(16), Finished(64)
 
 
+#: Every how many of :data:`SHAFT_SPEEDS` the quick diagram of a new balancer position is
+#: computed at (half the work; the full diagram follows).
+QUICK_STEP = 4
+
+#: Seconds a quick diagram of a new balancer position stays before the full branch is
+#: computed (unless the inputs change again meanwhile).
+REFINE_AFTER = 0.5
+
+
 def cached_branch(
     key: ShaftParams, cancelled: Callable[[], bool] | None = None
 ) -> LinearisedBranch:
@@ -1033,26 +1042,31 @@ class ShaftSection:
         A branch not kept yet is first followed without searching where it is lost
         (:func:`~autobalancer.shaft.equilibria.linearised_branch` with ``search=False``;
         the same states where found) and from the last branch shown (its state at the
-        preset's speed starts Newton's method there instead of a search): 0.06–0.15 s,
-        and its diagram is emitted. The full branch (up to seconds more, where searches
-        run) follows unless superseded by then; a superseded one stops."""
+        preset's speed starts Newton's method there instead of a search), at every
+        :data:`QUICK_STEP`-th speed, and its diagram is emitted. The full branch (up to
+        seconds more, where searches run) follows :data:`REFINE_AFTER` later unless
+        superseded by then; a superseded one stops."""
         key = _branch_key(params, self.base)
         w1 = first_natural_frequency(key)
-        quick = None
         if not shown and BRANCHES.get(key) is None:
             shown_branch = self._shown_branch  # the nearby parameters' branch, as a start
             start = None if shown_branch is None else shown_branch.state_at(key.omega)
-            quick = linearised_branch(key, np.linspace(*SHAFT_SPEEDS), search=False, start=start)
+            speeds = np.linspace(*SHAFT_SPEEDS)[::QUICK_STEP]
+            quick = linearised_branch(key, speeds, search=False, start=start)
             self._shown_branch = quick
             emit((params, quick.sweep(_ball_drag(params)), w1, None), 0.2)
-            if cancelled():
-                return None
+            # Someone moving a balancer moves it again soon: the full branch then only
+            # takes processor time from the next quick one.
+            deadline = time.monotonic() + REFINE_AFTER
+            while time.monotonic() < deadline:
+                if cancelled():
+                    return None
+                time.sleep(0.02)
         branch = cached_branch(key, cancelled)
         self._shown_branch = branch
         if not shown:
             sweep = self._sweep(params, branch)
-            if quick is None or not np.array_equal(quick.states, branch.states, equal_nan=True):
-                emit((params, sweep, w1, None), 0.3)
+            emit((params, sweep, w1, None), 0.3)
             stability = STABILITY_MAPS.compute(
                 key,
                 lambda: branch_stability_map(

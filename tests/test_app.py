@@ -865,3 +865,29 @@ def test_a_cancelled_start_up_comparison_stops_at_once_and_is_not_kept(dash):
     future.result(timeout=30)
     assert time.monotonic() - start < 5  # the full comparison takes tens of seconds
     assert dashboard.STARTUPS.get((dash.params, 3)) is None
+
+
+def test_a_new_balancer_position_shows_a_quick_diagram_then_the_full_one(shaft):
+    """The quick diagram (every QUICK_STEP-th speed, no searches, Newton's method started
+    from the branch shown) agrees with the full one at its speeds, which follows."""
+    from autobalancer.app.dashboard import QUICK_STEP, SHAFT_SPEEDS
+    from autobalancer.shaft.equilibria import stability_sweep
+
+    shown = []
+    show = shaft.job.on_partial
+    shaft.job.on_partial = lambda computed: (shown.append(computed), show(computed))
+    try:
+        assert shaft.update(300.0, 3.6, 0.45, 1.5)
+        shaft.job.wait()
+    finally:
+        shaft.job.on_partial = show
+    sweeps = [computed[1] for computed in shown]
+    speeds = np.linspace(*SHAFT_SPEEDS)
+    assert len(sweeps[0]["omega"]) == len(speeds[::QUICK_STEP])
+    assert all(len(s["omega"]) == speeds.size for s in sweeps[1:]) and len(sweeps) >= 2
+    params = shaft.params
+    full = stability_sweep(params, speeds)
+    assert sweeps[-1] == full and shown[-1][3] is not None  # and the (ω, D) map
+    quick = np.array([np.nan if g is None else g for g in sweeps[0]["max_real_eigenvalue"]])
+    coarse = np.array([np.nan if g is None else g for g in full["max_real_eigenvalue"]])
+    np.testing.assert_allclose(quick, coarse[::QUICK_STEP], rtol=1e-6, atol=1e-8)

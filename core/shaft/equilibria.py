@@ -481,8 +481,9 @@ def balanced_branch(
     With ``search`` False a lost branch is not searched for again (each such search takes
     0.1 s to seconds, and one that finds nothing the longest): the states are those of
     ``search=True`` where found, and NaN from where continuation alone loses the branch.
-    ``cancelled()``, if given, is polled before each speed followed and each search; it
-    returning True raises :class:`~autobalancer.errors.Cancelled`. ``start``, a state near
+    ``cancelled()``, if given, is polled before each speed followed, each search and the
+    Newton's method at the speeds in between; it returning True raises
+    :class:`~autobalancer.errors.Cancelled`. ``start``, a state near
     the balanced one at the first speed (e.g. of a branch of nearby parameters), is tried
     there by Newton's method before the search (where several balanced states exist, it
     may reach another one than the search).
@@ -529,6 +530,7 @@ def balanced_branch(
             out[order[i]] = q
             anchors.append(i)
         between = np.array([i for i in range(anchors[-1] + 1) if i not in anchors], dtype=int)
+        check()
         if between.size:
             ks = order[between]
             ka = order[anchors]
@@ -663,6 +665,8 @@ def linearised_branch(
     model = ShaftModel(params)
     states = balanced_branch(params, omegas, search=search, cancelled=cancelled, start=start)
     found = ~np.isnan(states[:, 0])
+    if cancelled is not None and cancelled():
+        raise Cancelled("balanced branch cancelled")
     if found.any():
         K, C, M = linearise(model, states[found], omegas[found])
     else:
