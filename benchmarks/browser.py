@@ -10,7 +10,9 @@ Measures, with Playwright driving chromium against ``autobalancer serve`` on 127
   what a release sends: ``value_throttled``) to the redrawn equilibrium-set map
   (target < 150 ms);
 * the same for the shaft speed ω to the redrawn stability diagram (the current speed
-  marked; target < 300 ms), and for the ball drag D (a new curve; same target).
+  marked; target < 300 ms), for the ball drag D (a new curve; same target), and for the
+  position of balancer 1 (a new branch: the quick diagram, whose title names the new
+  first natural frequency; same target).
 
 Each update uses a speed no earlier update used, so no result comes from a cache. Times
 run from the key press in the page (the time stamp of the Enter ``keydown`` event) to the
