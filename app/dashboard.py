@@ -732,7 +732,7 @@ BRANCHES, STABILITY_MAPS, SWEEPS = Finished(16), Finished(16), Finished(64)
 
 
 #: Every how many of :data:`SHAFT_SPEEDS` the quick diagram of a new balancer position is
-#: computed at (half the work; the full diagram follows).
+#: computed at (41 of the 161 speeds: a fast first look; the full diagram follows).
 QUICK_STEP = 4
 
 #: Seconds a quick diagram of a new balancer position stays before the full branch is
