@@ -57,6 +57,7 @@ from autobalancer.shaft.equilibria import (
     linearised_branch,
 )
 from autobalancer.shaft.frequencies import natural_frequencies
+from autobalancer.shaft.model import ShaftModel
 from autobalancer.shaft.params import ShaftParams
 
 from .background import Emit, Job
@@ -755,11 +756,6 @@ def _branch_key(params: ShaftParams, base: ShaftParams) -> ShaftParams:
     return params.replace(omega=base.omega, ball_damping=base.ball_damping)
 
 
-def _ball_drag(params: ShaftParams) -> np.ndarray:
-    """The fluid drag of every ball coordinate, N m s."""
-    return np.repeat(np.asarray(params.ball_damping, float), params.balls_per_balancer)
-
-
 @lru_cache(maxsize=64)
 def first_natural_frequency(params: ShaftParams) -> float:
     """ω₁ at rest, rad/s (independent of ω and D)."""
@@ -1030,7 +1026,7 @@ class ShaftSection:
     def _sweep(self, params: ShaftParams, branch: LinearisedBranch) -> dict:
         """The stability diagram's sweep of ``params`` on its (linearised) ``branch``."""
         key = params.replace(omega=self.base.omega)
-        return SWEEPS.compute(key, lambda: branch.sweep(_ball_drag(params)))
+        return SWEEPS.compute(key, lambda: branch.sweep(ShaftModel(params).ball_drag()))
 
     def _compute(
         self, params: ShaftParams, emit: Emit, shown: bool, cancelled: Callable[[], bool]
@@ -1054,7 +1050,7 @@ class ShaftSection:
             speeds = np.linspace(*SHAFT_SPEEDS)[::QUICK_STEP]
             quick = linearised_branch(key, speeds, search=False, start=start)
             self._shown_branch = quick
-            emit((params, quick.sweep(_ball_drag(params)), w1, None), 0.2)
+            emit((params, quick.sweep(ShaftModel(params).ball_drag()), w1, None), 0.2)
             # Someone moving a balancer moves it again soon: the full branch then only
             # takes processor time from the next quick one.
             deadline = time.monotonic() + REFINE_AFTER
