@@ -9,8 +9,9 @@ import numpy as np
 import pytest
 
 from autobalancer.presets import load
-from autobalancer.shaft.equilibria import equilibria, jacobians
+from autobalancer.shaft.equilibria import equilibria
 from autobalancer.shaft.model import ShaftModel
+from autobalancer.shaft.stability import linearise
 
 
 def characteristic_polynomial(A: np.ndarray) -> list[Fraction]:
@@ -59,7 +60,7 @@ def test_routh_hurwitz_agrees_with_the_eigenvalues(omega):
     model = ShaftModel(params)
     assert model.ndof == 8
     for e in equilibria(params)[:3]:
-        K, C, M = jacobians(model, e.q)
+        K, C, M = (x[0] for x in linearise(model, e.q[None]))
         d = model.ndof
         A = np.zeros((2 * d, 2 * d))
         A[:d, d:] = np.eye(d)

@@ -10,13 +10,13 @@ from autobalancer.shaft.equilibria import (
     balanced_equilibrium,
     capacity_exceeded,
     equilibria,
-    jacobians,
     linearised_branch,
     stability_map,
     stability_sweep,
 )
 from autobalancer.shaft.frequencies import natural_frequencies
 from autobalancer.shaft.model import ShaftModel
+from autobalancer.shaft.stability import linearise
 
 
 @pytest.fixture(scope="module")
@@ -41,7 +41,7 @@ def test_equilibria_are_equilibria(shaft, preset_equilibria):
 def test_jacobians_match_finite_differences(shaft, preset_equilibria):
     model = ShaftModel(shaft)
     q = preset_equilibria[0].q
-    K, C, _ = jacobians(model, q)
+    K, C, _ = (x[0] for x in linearise(model, q[None]))
     d = model.ndof
     zero = np.zeros((1, d))
     for j in (0, 3, d - 1):
@@ -235,30 +235,32 @@ def test_the_balanced_state_from_the_branch_is_the_searched_one(shaft):
 
 
 def test_a_branch_followed_without_searches_equals_the_full_one_where_found(shaft, monkeypatch):
-    """``search=False`` skips the searches where continuation loses the branch (here the
-    balanced state ends below about 210 rad/s with balancer 1 at 0.33 m, and the full
-    procedure searches for it again, in vain): the same states where it found them."""
+    """``search=False`` is Newton's method from the linear balancing solution at every
+    speed, nothing else (with balancer 1 at 0.33 m the balanced state ends below about
+    210 rad/s, and the full procedure follows it there from its neighbours): the same
+    states where it found them, and the full branch finds more."""
     import autobalancer.shaft.equilibria as module
 
-    searches = []
-    search = module.balanced_equilibrium
-
-    def counted(params, start=None, **kwargs):  # called without a start: a search
-        searches.append(params.omega)
-        return search(params, start, **kwargs)
-
-    monkeypatch.setattr(module, "balanced_equilibrium", counted)
+    calls = []
+    for name in ("_continued", "_by_unbalance_continuation", "balanced_equilibrium"):
+        original = getattr(module, name)
+        monkeypatch.setattr(
+            module, name, lambda *a, _f=original, _n=name, **k: (calls.append(_n), _f(*a, **k))[1]
+        )
     params = shaft.replace(balancer_z=(0.33, shaft.balancer_z[1]))
     speeds = np.linspace(10.0, 330.0, 161)  # the dashboard's speeds
     quick = linearised_branch(params, speeds, search=False)
-    quick_searches = len(searches)
+    assert calls == []
     full = linearised_branch(params, speeds)
-    assert quick_searches == 1  # only the first, at the preset's speed
-    assert len(searches) - quick_searches >= 2  # the full branch searches again where lost
-    assert 5 <= quick.found.sum() < speeds.size
+    assert "_continued" in calls
+    assert 5 <= quick.found.sum() < full.found.sum() < speeds.size
     assert not (quick.found & ~full.found).any()
     np.testing.assert_array_equal(quick.states[quick.found], full.states[quick.found])
-    assert quick.sweep() == full.sweep()
+    both = quick.found
+    assert (
+        np.array(quick.sweep()["stable"])[both].tolist()
+        == np.array(full.sweep()["stable"])[both].tolist()
+    )
 
 
 def test_following_a_branch_can_be_cancelled(shaft):
@@ -268,38 +270,29 @@ def test_following_a_branch_can_be_cancelled(shaft):
 
     def cancelled():
         polls.append(1)
-        return len(polls) > 3
+        return len(polls) > 1
 
+    params = shaft.replace(balancer_z=(0.33, shaft.balancer_z[1]))
+    speeds = np.linspace(10.0, 330.0, 161)
     with pytest.raises(Cancelled):
-        linearised_branch(shaft, np.linspace(60.0, 330.0, 28), cancelled=cancelled)
-    assert len(polls) == 4  # it stopped at the first poll that said so
-    branch = linearised_branch(shaft, np.linspace(60.0, 330.0, 28), cancelled=lambda: False)
-    assert branch.sweep() == linearised_branch(shaft, np.linspace(60.0, 330.0, 28)).sweep()
+        linearised_branch(params, speeds, cancelled=cancelled)
+    assert len(polls) == 2  # it stopped at the first poll that said so
+    branch = linearised_branch(params, speeds, cancelled=lambda: False)
+    assert branch.sweep() == linearised_branch(params, speeds).sweep()
 
 
-def test_a_branch_started_from_a_nearby_one_needs_no_search(shaft, monkeypatch):
+def test_a_branch_started_from_a_nearby_one_is_the_same_branch(shaft):
     """The state of a branch of nearby parameters (balancer 1 moved by 5 cm) at the preset's
-    speed starts Newton's method there: no search, and the same branch."""
-    import autobalancer.shaft.equilibria as module
-
+    speed, given as ``start``, leads to the same branch; a start of another model (other
+    coordinates) is ignored."""
     speeds = np.linspace(60.0, 330.0, 28)
     nearby = linearised_branch(shaft, speeds)
     params = shaft.replace(balancer_z=(0.55, shaft.balancer_z[1]))
     searched = linearised_branch(params, speeds, search=False)
-    searches = []
-    search = module.equilibria
-
-    def counted(*args, **kwargs):
-        searches.append(1)
-        return search(*args, **kwargs)
-
-    monkeypatch.setattr(module, "equilibria", counted)
     started = linearised_branch(params, speeds, search=False, start=nearby.state_at(shaft.omega))
-    assert searches == []
     np.testing.assert_array_equal(started.found, searched.found)
     np.testing.assert_allclose(
         started.states[started.found], searched.states[searched.found], atol=1e-8
     )
-    # a start of another model (other coordinates) is no start: the search runs
-    linearised_branch(params, speeds, search=False, start=np.zeros(3))
-    assert searches
+    other = linearised_branch(params, speeds, search=False, start=np.zeros(3))
+    np.testing.assert_array_equal(other.states, searched.states)

@@ -23,7 +23,16 @@ from numpy.typing import NDArray
 
 from autobalancer.shaft.model import ShaftModel
 
-__all__ = ["ShaftData", "iteration_matrix", "pack", "residual", "speed"]
+__all__ = [
+    "ShaftData",
+    "iteration_matrix",
+    "pack",
+    "residual",
+    "residual_at",
+    "speed",
+    "static_jacobians",
+    "static_residuals",
+]
 
 _STEP = 1e-30  # complex step
 
@@ -141,8 +150,15 @@ def _second(g, rates, c):
 @numba.njit(cache=True)
 def residual(q, v, a, t, data):
     r"""R(q, q', q'', t) of one state (N, N m), float or complex; see the module doc."""
-    m = data.plane
     w, wd = speed(t, data.times, data.speeds)
+    return residual_at(q, v, a, w, wd, data)
+
+
+@numba.njit(cache=True)
+def residual_at(q, v, a, w, wd, data):
+    r"""R(q, q', q'') of one state at the drive speed ``w`` (rad/s) and its rate ``wd``
+    (rad/s²)."""
+    m = data.plane
     nodes = _nodes(q, v, a, data)
     # generalised forces per node: on the deflections (0, 1) and on the slopes s_x, s_y (2, 3)
     force = np.zeros((nodes.shape[0], 4), dtype=q.dtype)
@@ -239,4 +255,39 @@ def iteration_matrix(q, v, a, t, data, kq, kv):
         ac[j] += 1j * _STEP
         out[:, j] = residual(qc, vc, ac, t, data).imag / _STEP
         qc[j], vc[j], ac[j] = q[j], v[j], a[j]
+    return out
+
+
+@numba.njit(cache=True)
+def static_residuals(Q, W, data):
+    """R(q, 0, 0) at rest for states Q (B, ndof) at the speeds W (B,), rad/s."""
+    B, d = Q.shape
+    out = np.empty((B, d))
+    zero = np.zeros(d)
+    for b in range(B):
+        out[b] = residual_at(Q[b], zero, zero, W[b], 0.0, data)
+    return out
+
+
+@numba.njit(cache=True)
+def static_jacobians(Q, W, data, rates):
+    r"""Exact derivatives of R at rest for states Q (B, ndof) at speeds W (B,), one complex
+    step per column: :math:`K = \partial R/\partial q` (``rates`` 0), :math:`C = \partial
+    R/\partial\dot q` (1) or :math:`M = \partial R/\partial\ddot q` (2); shape (B, d, d)."""
+    B, d = Q.shape
+    out = np.empty((B, d, d))
+    for b in range(B):
+        q = Q[b].astype(np.complex128)
+        v, a = np.zeros(d, dtype=np.complex128), np.zeros(d, dtype=np.complex128)
+        for j in range(d):
+            if rates == 0:
+                q[j] += 1j * _STEP
+            elif rates == 1:
+                v[j] = 1j * _STEP
+            else:
+                a[j] = 1j * _STEP
+            col = residual_at(q, v, a, W[b], 0.0, data).imag / _STEP
+            for i in range(d):
+                out[b, i, j] = col[i]
+            q[j], v[j], a[j] = Q[b, j], 0j, 0j
     return out

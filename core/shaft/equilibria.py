@@ -1,29 +1,26 @@
-r"""Equilibria of the flexible shaft in the rotating frame, linearisation and stability.
+r"""Equilibria of the flexible shaft in the rotating frame, and their stability.
 
 An equilibrium is a state at rest in the frame turning with the shaft:
-:math:`R(q^*, 0, 0) = 0` (:meth:`ShaftModel.static_residual`). It is found by Newton's
-method with the exact Jacobian (complex-step differentiation of the residual) and a
-backtracking line search, from many starts: for every balancer the balls are spread
-symmetrically about a direction, over a grid of directions and spreads, and the
-deflections are first solved for those ball angles. Solutions are merged when equal up to
-the order of identical balls in a balancer.
+:math:`R(q^*, 0, 0) = 0` (:meth:`ShaftModel.static_residual`). They are found without
+random starts (docs/shaft-model.md, Sec. 3):
 
-Linearised about an equilibrium, :math:`M\,\Delta\ddot q + C\,\Delta\dot q + K\,\Delta q = 0`
-with :math:`K = \partial R/\partial q`, :math:`C = \partial R/\partial\dot q` and the mass
-matrix :math:`M(q^*)`; the eigenvalues of the first-order form decide stability. Zero
-eigenvalues belong to continua of equilibria (more balls than needed to balance): they
-count as neutral, not unstable.
+1. every balancer is either *still* (its station does not whirl and its spread balls
+   supply the correction that holds it so) or *collinear* (all its balls on the line of
+   its station's whirl); :mod:`.balancing` solves the linear balancing problem for each
+   such assignment and gives one Newton start per solution;
+2. Newton's method, scaled so that it does not depend on units or scale
+   (:mod:`.newton`), refines every start; solutions equal up to the order of identical
+   balls in a balancer are merged;
+3. each is linearised exactly and its stability decided by the rule of
+   :mod:`.stability`, with a warning where the verdict is within round-off.
 
-*Kinds.* An equilibrium is **balanced** when the balls work against the unbalance: in
-every balancer they are spread (the resultant :math:`R_j = \sum_l e^{i\varphi_{jl}}` of the
-ball directions is neither :math:`p` long, all balls together, nor below :math:`0.05p`, balls
-cancelling each other) and point away from the total unbalance
-(:math:`\mathrm{Re}(R_j \bar U) < 0`, :math:`U = \sum_t m_t l_t e^{i\gamma_t}`), or when the
-whirl vanishes altogether (perfect balancing, possible when the unbalances lie in the
-balancer planes). This is the family that the balanced state of the Jeffcott balancer
-becomes; the others, with balls collinear with the whirl, are **unbalanced**. When the
-unbalance exceeds what all balls together can cancel (:math:`|U| > \sum_j p\,m_j\rho_j`),
-no equilibrium is balanced and :func:`capacity_exceeded` says so.
+*Kinds.* An equilibrium is **balanced** when every balancer is still: its balls are not
+all on one line (:math:`1 - |\frac1p\sum_l e^{2i\varphi_{jl}}| > 10^{-3}`, i.e. they are
+more than about 1.3° off a common line), or when the whirl vanishes altogether (perfect
+balancing). This is the family that the balanced state of the Jeffcott balancer becomes;
+the others, with the balls of some balancer collinear with its whirl, are **unbalanced**.
+Where a plane's balls cannot supply the correction that would hold it still, there is no
+balanced state and :func:`find_equilibria` says why.
 """
 
 from __future__ import annotations
@@ -36,147 +33,45 @@ import numpy as np
 from numpy.typing import NDArray
 
 from autobalancer.errors import Cancelled, ConvergenceError
+from autobalancer.shaft.balancing import collinear_starts, linear_balancing
 from autobalancer.shaft.model import ShaftModel
+from autobalancer.shaft.newton import mass_centre_offset, newton
 from autobalancer.shaft.params import ShaftParams
+from autobalancer.shaft.stability import (
+    eigenvalues,
+    growth_and_stability,
+    linearise,
+    verdict,
+)
 
 __all__ = [
+    "EquilibriumSet",
     "LinearisedBranch",
     "ShaftEquilibrium",
+    "balanced_equilibrium",
     "branch_stability_map",
     "capacity_exceeded",
     "equilibria",
-    "jacobians",
-    "linear_eigenvalues",
+    "equilibrium_kind",
+    "find_equilibria",
     "linearised_branch",
-    "newton",
     "stability_map",
     "stability_sweep",
 ]
 
-_STEP = 1e-30  # complex-step size: exact derivatives, no truncation error
-
-
-def _rows(omega: NDArray | float | None, count: int) -> NDArray | None:
-    """Per-row speeds (count,) or None for the model's own speed."""
-    return None if omega is None else np.broadcast_to(np.asarray(omega, dtype=float), (count,))
-
-
-def stiffness_jacobian(model: ShaftModel, q: NDArray, omega: NDArray | None = None) -> NDArray:
-    """K = dR/dq at rest, exact, for a batch of states q (B, ndof): shape (B, ndof, ndof)."""
-    B, d = q.shape
-    perturbed = (q[:, None, :] + 1j * _STEP * np.eye(d)[None]).reshape(B * d, d)
-    zero = np.zeros((B * d, d))
-    w = None if omega is None else np.repeat(_rows(omega, B), d)
-    cols = model.residual(perturbed, zero, zero, w).imag.reshape(B, d, d) / _STEP
-    return np.swapaxes(cols, 1, 2)
-
-
-def linearise(
-    model: ShaftModel, q: NDArray, omega: NDArray | None = None
-) -> tuple[NDArray, NDArray, NDArray]:
-    """K = dR/dq, C = dR/dq' at rest and M(q) for a batch of states (B, ndof); exact."""
-    B, d = q.shape
-    K = stiffness_jacobian(model, q, omega)
-    base = np.repeat(q, d, axis=0)
-    rates = np.broadcast_to(1j * _STEP * np.eye(d), (B, d, d)).reshape(B * d, d)
-    w = None if omega is None else np.repeat(_rows(omega, B), d)
-    cols = model.residual(base, rates, np.zeros((B * d, d)), w).imag.reshape(B, d, d) / _STEP
-    return K, np.swapaxes(cols, 1, 2), model.mass_matrix(q)
-
-
-def eigenvalues(K: NDArray, C: NDArray, M: NDArray) -> NDArray:
-    """Eigenvalues (B, 2 ndof) of M x'' + C x' + K x = 0, batched."""
-    B, d, _ = K.shape
-    A = np.zeros((B, 2 * d, 2 * d))
-    A[:, :d, d:] = np.eye(d)
-    A[:, d:, :d] = -np.linalg.solve(M, K)
-    A[:, d:, d:] = -np.linalg.solve(M, C)
-    return np.linalg.eigvals(A)
-
-
-def jacobians(model: ShaftModel, q: NDArray) -> tuple[NDArray, NDArray, NDArray]:
-    """K, C and M at one state at rest ``q`` (ndof,); exact."""
-    K, C, M = linearise(model, q[None])
-    return K[0], C[0], M[0]
-
-
-def linear_eigenvalues(model: ShaftModel, q: NDArray) -> NDArray:
-    """Eigenvalues (1/s) of the linearisation about a state at rest ``q``."""
-    return eigenvalues(*linearise(model, q[None]))[0]
-
-
-def _scale(model: ShaftModel) -> float:
-    """A force scale (N) for convergence tests: the centrifugal force of all unbalances."""
-    p = model.params
-    force = sum(m * ecc for m, ecc in zip(p.unbalance_mass, p.unbalance_eccentricity, strict=True))
-    force += sum(p.balancer_mass[j] * p.balancer_eccentricity[j] for j in range(p.balancers))
-    return max(force, 1e-6) * p.omega**2
-
-
-def newton(
-    model: ShaftModel,
-    q0: NDArray,
-    *,
-    free: NDArray | None = None,
-    tol: float = 1e-11,
-    iters: int = 40,
-    omega: NDArray | None = None,
-) -> tuple[NDArray, NDArray, NDArray]:
-    """Newton's method with backtracking on R(q, 0, 0) = 0, for a batch of starts.
-
-    ``q0`` has shape (B, ndof); ``free`` masks the coordinates that may change (default:
-    all); ``omega`` (B,) gives each start its own speed. Returns the states, the largest
-    residual of each relative to the unbalance force scale, and whether each converged.
-    """
-    q = np.array(q0, dtype=float, ndmin=2)
-    w = _rows(omega, q.shape[0])
-    mask = np.ones(q.shape[1], dtype=bool) if free is None else np.asarray(free)
-    scale = _scale(model)
-
-    def norm(r):
-        return np.max(np.abs(r[:, mask]), axis=1) / scale
-
-    r = model.static_residual(q, w)
-    current = norm(r)
-    failed = np.zeros(q.shape[0], dtype=bool)
-    for _ in range(iters):
-        active = (current >= tol) & ~failed & np.isfinite(current)
-        if not active.any():
-            break
-        idx = np.nonzero(active)[0]
-        K = stiffness_jacobian(model, q[idx], None if w is None else w[idx])[:, mask][:, :, mask]
-        try:
-            step = np.linalg.solve(K, -r[idx][:, mask][..., None])[..., 0]
-        except np.linalg.LinAlgError:
-            step = np.stack([_lstsq(k, -rr[mask]) for k, rr in zip(K, r[idx], strict=True)])
-        t = np.ones(idx.size)
-        pending = np.ones(idx.size, dtype=bool)
-        while pending.any():
-            trial = q[idx].copy()
-            trial[:, mask] += t[:, None] * step
-            sub = np.nonzero(pending)[0]
-            r_trial = model.static_residual(trial[sub], None if w is None else w[idx[sub]])
-            n_trial = norm(r_trial)
-            better = n_trial < (1 - 1e-4 * t[sub]) * current[idx[sub]]
-            done = sub[better]
-            q[idx[done]] = trial[done]
-            r[idx[done]] = r_trial[better]
-            current[idx[done]] = n_trial[better]
-            pending[done] = False
-            t[sub[~better]] *= 0.5
-            give_up = pending & (t < 1e-6)
-            failed[idx[give_up]] = True
-            pending &= ~give_up
-    return q, current, current < tol
-
-
-def _lstsq(A: NDArray, b: NDArray) -> NDArray:
-    return np.linalg.lstsq(A, b, rcond=None)[0]
+#: 1 − |mean of e^{2iφ}| of a balancer's balls above which they are spread (not collinear).
+SPREAD = 1e-3
+#: Shaft slope (rad) beyond which the linear balancing starts are supplemented by a grid
+#: of ball angles (the tilt kinematics, nonlinear, then shapes the equilibria).
+LARGE_SLOPE = 0.15
 
 
 @dataclass(frozen=True)
 class ShaftEquilibrium:
-    """One equilibrium: state ``q`` (SI), eigenvalues (1/s), residual (relative), kind."""
+    """One equilibrium: state ``q`` (SI), eigenvalues (1/s), ``residual`` (Newton's last
+    scaled correction: the state is known to that fraction of its scales), kind, station
+    whirl radii (m), ball angles (rad, from the first unbalance), the stability verdict
+    and its ``warning`` (None when the verdict is clear)."""
 
     kind: str
     q: NDArray
@@ -184,14 +79,9 @@ class ShaftEquilibrium:
     residual: float
     amplitudes: dict[str, float]
     ball_angles: list[list[float]]
-
-    @property
-    def max_real_eigenvalue(self) -> float:
-        return float(np.max(self.eigenvalues.real))
-
-    @property
-    def stable(self) -> bool:
-        return self.max_real_eigenvalue < _neutral_tolerance(self.eigenvalues)
+    stable: bool
+    max_real_eigenvalue: float
+    warning: str | None
 
     @property
     def target_function_mm2(self) -> float:
@@ -204,6 +94,7 @@ class ShaftEquilibrium:
             "kind": self.kind,
             "stable": self.stable,
             "max_real_eigenvalue": self.max_real_eigenvalue,
+            "warning": self.warning,
             "amplitudes": self.amplitudes,
             "ball_angles": self.ball_angles,
             "target_function_mm2": self.target_function_mm2,
@@ -211,9 +102,14 @@ class ShaftEquilibrium:
         }
 
 
-def _neutral_tolerance(eigenvalues: NDArray) -> float:
-    """Real parts below this count as zero (continua of equilibria, round-off)."""
-    return 1e-9 * max(1.0, float(np.max(np.abs(eigenvalues))))
+@dataclass(frozen=True)
+class EquilibriumSet:
+    """The equilibria found (balanced first, then by whirl); where none is balanced,
+    ``no_balance_reason``: why; ``warning`` where they lie outside the model's validity."""
+
+    equilibria: list[ShaftEquilibrium]
+    no_balance_reason: str | None
+    warning: str | None = None
 
 
 def station_whirl(model: ShaftModel, q: NDArray) -> dict[str, NDArray]:
@@ -254,8 +150,19 @@ def ball_angles(model: ShaftModel, q: NDArray) -> list[list[float]]:
 
 
 def capacity_exceeded(params: ShaftParams) -> bool:
-    """True when all balls together cannot cancel the total static unbalance."""
-    total = abs(_total_unbalance(params))
+    """True when all balls together cannot cancel the total static unbalance
+    :math:`|\\sum_t m_t l_t e^{i\\gamma_t}| > \\sum_j p\\,m_j\\rho_j`."""
+    total = abs(
+        sum(
+            m * ecc * np.exp(1j * g)
+            for m, ecc, g in zip(
+                params.unbalance_mass,
+                params.unbalance_eccentricity,
+                params.unbalance_angle,
+                strict=True,
+            )
+        )
+    )
     capacity = sum(
         params.balls_per_balancer * params.ball_mass[j] * params.race_radius[j]
         for j in range(params.balancers)
@@ -263,26 +170,26 @@ def capacity_exceeded(params: ShaftParams) -> bool:
     return total > capacity * (1 + 1e-12)
 
 
-def _starts(
-    model: ShaftModel, directions: int = 4, spreads: tuple[float, ...] = (0.0, 0.6, 1.2, 1.9, 2.6)
-):
-    """Ball-angle starts: every balancer's balls spread about a direction."""
+def _still(model: ShaftModel, q: NDArray) -> NDArray:
+    """Whether each balancer's balls are spread (B, balancers), for states q (B, ndof)."""
     p = model.params
-    per = p.balls_per_balancer
-    offsets = np.linspace(-1, 1, per) if per > 1 else np.zeros(1)
-    choices = [(2 * np.pi * k / directions, s) for k in range(directions) for s in spreads]
-    for combo in itertools.product(choices, repeat=p.balancers):
-        yield np.concatenate([theta + spread * offsets for theta, spread in combo])
+    phi = q[:, model.ball_slice()].reshape(q.shape[0], p.balancers, p.balls_per_balancer)
+    return 1.0 - np.abs(np.exp(2j * phi).mean(axis=2)) > SPREAD
 
 
-def _solve_from(model: ShaftModel, phi: NDArray) -> tuple[NDArray, NDArray, NDArray]:
-    """Newton from ball angles ``phi`` (B, n_balls): deflections first, then everything."""
-    q = np.zeros((phi.shape[0], model.ndof))
-    q[:, model.ball_slice()] = phi
-    free = np.ones(model.ndof, dtype=bool)
-    free[model.ball_slice()] = False
-    q, _, _ = newton(model, q, free=free, iters=4)
-    return newton(model, q)
+def _kinds(model: ShaftModel, q: NDArray) -> NDArray:
+    """ "balanced" or "unbalanced" (B,) for states at rest q (B, ndof): the module rule."""
+    if not model.n_balls:
+        return np.full(q.shape[0], "unbalanced")
+    whirl = np.stack(list(station_whirl(model, q).values()), -1).max(axis=1)
+    perfect = whirl <= 1e-9 * mass_centre_offset(model)
+    spread = _still(model, q).all(axis=1) if model.params.balls_per_balancer > 1 else False
+    return np.where(perfect | spread, "balanced", "unbalanced")
+
+
+def equilibrium_kind(params: ShaftParams, q: NDArray, *, balls: bool = True) -> str:
+    """The kind (module docstring) of a state at rest ``q`` (ndof,)."""
+    return str(_kinds(ShaftModel(params, balls=balls), np.asarray(q, float)[None])[0])
 
 
 def _same(model: ShaftModel, a: NDArray, b: NDArray) -> bool:
@@ -300,193 +207,225 @@ def _same(model: ShaftModel, a: NDArray, b: NDArray) -> bool:
     return True
 
 
-def equilibria(
-    params: ShaftParams, *, balls: bool = True, starts: NDArray | None = None
-) -> list[ShaftEquilibrium]:
-    """Equilibria found from the starts, balanced first, then by whirl, with stability.
-
-    ``starts`` are ball-angle starts (B, n_balls); by default a grid of directions and
-    spreads per balancer. Raises :class:`ConvergenceError` if Newton's method converges
-    from no start.
-    """
-    model = ShaftModel(params, balls=balls)
-    found: list[tuple[NDArray, float]] = []
+def _expected_zeros(model: ShaftModel, q: NDArray) -> int:
+    """Zero eigenvalues explained by continua: at every still balancer node, its balls
+    less the two that holding it still takes."""
     if not model.n_balls:
-        q, res, ok = newton(model, np.zeros((1, model.ndof)))
-    else:
-        phi = np.array(list(_starts(model))) if starts is None else np.atleast_2d(starts)
-        q, res, ok = _solve_from(model, phi)
-    for k in np.argsort(res):
-        if ok[k] and not any(_same(model, q[k], other) for other, _ in found):
-            found.append((q[k], float(res[k])))
-    if not found:
-        raise ConvergenceError("no equilibrium found: Newton's method converged from no start")
-    no_ball_whirl = _reference_whirl(params)
-    can_balance = model.n_balls > 0 and not capacity_exceeded(params)
-    out = []
-    for q, res in found:
-        amplitudes = station_amplitudes(model, q)
-        angles = ball_angles(model, q)
-        perfect = max(amplitudes.values()) <= 1e-9 * no_ball_whirl
-        kind = (
-            "balanced"
-            if can_balance and (perfect or _balls_oppose(params, angles))
-            else "unbalanced"
-        )
-        out.append(
-            ShaftEquilibrium(
-                kind=kind,
-                q=q,
-                eigenvalues=linear_eigenvalues(model, q),
-                residual=res,
-                amplitudes=amplitudes,
-                ball_angles=angles,
-            )
-        )
-    out.sort(key=lambda e: (e.kind != "balanced", sum(a * a for a in e.amplitudes.values())))
-    return out
+        return 0
+    per = model.params.balls_per_balancer
+    still = _still(model, q[None])[0]
+    balls: dict[int, int] = {}
+    for j, node in enumerate(model.layout.balancer_node):
+        if still[j]:
+            balls[node] = balls.get(node, 0) + per
+    return sum(max(b - 2, 0) for b in balls.values())
 
 
-def _total_unbalance(params: ShaftParams) -> complex:
-    return complex(
-        sum(
-            m * ecc * np.exp(1j * g)
-            for m, ecc, g in zip(
-                params.unbalance_mass,
-                params.unbalance_eccentricity,
-                params.unbalance_angle,
-                strict=True,
-            )
-        )
+def _equilibrium(model: ShaftModel, q: NDArray, error: float, kind: str) -> ShaftEquilibrium:
+    lam = eigenvalues(*linearise(model, q[None]))[0]
+    v = verdict(lam, _expected_zeros(model, q))
+    return ShaftEquilibrium(
+        kind,
+        q,
+        lam,
+        float(error),
+        station_amplitudes(model, q),
+        ball_angles(model, q),
+        v.stable,
+        v.growth,
+        v.warning,
     )
 
 
-def _balls_oppose(params: ShaftParams, angles: list[list[float]]) -> bool:
-    """Every balancer's balls spread and pointing away from the total unbalance."""
-    p = params.balls_per_balancer
-    U = _total_unbalance(params)
-    ref = params.unbalance_angle[0] if params.unbalances else 0.0
-    for phis in angles:
-        R = complex(np.sum(np.exp(1j * (np.asarray(phis) + ref))))
-        if not 0.05 * p < abs(R) < p * (1 - 1e-3):
-            return False
-        if U != 0 and (R * U.conjugate()).real >= 0:
-            return False
-    return True
+def _no_balance_reason(model: ShaftModel, feasible: NDArray, correction: NDArray) -> str | None:
+    """Why no plane assignment with every balancer still is possible, or None."""
+    p = model.params
+    if not model.n_balls:
+        return "no balls"
+    if p.balls_per_balancer < 2:
+        return (
+            "one ball per balancer holds its station still only where the correction it must "
+            "supply is exactly m ρ"
+        )
+    bad = np.flatnonzero(~feasible)
+    if bad.size:
+        return "; ".join(
+            f"balancer {j + 1}'s balls (p m ρ = "
+            f"{p.balls_per_balancer * p.ball_mass[j] * p.race_radius[j]:.3g} kg m) cannot "
+            f"supply the correction {abs(correction[j]):.3g} kg m that would hold its "
+            "station still"
+            for j in bad
+        )
+    return None
 
 
-def _reference_whirl(params: ShaftParams) -> float:
-    """Largest station whirl without balls at rest-frame equilibrium (a scale, m)."""
-    model = ShaftModel(params, balls=False)
-    q, _, _ = newton(model, np.zeros((1, model.ndof)))
-    return max(max(station_amplitudes(model, q[0]).values()), 1e-12)
+def _merge(model: ShaftModel, solved, found: list[tuple[NDArray, float]]) -> None:
+    """Add the converged states of ``solved`` not yet in ``found`` (most accurate first)."""
+    for k in np.argsort(solved.error):
+        q = solved.q[k]
+        if solved.converged[k] and not any(_same(model, q, other) for other, _ in found):
+            found.append((q, float(solved.error[k])))
+
+
+def _largest_slope(model: ShaftModel, q: NDArray) -> float:
+    """The largest shaft slope (rad) at any node of states q (B, ndof)."""
+    S = model.layout.beam.slope_map
+    m = model.plane
+    return float(max(np.abs(q[:, :m] @ S.T).max(), np.abs(q[:, m : 2 * m] @ S.T).max()))
+
+
+def _grid_starts(model: ShaftModel) -> NDArray:
+    """Ball-angle grid starts (S, ndof) at zero deflection: every balancer's balls spread
+    by 0, 1.2 or 2.6 rad about one of four directions, all combinations."""
+    p = model.params
+    per = p.balls_per_balancer
+    offsets = np.linspace(-1, 1, per) if per > 1 else np.zeros(1)
+    choices = [(0.5 * np.pi * k, s) for k in range(4) for s in (0.0, 1.2, 2.6)]
+    rows = []
+    for combo in itertools.product(choices, repeat=p.balancers):
+        q = np.zeros(model.ndof)
+        q[model.ball_slice()] = np.concatenate([t + s * offsets for t, s in combo])
+        rows.append(q)
+    return np.array(rows)
+
+
+def find_equilibria(params: ShaftParams, *, balls: bool = True) -> EquilibriumSet:
+    """All equilibria found from the starts of :mod:`.balancing` (module docstring), with
+    stability; balanced first, then by whirl. Raises :class:`ConvergenceError` (with the
+    reasons) if Newton's method converges from no start."""
+    model = ShaftModel(params, balls=balls)
+    reason = None
+    if not model.n_balls:
+        starts = np.zeros((1, model.ndof))
+    elif params.balls_per_balancer < 2:
+        starts = collinear_starts(model, params.omega)
+        reason = _no_balance_reason(model, np.zeros(params.balancers, bool), np.zeros(1))
+    else:
+        lin = linear_balancing(model, np.array([params.omega]))
+        starts = np.concatenate([lin.state, collinear_starts(model, params.omega)])
+        reason = _no_balance_reason(model, lin.feasible[0], lin.correction[0])
+    solved = newton(model, starts)
+    found: list[tuple[NDArray, float]] = []
+    _merge(model, solved, found)
+    slope = _largest_slope(model, np.array([q for q, _ in found])) if found else 0.0
+    if model.n_balls and slope > LARGE_SLOPE:
+        _merge(model, newton(model, _grid_starts(model)), found)
+        slope = _largest_slope(model, np.array([q for q, _ in found]))
+    if not found:
+        why = sorted(set(solved.reason[~solved.converged]))
+        raise ConvergenceError(
+            f"no equilibrium found: Newton's method converged from none of {len(starts)} "
+            f"starts ({'; '.join(why)})"
+        )
+    kinds = _kinds(model, np.array([q for q, _ in found]))
+    out = [_equilibrium(model, q, err, str(k)) for (q, err), k in zip(found, kinds, strict=True)]
+    out.sort(key=lambda e: (e.kind != "balanced", sum(a * a for a in e.amplitudes.values())))
+    if model.n_balls and params.balls_per_balancer > 1 and out[0].kind != "balanced":
+        continued = _by_unbalance_continuation(params)
+        if continued is not None:
+            out = [continued, *out]
+        else:
+            reason = (reason + "; " if reason else "") + (
+                "Newton's method reached no balanced state, neither from the linear "
+                f"balancing solution ({solved.reason[0] or 'it reached collinear balls'}) "
+                "nor by continuation from a tenth of the unbalance"
+            )
+    warning = None
+    if slope > LARGE_SLOPE:
+        warning = (
+            f"the shaft's slopes reach {slope:.2f} rad: far beyond the small slopes of the "
+            "Euler-Bernoulli shaft theory, so these equilibria are outside the model's "
+            "validity (and the search may have missed some)"
+        )
+    return EquilibriumSet(out, None if out[0].kind == "balanced" else reason, warning)
+
+
+def equilibria(params: ShaftParams, *, balls: bool = True) -> list[ShaftEquilibrium]:
+    """:func:`find_equilibria`'s equilibria."""
+    return find_equilibria(params, balls=balls).equilibria
 
 
 def balanced_equilibrium(
     params: ShaftParams, start: NDArray | None = None, *, search: bool = True
 ) -> ShaftEquilibrium | None:
-    """The balanced equilibrium with the least whirl, or None if there is none (at once
-    when the balls cannot cancel the unbalance: :func:`capacity_exceeded`).
+    """The balanced equilibrium, or None if there is none.
 
     With ``start`` (a state near it, e.g. at a neighbouring speed, or
-    :meth:`LinearisedBranch.state_at`) Newton's method is tried from there first (a few
-    milliseconds); the full search of :func:`equilibria` (0.1 s to seconds) is the
-    fallback unless ``search`` is False (then None means only that Newton's method did not
-    reach a balanced state from ``start``).
+    :meth:`LinearisedBranch.state_at`) Newton's method is tried from there first; then
+    (unless ``search`` is False) from the linear balancing solution, and where that fails
+    by continuation in the size of the unbalance from a tenth of it (where the linear
+    solution is all but exact).
     """
-    if capacity_exceeded(params):
-        return None
-    if start is not None:
-        model = ShaftModel(params)
-        q, res, ok = newton(model, start[None])
-        if ok[0] and _is_balanced(params, model, q[0]):
-            return ShaftEquilibrium(
-                "balanced",
-                q[0],
-                linear_eigenvalues(model, q[0]),
-                float(res[0]),
-                station_amplitudes(model, q[0]),
-                ball_angles(model, q[0]),
-            )
-    if not search:
-        return None
     model = ShaftModel(params)
-    try:
-        found = equilibria(params, starts=_balanced_starts(model, diagonal=True))
-        if not any(e.kind == "balanced" for e in found):
-            found = equilibria(params, starts=_balanced_starts(model))
-        if not any(e.kind == "balanced" for e in found):
-            found = equilibria(params)
-    except ConvergenceError:
+    if not model.n_balls or params.balls_per_balancer < 2:
         return None
-    return next((e for e in found if e.kind == "balanced"), None)
-
-
-def _is_balanced(params: ShaftParams, model: ShaftModel, q: NDArray) -> bool:
-    """The balanced kind of the module docstring, for a state at rest."""
-    if model.n_balls == 0 or capacity_exceeded(params):
-        return False
-    if _balls_oppose(params, ball_angles(model, q)):
-        return True
-    return max(station_amplitudes(model, q).values()) <= 1e-9 * _reference_whirl(params)
-
-
-def _balanced_starts(
-    model: ShaftModel, spreads=(0.4, 0.8, 1.2, 1.6, 2.0), diagonal: bool = False
-) -> NDArray:
-    """Ball-angle starts near the balanced family: every balancer's balls spread about the
-    direction opposite the total unbalance (``diagonal``: the same spread in all)."""
-    p = model.params
-    per = p.balls_per_balancer
-    offsets = np.linspace(-1, 1, per) if per > 1 else np.zeros(1)
-    ref = p.unbalance_angle[0] if p.unbalances else 0.0
-    theta = np.angle(_total_unbalance(p)) + np.pi - ref
-    if not diagonal and len(spreads) ** p.balancers <= 125:
-        combos = list(itertools.product(spreads, repeat=p.balancers))
-    else:
-        combos = [(s,) * p.balancers for s in spreads]
-    return np.array([np.concatenate([theta + s * offsets for s in combo]) for combo in combos])
-
-
-def _continued(model: ShaftModel, q: NDArray, w_from: float, w_to: float, depth: int = 0):
-    """Newton at ``w_to`` from the solution ``q`` at ``w_from``, halving the step on failure."""
-    q_new, _, ok = newton(model, q[None], iters=12, omega=np.array([w_to]))
-    if ok[0]:
-        return q_new[0]
-    if depth >= 6:
+    if start is not None and np.shape(start) == (model.ndof,):
+        found = _balanced_from(model, np.asarray(start, float)[None])
+        if found is not None or not search:
+            return found
+    elif not search:
         return None
-    w_mid = 0.5 * (w_from + w_to)
-    q_mid = _continued(model, q, w_from, w_mid, depth + 1)
-    return None if q_mid is None else _continued(model, q_mid, w_mid, w_to, depth + 1)
+    lin = linear_balancing(model, np.array([params.omega]))
+    found = _balanced_from(model, lin.state)
+    if found is not None and _largest_slope(model, found.q[None]) <= LARGE_SLOPE:
+        return found
+    if found is not None:  # large slopes: several balanced states, the least whirl
+        return next((e for e in equilibria(params) if e.kind == "balanced"), None)
+    return _by_unbalance_continuation(params)
+
+
+def _balanced_from(model: ShaftModel, start: NDArray) -> ShaftEquilibrium | None:
+    solved = newton(model, start)
+    q = solved.q[0]
+    if solved.converged[0] and _kinds(model, q[None])[0] == "balanced":
+        return _equilibrium(model, q, solved.error[0], "balanced")
+    return None
+
+
+def _by_unbalance_continuation(params: ShaftParams) -> ShaftEquilibrium | None:
+    """The balanced state followed from the unbalances scaled by 0.1 up to 1 (halving the
+    steps where Newton's method fails)."""
+
+    def scaled(t: float) -> ShaftParams:
+        return params.replace(
+            unbalance_mass=tuple(t * m for m in params.unbalance_mass),
+            balancer_eccentricity=tuple(t * e for e in params.balancer_eccentricity),
+        )
+
+    model = ShaftModel(scaled(0.1))
+    lin = linear_balancing(model, np.array([params.omega]))
+    here = _balanced_from(model, lin.state)
+    t, step = 0.1, 0.3
+    while here is not None and t < 1.0 and step > 1e-3:
+        nxt = min(1.0, t + step)
+        guess = here.q.copy()
+        guess[: model.ball_slice().start] *= nxt / t  # deflections grow with the unbalance
+        trial = _balanced_from(ShaftModel(scaled(nxt)), guess[None])
+        if trial is None:
+            step *= 0.5
+            continue
+        here, t = trial, nxt
+    return here if t >= 1.0 else None
 
 
 def balanced_branch(
     params: ShaftParams,
     omegas: NDArray,
-    coarse: int = 8,
     *,
     search: bool = True,
     cancelled: Callable[[], bool] | None = None,
     start: NDArray | None = None,
 ) -> NDArray:
-    """States (len(ω), ndof) of the balanced equilibrium along the speeds; NaN rows where
-    it does not exist or cannot be followed.
+    """States (len(ω), ndof) of the balanced equilibrium at the speeds ``omegas`` (rad/s);
+    NaN rows where it does not exist or was not found.
 
-    It is searched for at the speed nearest the preset's own (where the balancer is meant
-    to work) and followed from there up and down: by continuation over every
-    ``coarse``-th speed (halving steps where Newton fails, searching again where the
-    branch is lost), then at the speeds in between all at once by Newton's method from
-    the interpolated states. Speeds beyond a point where it cannot be followed are NaN.
-
-    With ``search`` False a lost branch is not searched for again (each such search takes
-    0.1 s to seconds, and one that finds nothing the longest): the states are those of
-    ``search=True`` where found, and NaN from where continuation alone loses the branch.
-    ``cancelled()``, if given, is polled before each speed followed, each search and the
-    Newton's method at the speeds in between; it returning True raises
-    :class:`~autobalancer.errors.Cancelled`. ``start``, a state near
-    the balanced one at the first speed (e.g. of a branch of nearby parameters), is tried
-    there by Newton's method before the search (where several balanced states exist, it
-    may reach another one than the search).
+    At every speed at once, Newton's method from the linear balancing solution; then, with
+    ``search``, at the speeds where that failed but the balls can balance, Newton's method
+    from the states found at the neighbouring speeds, and :func:`balanced_equilibrium`'s
+    continuation in the unbalance. ``start`` (a state near the balanced one at the speed
+    nearest ``params.omega``, e.g. of a branch of nearby parameters) is tried there when
+    the linear start fails. ``cancelled()``, if given, is polled before each stage and
+    each speed searched again; True raises :class:`~autobalancer.errors.Cancelled`.
     """
 
     def check() -> None:
@@ -496,62 +435,54 @@ def balanced_branch(
     omegas = np.asarray(omegas, dtype=float)
     model = ShaftModel(params)
     out = np.full((omegas.size, model.ndof), np.nan)
-    if omegas.size == 0:
+    if omegas.size == 0 or not model.n_balls or params.balls_per_balancer < 2:
         return out
+    check()
+    lin = linear_balancing(model, omegas)
+    solved = newton(model, lin.state, omega=omegas)
+    good = solved.converged & (_kinds(model, solved.q) == "balanced")
+    out[good] = solved.q[good]
     k0 = int(np.argmin(np.abs(omegas - params.omega)))
-    if start is not None and np.shape(start) != (model.ndof,):
-        start = None  # of another model (other coordinates): not a start here
-    eq = balanced_equilibrium(params.replace(omega=float(omegas[k0])), start)
-    if eq is None:
+    if not good[k0] and start is not None and np.shape(start) == (model.ndof,):
+        again = newton(model, np.asarray(start, float)[None], omega=omegas[k0 : k0 + 1])
+        if again.converged[0] and _kinds(model, again.q)[0] == "balanced":
+            out[k0] = again.q[0]
+    if not search:
         return out
-    out[k0] = eq.q
-
-    def follow(k_from: int, k_to: int) -> NDArray | None:
-        """Continue to speed k_to; a search there when the branch was lost."""
-        q = _continued(model, out[k_from], omegas[k_from], omegas[k_to])
-        here = params.replace(omega=float(omegas[k_to]))
-        if q is not None and _is_balanced(here, model, q):
-            return q
-        if not search:
-            return None
-        check()
-        found = balanced_equilibrium(here)
-        return None if found is None else found.q
-
-    for order in (np.arange(k0, omegas.size), np.arange(k0, -1, -1)):
-        anchors = [0]  # positions in `order`
-        for i in [*range(coarse, order.size, coarse), order.size - 1]:
-            if i <= anchors[-1]:
-                continue
+    # large slopes: several balanced states; the least-whirl one of the full search
+    for k in np.flatnonzero(good):
+        if _largest_slope(model, out[k : k + 1]) > LARGE_SLOPE:
             check()
-            q = follow(order[anchors[-1]], order[i])
-            if q is None:
-                break
-            out[order[i]] = q
-            anchors.append(i)
-        between = np.array([i for i in range(anchors[-1] + 1) if i not in anchors], dtype=int)
+            found = balanced_equilibrium(params.replace(omega=float(omegas[k])))
+            out[k] = np.nan if found is None else found.q
+    # then along the speeds from the states found, outwards, halving the steps
+    for order in (np.arange(omegas.size), np.arange(omegas.size)[::-1]):
+        for i, k in itertools.pairwise(order):
+            if np.isnan(out[k, 0]) and not np.isnan(out[i, 0]):
+                check()
+                q = _continued(model, out[i], omegas[i], omegas[k])
+                if q is not None and _kinds(model, q[None])[0] == "balanced":
+                    out[k] = q
+    # last, where the linear solution says the balls can balance: by continuation in the
+    # size of the unbalance
+    for k in np.flatnonzero(np.isnan(out[:, 0]) & lin.feasible.all(axis=1)):
         check()
-        if between.size:
-            ks = order[between]
-            ka = order[anchors]
-            sort = np.argsort(omegas[ka])
-            guesses = np.stack(
-                [
-                    np.interp(omegas[ks], omegas[ka][sort], out[ka[sort], j])
-                    for j in range(model.ndof)
-                ],
-                -1,
-            )
-            q, _, ok = newton(model, guesses, iters=12, omega=omegas[ks])
-            for j, i in enumerate(between):  # in order, so the neighbour is solved by now
-                here = params.replace(omega=float(omegas[order[i]]))
-                if ok[j] and _is_balanced(here, model, q[j]):
-                    out[order[i]] = q[j]
-                elif not np.isnan(out[order[i - 1], 0]):
-                    q_i = follow(order[i - 1], order[i])
-                    if q_i is not None:
-                        out[order[i]] = q_i
+        found = _by_unbalance_continuation(params.replace(omega=float(omegas[k])))
+        if found is not None:
+            out[k] = found.q
     return out
+
+
+def _continued(model: ShaftModel, q: NDArray, w_from: float, w_to: float, depth: int = 0):
+    """Newton at ``w_to`` from the solution ``q`` at ``w_from``, halving the step on failure."""
+    solved = newton(model, q[None], iters=12, omega=np.array([w_to]))
+    if solved.converged[0]:
+        return solved.q[0]
+    if depth >= 4:
+        return None
+    w_mid = 0.5 * (w_from + w_to)
+    q_mid = _continued(model, q, w_from, w_mid, depth + 1)
+    return None if q_mid is None else _continued(model, q_mid, w_mid, w_to, depth + 1)
 
 
 @dataclass(frozen=True)
@@ -634,11 +565,9 @@ class LinearisedBranch:
             C[:, idx, idx] += (
                 np.broadcast_to(np.asarray(ball_damping, float), idx.shape) - self.drag
             )
-        lam = eigenvalues(self.stiffness, C, self.mass)
-        largest = lam.real.max(axis=1)
-        tol = 1e-9 * np.maximum(1.0, np.abs(lam).max(axis=1))
-        growth[self.found] = largest
-        stable[self.found] = largest < tol
+        growth[self.found], stable[self.found] = growth_and_stability(
+            eigenvalues(self.stiffness, C, self.mass)
+        )
         return growth, stable
 
     def sweep(self, ball_damping: float | NDArray | None = None) -> dict[str, list]:

@@ -1,0 +1,305 @@
+r"""Starts for Newton's method from the linear balancing problem: balanced and collinear states.
+
+A ball of mass m on a race of radius ρ at a station whose whirl in the rotating frame is
+:math:`u` (complex, m) feels the torque :math:`m\omega^2\rho\,\mathrm{Im}(\bar u\,
+e^{i\varphi})` about the race (plus terms of second order in the station's tilt). So at
+an equilibrium every balancer is either
+
+* **still**: its station does not whirl (u = 0), and its p ≥ 2 balls, spread, supply the
+  correction :math:`c_j = m_j\rho_j\sum_l e^{i\varphi_{jl}}` (kg m) that holds it still; or
+* **collinear**: all its balls lie on the line of its station's whirl, k of them along it
+  and p − k against it, supplying :math:`c_j = m_j\rho_j (2k - p) e^{i\psi_j}`.
+
+To first order in the deflections (the shaft is linear; only the tilt kinematics is not)
+the static rotating-frame equations of the deflection rows are
+:math:`J u + F_0 + \sum_j G_j c_j = 0`, with the stiffness :math:`J = \partial R/\partial u`
+at zero deflection (shaft, supports, :math:`-\omega^2` of every mass, the dampers'
+:math:`\omega C` cross terms), the forces of the unbalances :math:`F_0` and the unit
+correction forces :math:`G_j` (all three taken from the model's own residual, so they are
+exact in this limit). Holding the still stations at u = 0 makes it a square linear system
+for the other deflections and the corrections: the **linear balancing solution**. A plane
+whose correction exceeds what its balls can give, :math:`|c_j| > p\,m_j\rho_j`, cannot be
+held still. The balls' angles follow from :math:`c_j`: for two balls
+:math:`\arg c_j \pm \arccos(|c_j|/2m\rho)`; for more, spread symmetrically about
+:math:`\arg c_j` (a member of the continuum of equilibria that more balls allow).
+
+A collinear plane's direction :math:`\psi_j` is unknown: the condition that each such
+station's whirl lies on its balls' line, :math:`\mathrm{Im}(u_j e^{-i\psi_j}) = 0`, is a
+small system in the ψ alone (one angle per collinear plane), solved by Newton's method from
+a grid of directions; each distinct root is a start.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from autobalancer.shaft import compiled
+from autobalancer.shaft.model import ShaftModel
+
+__all__ = ["BalancingProblem", "ball_angles_for", "collinear_starts", "linear_balancing"]
+
+
+@dataclass(frozen=True)
+class BalancingProblem:
+    """The linear static problem :math:`J u + F_0 + \\sum_j G_j c_j = 0` at speeds (B,).
+
+    ``J`` (B, 2m, 2m) over the deflection rows and coordinates of both planes, ``F0``
+    (B, 2m) in N (N m on slope rows), ``G`` (B, nodes, 2, 2m): the residual of a unit
+    correction (1 kg m) along x and along y at each balancer node; ``nodes`` the distinct
+    balancer nodes, ``node_of`` the node index (into ``nodes``) of every balancer,
+    ``held`` (nodes, 2) the x and y deflection coordinates of each balancer node.
+    """
+
+    J: NDArray
+    F0: NDArray
+    G: NDArray
+    nodes: tuple[int, ...]
+    node_of: tuple[int, ...]
+    held: NDArray
+
+    def solve(self, still: tuple[bool, ...], forces: NDArray) -> tuple[NDArray, NDArray]:
+        """Deflections u (B, 2m) and corrections (B, nodes) complex kg m, with the ``still``
+        nodes held at u = 0 and the given corrections ``forces`` (B, nodes) complex at the
+        others."""
+        B, d = self.F0.shape
+        held = self.held[list(np.flatnonzero(still))].ravel()
+        free = np.setdiff1d(np.arange(d), held)
+        rhs = -self.F0.copy()
+        for k in np.flatnonzero(~np.asarray(still)):
+            rhs -= (
+                self.G[:, k, 0] * forces[:, k, None].real
+                + self.G[:, k, 1] * forces[:, k, None].imag
+            )
+        cols = [self.J[:, :, free]]
+        for k in np.flatnonzero(still):
+            cols.append(self.G[:, k].transpose(0, 2, 1))
+        A = np.concatenate(cols, axis=2)
+        x = np.linalg.solve(A, rhs[..., None])[..., 0]
+        u = np.zeros((B, d))
+        u[:, free] = x[:, : free.size]
+        c = forces.astype(complex).copy()
+        for i, k in enumerate(np.flatnonzero(still)):
+            c[:, k] = x[:, free.size + 2 * i] + 1j * x[:, free.size + 2 * i + 1]
+        return u, c
+
+    def whirl(self, u: NDArray) -> NDArray:
+        """Complex whirl (B, nodes) of the balancer nodes, m."""
+        return u[:, self.held[:, 0]] + 1j * u[:, self.held[:, 1]]
+
+
+def _spread_state(model: ShaftModel) -> NDArray:
+    """Zero deflection, every balancer's balls evenly spread (no net correction)."""
+    q = np.zeros(model.ndof)
+    p = model.params.balls_per_balancer
+    q[model.ball_slice()] = np.tile(2 * np.pi * np.arange(p) / p, model.params.balancers)
+    return q
+
+
+def problem(model: ShaftModel, omega: NDArray) -> BalancingProblem:
+    """:class:`BalancingProblem` of a model with p ≥ 2 balls per balancer at speeds ω (B,)."""
+    p = model.params
+    per = p.balls_per_balancer
+    lay = model.layout
+    nodes = tuple(sorted(set(lay.balancer_node)))
+    node_of = tuple(nodes.index(k) for k in lay.balancer_node)
+    masters = lay.beam.masters
+    m = model.plane
+    held = np.array([[masters.index(("w", k)), m + masters.index(("w", k))] for k in nodes])
+    B = omega.size
+    data = compiled.pack(model)
+    base = _spread_state(model)
+    first = [node_of.index(k) for k in range(len(nodes))]  # one balancer per node
+    states = [base]
+    for j in first:
+        for angle in (0.0, 0.5 * np.pi):
+            q = base.copy()
+            q[model.ball_slice()][j * per : (j + 1) * per] = angle
+            states.append(q)
+    S = np.array(states)
+    R = compiled.static_residuals(np.tile(S, (B, 1)), np.repeat(omega, len(S)), data)
+    R = R.reshape(B, len(S), -1)[:, :, : 2 * m]
+    F0 = R[:, 0]
+    G = np.empty((B, len(nodes), 2, 2 * m))
+    for i, j in enumerate(first):
+        unit = per * p.ball_mass[j] * p.race_radius[j]
+        G[:, i, 0] = (R[:, 1 + 2 * i] - F0) / unit
+        G[:, i, 1] = (R[:, 2 + 2 * i] - F0) / unit
+    J = compiled.static_jacobians(np.tile(base, (B, 1)), omega, data, 0)[:, : 2 * m, : 2 * m]
+    return BalancingProblem(J, F0, G, nodes, node_of, held)
+
+
+def _capacities(model: ShaftModel) -> NDArray:
+    p = model.params
+    return np.array(
+        [p.balls_per_balancer * p.ball_mass[j] * p.race_radius[j] for j in range(p.balancers)]
+    )
+
+
+def ball_angles_for(model: ShaftModel, correction: NDArray) -> NDArray:
+    """Ball angles (B, n_balls), rad, whose balls supply the corrections (B, balancers)
+    complex kg m: spread symmetrically about arg c_j (all together where |c_j| is at or
+    beyond the capacity p m ρ)."""
+    p = model.params
+    per = p.balls_per_balancer
+    offsets = np.linspace(-1.0, 1.0, per) if per > 1 else np.zeros(1)
+    cap = _capacities(model)
+    need = np.clip(np.abs(correction) / cap, 0.0, 1.0)  # mean of cos(s o_l) wanted
+    lo, hi = np.zeros(need.shape), np.full(need.shape, np.pi)
+    for _ in range(60):  # Σ cos(s o_l)/p decreases on [0, π]: bisection
+        mid = 0.5 * (lo + hi)
+        value = np.cos(mid[..., None] * offsets).mean(axis=-1)
+        lo, hi = np.where(value > need, mid, lo), np.where(value > need, hi, mid)
+    spread = 0.5 * (lo + hi)
+    angles = np.angle(correction)[..., None] + spread[..., None] * offsets
+    return angles.reshape(correction.shape[0], -1)
+
+
+@dataclass(frozen=True)
+class LinearBalancing:
+    """The linear balancing solution at speeds (B,): ``correction`` (B, balancers) complex
+    kg m each balancer's balls must supply, ``capacity`` (balancers,) p m ρ, ``feasible``
+    (B, balancers) whether they can, and a Newton start ``state`` (B, ndof)."""
+
+    correction: NDArray
+    capacity: NDArray
+    feasible: NDArray
+    state: NDArray
+
+
+def linear_balancing(model: ShaftModel, omega: NDArray) -> LinearBalancing:
+    """The linear balancing solution of the module docstring at speeds ``omega`` (B,)."""
+    omega = np.atleast_1d(np.asarray(omega, dtype=float))
+    prob = problem(model, omega)
+    n_nodes = len(prob.nodes)
+    u, c_node = prob.solve((True,) * n_nodes, np.zeros((omega.size, n_nodes), complex))
+    cap = _capacities(model)
+    share = np.array(
+        [cap[j] / cap[np.array(prob.node_of) == prob.node_of[j]].sum() for j in range(cap.size)]
+    )
+    correction = c_node[:, list(prob.node_of)] * share
+    state = np.zeros((omega.size, model.ndof))
+    state[:, : 2 * model.plane] = u
+    state[:, model.ball_slice()] = ball_angles_for(model, correction)
+    return LinearBalancing(correction, cap, np.abs(correction) <= cap, state)
+
+
+def collinear_starts(model: ShaftModel, omega: float, grid: int = 8) -> NDArray:
+    """Newton starts (S, ndof) at speed ω for every equilibrium with at least one collinear
+    balancer (module docstring): for every split of the balancer nodes into still and
+    collinear ones and every net count n = 2k − p ≥ 0 of a collinear node's balls, each
+    distinct root ψ of the reduced problem."""
+    p = model.params
+    per = p.balls_per_balancer
+    prob = problem(model, np.array([omega]))
+    n_nodes = len(prob.nodes)
+    unit = np.array(
+        [
+            sum(
+                p.ball_mass[j] * p.race_radius[j]
+                for j in range(p.balancers)
+                if prob.node_of[j] == i
+            )
+            for i in range(n_nodes)
+        ]
+    )
+    counts = range(per % 2, per + 1, 2)  # net counts n ≥ 0 along the line
+    starts = []
+    for modes in itertools.product([None, *counts], repeat=n_nodes):
+        coll = [i for i, mode in enumerate(modes) if mode is not None]
+        if not coll:
+            continue
+        if per < 2 and len(coll) < n_nodes:
+            continue  # a single ball cannot hold a station still
+        still = tuple(mode is None for mode in modes)
+        net = np.array([unit[i] * modes[i] for i in coll])
+        for psi in _reduced_roots(prob, still, coll, net, grid):
+            forces = np.zeros((1, n_nodes), complex)
+            forces[0, coll] = net * np.exp(1j * psi)
+            u, c_node = prob.solve(still, forces)
+            q = np.zeros(model.ndof)
+            q[: 2 * model.plane] = u[0]
+            angles = q[model.ball_slice()].reshape(p.balancers, per)
+            for j in range(p.balancers):
+                i = prob.node_of[j]
+                if modes[i] is None:
+                    angles[j] = ball_angles_for(model, _split(c_node[0, i], j, prob, model))[0][
+                        j * per : (j + 1) * per
+                    ]
+                else:
+                    k = (per + modes[i]) // 2
+                    angles[j] = psi[coll.index(i)] + np.pi * (np.arange(per) >= k)
+            q[model.ball_slice()] = angles.ravel()
+            starts.append(q)
+    return np.array(starts).reshape(-1, model.ndof)
+
+
+def _split(c_node: complex, j: int, prob: BalancingProblem, model: ShaftModel) -> NDArray:
+    """Corrections (1, balancers) with balancer j's share of its node's correction."""
+    cap = _capacities(model)
+    same = np.array(prob.node_of) == prob.node_of[j]
+    out = np.zeros((1, cap.size), complex)
+    out[0, same] = c_node * cap[same] / cap[same].sum()
+    return out
+
+
+def _reduced_roots(
+    prob: BalancingProblem, still: tuple[bool, ...], coll: list[int], net: NDArray, grid: int
+) -> list[NDArray]:
+    """Distinct roots ψ (rad) of f_i = Im(z_i e^{-iψ_i}) = 0 for the collinear nodes
+    ``coll`` with net corrections ``net`` (kg m) along their lines. The whirls of those
+    nodes are affine in their corrections, z = a + B F(ψ) with F_l = n_l (cos ψ_l,
+    sin ψ_l) (real x, y components), so f and its Jacobian are explicit; Newton's method
+    from a grid of ``grid`` directions per node."""
+    n = len(coll)
+    zero = np.zeros((1, len(still)), complex)
+    a = _coll_whirl(prob, still, coll, zero)
+    B = np.empty((2 * n, 2 * n))
+    for k in range(2 * n):
+        unit = zero.copy()
+        unit[0, coll[k // 2]] = 1.0 if k % 2 == 0 else 1j
+        B[:, k] = _coll_whirl(prob, still, coll, unit) - a
+    psi = np.array(list(itertools.product(2 * np.pi * np.arange(grid) / grid, repeat=n)))
+
+    def parts(x: NDArray) -> tuple[NDArray, NDArray, NDArray]:
+        c, s = np.cos(x), np.sin(x)
+        F = np.stack([net * c, net * s], axis=-1).reshape(x.shape[0], 2 * n)
+        z = (a + F @ B.T).reshape(x.shape[0], n, 2)
+        return z, c, s
+
+    scale = np.abs(a).max() + np.abs(B).max() * np.abs(net).max() + 1e-300
+    for _ in range(40):
+        z, c, s = parts(psi)
+        f = z[..., 1] * c - z[..., 0] * s
+        Bb = B.reshape(n, 2, n, 2)
+        # ∂z_j/∂ψ_l = B_jl n_l (−sin ψ_l, cos ψ_l)
+        dz = np.einsum("jalb,plb->pjal", Bb, np.stack([-net * s, net * c], axis=-1))
+        J = dz[..., 1, :] * c[..., None] - dz[..., 0, :] * s[..., None]
+        J[:, np.arange(n), np.arange(n)] -= z[..., 1] * s + z[..., 0] * c
+        try:
+            step = np.linalg.solve(J, -f[..., None])[..., 0]
+        except np.linalg.LinAlgError:
+            step = np.stack(
+                [np.linalg.lstsq(m, -r, rcond=None)[0] for m, r in zip(J, f, strict=True)]
+            )
+        psi = psi + np.clip(np.nan_to_num(step), -0.5, 0.5)
+    z, c, s = parts(psi)
+    good = np.abs(z[..., 1] * c - z[..., 0] * s).max(axis=1) <= 1e-12 * scale
+    roots: list[NDArray] = []
+    for x in np.mod(psi[good], 2 * np.pi):
+        if not any(np.abs(np.angle(np.exp(1j * (x - y)))).max() < 1e-6 for y in roots):
+            roots.append(x)
+    return roots
+
+
+def _coll_whirl(
+    prob: BalancingProblem, still: tuple[bool, ...], coll: list[int], forces: NDArray
+) -> NDArray:
+    """Whirl (x, y components, 2 len(coll)) of the collinear nodes under the corrections
+    ``forces`` (1, nodes) complex, the still nodes held."""
+    u, _ = prob.solve(still, forces)
+    z = prob.whirl(u)[0, coll]
+    return np.stack([z.real, z.imag], axis=-1).ravel()

@@ -1,0 +1,203 @@
+r"""Newton's method for states at rest in the rotating frame, invariant to units and scale.
+
+The unknowns of :math:`R(q, 0, 0) = 0` mix deflections (m), slopes (rad, i.e. m/m) and
+ball angles (rad), and its rows mix forces (N) on the deflections with moments (N m) on the
+slopes and the balls. Near a balanced state the two differ by many orders of magnitude
+(station whirls of 1e-8 m, balls of a gram), so a test on the raw residual measures the
+wrong rows. Here both sides are made dimensionless:
+
+* **unknowns** are divided by their scales :math:`s`: every deflection by one length
+  :math:`\ell = \max(\max_k |u_k|,\ L \max_k |\theta_k|,\ \ell_0)` (the current whirl; the
+  floor :math:`\ell_0 = 10^{-9} e` with :math:`e` the rotor's mass-centre offset
+  :math:`\sum m_i c_i / \sum m_i`, m), every slope by :math:`\ell / L` (:math:`L` the
+  shaft length) and the ball angles by 1 rad;
+* **rows** are divided by the largest entry of their row of the column-scaled Jacobian
+  :math:`J\,\mathrm{diag}(s)` (row equilibration: each row's units cancel).
+
+The corrections are error-oriented (Deuflhard's NLEQ-ERR): a step
+:math:`\Delta x = -J^{-1} R` is damped by :math:`\lambda \le 1` until the simplified
+correction :math:`\overline{\Delta x} = -J^{-1} R(x + \lambda\Delta x)` (same Jacobian)
+satisfies :math:`\|\overline{\Delta x}\| \le (1 - \lambda/4)\|\Delta x\|` in the scaled
+max-norm. This test does not depend on how the rows are scaled at all, and in scaled
+unknowns not on the units either.
+
+*Stopping rule.* Converged when the scaled correction is below ``tol`` (default
+:data:`TOL`: the state is known to that fraction of its scales); or when it has stopped
+contracting (the full step fails the test above) while below :data:`FLOOR`: the correction
+is then made of the residual's round-off, which no further step can lower (for a shaft
+that is far stiffer than its supports this floor lies above ``tol``). The reported error
+is the last scaled correction.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from autobalancer.shaft import compiled
+from autobalancer.shaft.model import ShaftModel
+
+__all__ = ["FLOOR", "TOL", "NewtonResult", "Scales", "newton"]
+
+#: Scaled correction below which Newton's method has converged.
+TOL = 1e-10
+#: A correction that no longer contracts counts as the round-off floor when below this.
+FLOOR = 1e-6
+
+
+@dataclass(frozen=True)
+class NewtonResult:
+    """States (B, ndof), the last scaled correction (B,), converged (B,) and, for the rows
+    that did not converge, why (B,) (empty strings where converged)."""
+
+    q: NDArray
+    error: NDArray
+    converged: NDArray
+    reason: NDArray
+
+
+@dataclass(frozen=True)
+class Scales:
+    """The scales of :mod:`.newton`: which coordinates are deflections and slopes, the
+    shaft length L (m) and the length floor ℓ₀ (m)."""
+
+    deflection: NDArray
+    slope: NDArray
+    length: float
+    floor: float
+
+    @classmethod
+    def of(cls, model: ShaftModel) -> Scales:
+        p = model.params
+        m = model.plane
+        kinds = np.array([kind for kind, _ in model.layout.beam.masters] * 2)
+        deflection = np.zeros(model.ndof, dtype=bool)
+        slope = np.zeros(model.ndof, dtype=bool)
+        deflection[: 2 * m] = kinds == "w"
+        slope[: 2 * m] = kinds == "theta"
+        return cls(deflection, slope, p.shaft_length, 1e-9 * mass_centre_offset(model))
+
+    def of_states(self, q: NDArray) -> NDArray:
+        """Scale of every coordinate (B, ndof): m for deflections, rad for the rest."""
+        u = np.abs(q[:, self.deflection]).max(axis=1, initial=0.0)
+        t = self.length * np.abs(q[:, self.slope]).max(axis=1, initial=0.0)
+        ell = np.maximum(np.maximum(u, t), self.floor)
+        out = np.ones(q.shape)
+        out[:, self.deflection] = ell[:, None]
+        out[:, self.slope] = (ell / self.length)[:, None]
+        return out
+
+
+def mass_centre_offset(model: ShaftModel) -> float:
+    """e = Σ m_i c_i / Σ m_i (m): the offsets c_i of every point mass (unbalances, disk
+    eccentricities, balls on their races) weighted by their masses, over the rotor's mass;
+    the whirl scale of a rotor far above its critical speeds."""
+    moment = sum(pt.mass * pt.radius for pt in model.points)
+    mass = sum(pt.mass for pt in model.points)
+    return moment / mass if moment > 0 else model.params.shaft_length
+
+
+def newton(
+    model: ShaftModel,
+    q0: NDArray,
+    *,
+    free: NDArray | None = None,
+    tol: float = TOL,
+    iters: int = 40,
+    omega: NDArray | None = None,
+) -> NewtonResult:
+    """Solve R(q, 0, 0) = 0 from a batch of starts ``q0`` (B, ndof), the method of the
+    module docstring; ``free`` masks the coordinates that may change (default: all; the
+    others are held), ``omega`` (B,) gives each start its own speed (rad/s)."""
+    q = np.array(q0, dtype=float, ndmin=2)
+    B = q.shape[0]
+    w = np.full(B, model.params.omega) if omega is None else np.asarray(omega, float) * np.ones(B)
+    mask = np.ones(q.shape[1], dtype=bool) if free is None else np.asarray(free, dtype=bool)
+    data = compiled.pack(model)
+    scales = Scales.of(model)
+    continua = _has_continua(model)
+    error = np.full(B, np.inf)
+    done = np.zeros(B, dtype=bool)
+    reason = np.full(B, "", dtype=object)
+    damping = np.ones(B)  # the last accepted λ, to start the next line search from
+    for _ in range(iters):
+        idx = np.flatnonzero(~done & (reason == ""))
+        if idx.size == 0:
+            break
+        qi, wi = q[idx], w[idx]
+        r = compiled.static_residuals(qi, wi, data)
+        if not np.all(np.isfinite(r)):
+            bad = ~np.isfinite(r).all(axis=1)
+            reason[idx[bad]] = "the residual is not finite"
+            idx, qi, wi, r = idx[~bad], qi[~bad], wi[~bad], r[~bad]
+        s = scales.of_states(qi)[:, mask]
+        J = compiled.static_jacobians(qi, wi, data, 0)[:, mask][:, :, mask] * s[:, None, :]
+        rows = np.abs(J).max(axis=2)
+        rows[rows == 0] = 1.0
+        J /= rows[:, :, None]
+        finite = np.isfinite(J).all(axis=(1, 2))
+        reason[idx[~finite]] = "the Jacobian is not finite"
+        J[~finite] = 0.0
+        P = _pseudo_inverse(J) if continua else _inverse(J)
+        step = np.einsum("bij,bj->bi", P, -r[:, mask] / rows)
+        solvable = finite
+        size = np.abs(step).max(axis=1)
+        lam = np.minimum(1.0, 2.0 * damping[idx])
+        pending = solvable.copy()
+        while pending.any():
+            sub = np.flatnonzero(pending)
+            trial = qi[sub].copy()
+            trial[:, mask] += lam[sub, None] * step[sub] * s[sub]
+            r_t = compiled.static_residuals(trial, wi[sub], data)[:, mask] / rows[sub]
+            bar = np.abs(np.einsum("bij,bj->bi", P[sub], -r_t)).max(axis=1)
+            bar[~np.isfinite(bar)] = np.inf
+            accept = bar <= (1.0 - lam[sub] / 4.0) * size[sub]
+            floor = ~accept & (lam[sub] == 1.0) & (size[sub] <= FLOOR)
+            small = size[sub] <= tol
+            for k, g in enumerate(sub):
+                i = idx[g]
+                if accept[k] or small[k]:
+                    q[i] = trial[k]
+                    damping[i] = lam[g]
+                    error[i] = bar[k] if accept[k] else size[g]
+                    done[i] = small[k] or bar[k] <= tol
+                elif floor[k]:  # noise: keep the state, it is as good as it gets
+                    error[i] = size[g]
+                    done[i] = True
+                else:
+                    lam[g] *= 0.5
+                    if lam[g] < 1e-4:
+                        reason[i] = (
+                            f"the line search failed (scaled correction {size[g]:.1e} "
+                            "does not contract)"
+                        )
+                    else:
+                        continue
+                pending[g] = False
+    reason[~done & (reason == "")] = f"no convergence in {iters} iterations"
+    return NewtonResult(q, error, done, reason)
+
+
+def _has_continua(model: ShaftModel) -> bool:
+    """Whether some balancer node carries three balls or more: then its still states form
+    continua, and the Jacobian is singular along them."""
+    nodes = model.layout.balancer_node
+    per = model.params.balls_per_balancer if model.n_balls else 0
+    return any(per * nodes.count(k) >= 3 for k in set(nodes))
+
+
+def _inverse(A: NDArray) -> NDArray:
+    """A⁻¹ for a batch (B, d, d); the pseudo-inverse for the rows that are singular."""
+    try:
+        return np.linalg.inv(A)
+    except np.linalg.LinAlgError:
+        return _pseudo_inverse(A)
+
+
+def _pseudo_inverse(A: NDArray) -> NDArray:
+    """A⁺ for a batch (B, d, d): singular values below 1e-12 of the largest are dropped,
+    so that on a continuum of solutions (more balls than a plane needs) the least-norm
+    step has no part along it."""
+    return np.linalg.pinv(A, rcond=1e-12)
