@@ -13,28 +13,71 @@ At rest and for small motion the kinetic energy is quadratic in the master veloc
 With the condensed shaft stiffness :math:`K` in both planes the frequencies solve
 :math:`K\phi = \omega^2 M\phi`. Eq. 55 of the paper is this matrix for its layout (with its
 support term misprinted as :math:`8K_1`); ours is assembled for any layout.
+
+**Rigid and flexible coordinates.** A stiff shaft on soft supports has a few nearly
+rigid-body modes (bounce and rocking on the springs) far below the bending modes. Solved
+as it stands, the problem loses them twice: the entries of :math:`K = K_\mathrm{s} +
+EI\,\hat K` (:mod:`.beam`) round by :math:`\epsilon\,EI|\hat K|`, which exceeds the
+support stiffness for large :math:`EI`, and a symmetric eigensolver's absolute error is
+about :math:`\epsilon\,\lambda_\max`, so the relative error of :math:`\lambda_\min` is
+:math:`\epsilon\,\lambda_\max/\lambda_\min` (:math:`\lambda = \omega^2`). Both grow like
+:math:`EI`. So in each plane the masters :math:`u` are written as
+
+.. math:: u = T \begin{bmatrix} a \\ b \end{bmatrix}, \qquad
+    T = \begin{bmatrix} r_1 & r_2 & F \end{bmatrix},
+
+where :math:`r_1, r_2` are the rigid shaft on the supports (deflection
+:math:`w(z) = a_1 (1 - z/L) + a_2 z/L`, slope :math:`(a_2 - a_1)/L`: :math:`a_{1,2}` are
+the support deflections, m) and :math:`F` selects all other masters (:math:`b`: their
+deflection and slope relative to that chord). Since :math:`\hat K r_i = 0` and the
+supports act on :math:`a` alone, exactly and without any cancellation
+
+.. math:: \tilde K = T^T K T = \begin{bmatrix} \operatorname{diag}(K_1, K_2) & 0 \\
+    0 & EI\,\hat K_{FF} \end{bmatrix}, \qquad \tilde M = T^T M T,
+
+with :math:`\hat K_{FF}` the pinned-pinned shaft of unit :math:`EI` (rows and columns of
+the support deflections struck from :math:`\hat K`).
+
+**Jacobi SVD.** With Cholesky factors :math:`\tilde K = L_K L_K^T` (per block:
+:math:`\sqrt{K_i}` and :math:`\sqrt{EI}\,\operatorname{chol}\hat K_{FF}`, so the supports
+survive any :math:`EI`) and :math:`\tilde M = L_M L_M^T`, the pencil is
+:math:`G G^T = L_M^{-1}\tilde K L_M^{-T}` with :math:`G = L_M^{-1} L_K`, and the natural
+frequencies are the singular values :math:`\omega_i = \sigma_i(G)` (rad/s, no square
+root, no :math:`\omega^2` over- or underflow). They are computed by LAPACK's preconditioned
+one-sided Jacobi SVD ``dgejsv`` (Drmač and Veselić 2008) in its mode for
+:math:`G = D_1 B D_2` with arbitrary diagonal gradings (here: the masses on the rows, the
+support and bending stiffness on the columns): its relative error is about
+:math:`\epsilon\,\kappa(B)`, for every singular value and whatever the gradings, where a
+symmetric eigensolver gives :math:`\epsilon\,\lambda_\max/\lambda`. Should it not
+converge, the eigenvalues are taken from the two classical formulations instead, each where
+it is accurate: the direct :math:`\tilde K\psi = \lambda\tilde M\psi` (absolute error
+:math:`\epsilon\lambda_\max`) for :math:`\lambda \ge \sqrt{\lambda_\min\lambda_\max}` and
+the reciprocal :math:`\tilde M\psi = \mu\tilde K\psi`, :math:`\mu = 1/\lambda` (absolute
+error :math:`\epsilon\mu_\max`) below. Measured accuracy: docs/shaft-model.md, Sec. 2.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg import eigh
+from scipy.linalg import cholesky, eigh
+from scipy.linalg.lapack import dgejsv
 
 from autobalancer.shaft.layout import Layout, layout
 from autobalancer.shaft.params import ShaftParams
 
-__all__ = ["natural_frequencies", "rest_mass_matrix", "stiffness_matrix"]
+__all__ = [
+    "natural_frequencies",
+    "rest_mass_matrix",
+    "rigid_flexible_basis",
+    "split_stiffness_matrix",
+    "stiffness_matrix",
+]
 
 
 def stiffness_matrix(lay: Layout) -> NDArray:
-    """Condensed shaft stiffness of both planes, block-diagonal, SI."""
-    K = lay.beam.stiffness
-    m = K.shape[0]
-    out = np.zeros((2 * m, 2 * m))
-    out[:m, :m] = K
-    out[m:, m:] = K
-    return out
+    """Condensed shaft stiffness of both planes, block-diagonal, SI (N/m, N, N m)."""
+    return _both_planes(lay.beam.stiffness)
 
 
 def rest_mass_matrix(params: ShaftParams, lay: Layout, *, balls: bool = False) -> NDArray:
@@ -72,10 +115,135 @@ def rest_mass_matrix(params: ShaftParams, lay: Layout, *, balls: bool = False) -
     return 0.5 * (M + M.T)
 
 
-def natural_frequencies(params: ShaftParams, *, balls: bool = False) -> NDArray:
-    """Natural frequencies at rest, rad/s, ascending (both bending planes: in pairs)."""
-    lay = layout(params)
-    values = eigh(
-        stiffness_matrix(lay), rest_mass_matrix(params, lay, balls=balls), eigvals_only=True
-    )
+def rigid_flexible_basis(lay: Layout) -> NDArray:
+    r"""Basis :math:`T = [r_1\; r_2\; F]` of one plane's masters, shape (m, m), dimensionless
+    and 1/m.
+
+    Column 0 (1) is the rigid shaft with unit deflection at support 1 (2) and none at the
+    other: deflection masters :math:`1 - z_k/L` (:math:`z_k/L`), slope masters :math:`-1/L`
+    (:math:`1/L`). The other columns are the unit vectors of all masters except the two
+    support deflections, in master order.
+    """
+    z = lay.z
+    L = z[-1] - z[0]
+    T = np.zeros((lay.plane_size, lay.plane_size))
+    for i, (kind, k) in enumerate(lay.beam.masters):
+        if kind == "w":
+            T[i, 0], T[i, 1] = (z[-1] - z[k]) / L, (z[k] - z[0]) / L
+        else:
+            T[i, 0], T[i, 1] = -1.0 / L, 1.0 / L
+    others = _flexible_masters(lay)
+    T[others, 2 + np.arange(len(others))] = 1.0
+    return T
+
+
+def split_stiffness_matrix(lay: Layout) -> NDArray:
+    r"""One plane's stiffness in the basis of :func:`rigid_flexible_basis`, SI (N/m, N, N m).
+
+    :math:`\tilde K = T^TKT = \operatorname{diag}(K_1, K_2) \oplus EI\,\hat K_{FF}`,
+    assembled from its blocks (no product with :math:`T`, no cancellation).
+    """
+    beam = lay.beam
+    others = _flexible_masters(lay)
+    out = np.zeros((lay.plane_size, lay.plane_size))
+    out[0, 0], out[1, 1] = beam.support_stiffness
+    out[2:, 2:] = beam.bending_stiffness * beam.unit_stiffness[np.ix_(others, others)]
+    return out
+
+
+def _flexible_masters(lay: Layout) -> list[int]:
+    """Indices of the masters other than the two support deflections, in master order."""
+    first, last = lay.beam.support_masters
+    return [i for i in range(lay.plane_size) if i not in (first, last)]
+
+
+def _split_stiffness_factor(lay: Layout) -> NDArray:
+    r"""Lower Cholesky factor of :func:`split_stiffness_matrix`, per block:
+    :math:`\operatorname{diag}(\sqrt{K_1}, \sqrt{K_2}) \oplus \sqrt{EI}\,\operatorname{chol}
+    \hat K_{FF}` (√(N/m) and so on)."""
+    beam = lay.beam
+    others = _flexible_masters(lay)
+    out = np.zeros((lay.plane_size, lay.plane_size))
+    out[0, 0], out[1, 1] = np.sqrt(beam.support_stiffness)
+    if others:
+        K_FF = beam.unit_stiffness[np.ix_(others, others)]
+        out[2:, 2:] = np.sqrt(beam.bending_stiffness) * cholesky(K_FF, lower=True)
+    return out
+
+
+def _both_planes(block: NDArray) -> NDArray:
+    """The block-diagonal matrix with ``block`` for the x and the y plane."""
+    m = block.shape[0]
+    out = np.zeros((2 * m, 2 * m))
+    out[:m, :m] = out[m:, m:] = block
+    return out
+
+
+def _forward_substitution(L: NDArray, B: NDArray) -> NDArray:
+    """L^-1 B for lower-triangular L, by plain forward substitution row by row.
+
+    Written out because scipy's (threaded) dtrsm takes milliseconds on these small matrices
+    when the cores are busy; the arithmetic is that of dtrsv.
+    """
+    X = np.empty_like(B)
+    for i in range(L.shape[0]):
+        X[i] = (B[i] - L[i, :i] @ X[:i]) / L[i, i]
+    return X
+
+
+def _jacobi_singular_values(G: NDArray) -> NDArray | None:
+    """Singular values of G, ascending, by LAPACK dgejsv; None if it did not converge.
+
+    JOBA='F': QR with row and column pivoting first, for G = D1 B D2 with ill-conditioned
+    diagonal D1, D2; JOBR='R': the recommended range, σ_min/σ_max above about 1e-308;
+    JOBT='N', JOBP='N': neither transpose nor perturb; singular values only.
+    """
+    sva, _, _, work, _, info = dgejsv(G, joba=2, jobu=3, jobv=3, jobr=1, jobt=0, jobp=0)
+    if info != 0:
+        return None
+    return np.sort(sva * (work[0] / work[1]))
+
+
+def _two_formulation_frequencies(K: NDArray, M: NDArray) -> NDArray:
+    r"""Frequencies (rad/s, ascending) of :math:`K\phi = \omega^2 M\phi`, each eigenvalue from
+    the direct or the reciprocal formulation, whichever has the smaller relative error
+    estimate: :math:`\epsilon\lambda_\max/\lambda` or :math:`\epsilon\mu_\max/\mu =
+    \epsilon\lambda/\lambda_\min`; where both are meaningful that is
+    :math:`\lambda \gtrless \sqrt{\lambda_\min\lambda_\max}`, and a value lost in its
+    formulation's error (even :math:`\le 0`) is never taken."""
+
+    def equilibrated(factored: NDArray, other: NDArray) -> tuple[NDArray, NDArray]:
+        # congruence with diag(factored)^(-1/2): the eigenvalues do not change
+        d = 1.0 / np.sqrt(np.diag(factored))
+        return factored * np.outer(d, d), other * np.outer(d, d)
+
+    Md, Kd = equilibrated(M, K)
+    direct = eigh(Kd, Md, eigvals_only=True)  # λ ascending
+    Kr, Mr = equilibrated(K, M)
+    mu = eigh(Mr, Kr, eigvals_only=True)[::-1]  # μ = 1/λ descending: λ ascending
+    with np.errstate(divide="ignore"):
+        reciprocal = np.where(mu > 0, 1.0 / mu, np.inf)
+    use_direct = (direct / direct[-1]) * (reciprocal / reciprocal[0]) >= 1.0
+    values = np.sort(np.where(use_direct, direct, reciprocal))
     return np.sqrt(np.clip(values, 0.0, None))
+
+
+def natural_frequencies(params: ShaftParams, *, balls: bool = False) -> NDArray:
+    r"""Natural frequencies at rest, rad/s, ascending (both bending planes: in pairs).
+
+    :math:`K\phi = \omega^2 M\phi` with :math:`K` the condensed stiffness of both planes
+    (N/m, N, N m) and :math:`M` the rest mass matrix (kg, kg m, kg m²,
+    :func:`rest_mass_matrix`; with ``balls`` the balls fixed at their rest positions), solved
+    as :math:`\omega_i = \sigma_i(L_M^{-1} L_K)` in the rigid/flexible basis of
+    :func:`rigid_flexible_basis` (module docstring).
+    """
+    lay = layout(params)
+    T = _both_planes(rigid_flexible_basis(lay))
+    M = T.T @ rest_mass_matrix(params, lay, balls=balls) @ T
+    M = 0.5 * (M + M.T)
+    L_K = _both_planes(_split_stiffness_factor(lay))
+    G = _forward_substitution(cholesky(M, lower=True), L_K)
+    omega = _jacobi_singular_values(G)
+    if omega is None:
+        omega = _two_formulation_frequencies(_both_planes(split_stiffness_matrix(lay)), M)
+    return omega
