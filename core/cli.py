@@ -88,15 +88,17 @@ def cmd_frequencies(args: argparse.Namespace) -> dict:
 
 
 def cmd_equilibria(args: argparse.Namespace) -> dict:
-    from autobalancer.shaft.equilibria import capacity_exceeded, equilibria
+    from autobalancer.shaft.equilibria import capacity_exceeded, find_equilibria
 
     params = _shaft_params(args)
-    found = equilibria(params, balls=not args.no_balls)
+    found = find_equilibria(params, balls=not args.no_balls)
     return {
         "omega": params.omega,
         "balls": not args.no_balls,
         "capacity_exceeded": (not args.no_balls) and capacity_exceeded(params),
-        "equilibria": [e.to_dict() for e in found],
+        "no_balance_reason": None if args.no_balls else found.no_balance_reason,
+        "warning": found.warning,
+        "equilibria": [e.to_dict() for e in found.equilibria],
     }
 
 

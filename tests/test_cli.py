@@ -172,3 +172,44 @@ def test_simulate_run_up_and_bad_ramp(capsys):
     assert exit_.value.code == 2
     err = capsys.readouterr().err.strip().splitlines()[-1:]
     assert len(err) == 1 and "OMEGA0:DURATION" in err[0]
+
+
+LAB_RIG = [
+    *("--set", "omega=350", "--set", "youngs_modulus=1e12", "--set", "shaft_length=0.4"),
+    *("--set", "support_mass=0.8", "--set", "support_stiffness=8e4"),
+    *("--set", "support_damping=15", "--set", "balancer_z=0.1,0.3", "--set", "balancer_mass=3"),
+    *("--set", "balancer_radius=0.05", "--set", "balancer_eccentricity=0"),
+    *("--set", "race_radius=0.04", "--set", "ball_mass=0.0015", "--set", "ball_damping=4e-6"),
+    *("--set", "unbalances=2", "--set", "unbalance_z=0.2,0.35"),
+    *("--set", "unbalance_mass=0.0004,0.0007", "--set", "unbalance_eccentricity=0.04,0.04"),
+    *("--set", "unbalance_angle=0,2.0"),
+]
+
+
+def test_equilibria_of_a_laboratory_rig_on_a_stiff_shaft(capsys):
+    """Issue 12's rotor: a time response (40 s, docs/shaft-model.md) settles at station
+    whirls of about 1e-8 m with the balls at about 65.8/-126.3 and -4.1/-152.6 degrees;
+    `equilibria` must report that state, balanced and stable, with the stiff bending
+    modes' undecidable real parts named in a warning, and no equilibrium without balls
+    may be called stable with a growing mode."""
+    out = run_json(capsys, "equilibria", "--preset", "flexible-shaft", *LAB_RIG)
+    assert out["no_balance_reason"] is None
+    balanced = out["equilibria"][0]
+    assert balanced["kind"] == "balanced" and balanced["stable"]
+    angles = [sorted(round(math.degrees(a), 1) for a in plane) for plane in balanced["ball_angles"]]
+    assert angles == [[-126.3, 65.8], [-152.6, -4.1]]
+    assert max(balanced["amplitudes"].values()) < 2e-8
+    assert "undamped to within round-off" in balanced["warning"]
+    assert balanced["max_real_eigenvalue"] < 0
+    bare = run_json(
+        capsys,
+        "equilibria",
+        "--preset",
+        "flexible-shaft",
+        *LAB_RIG,
+        "--no-balls",
+        "--set",
+        "omega=100",
+    )
+    for e in bare["equilibria"]:
+        assert e["stable"] == (e["max_real_eigenvalue"] < 0)

@@ -65,10 +65,11 @@ class BalancingProblem:
         """Deflections u (B, 2m) and corrections (B, nodes) complex kg m, with the ``still``
         nodes held at u = 0 and the given corrections ``forces`` (B, nodes) complex at the
         others."""
-        B, d = self.F0.shape
+        d = self.F0.shape[1]
+        B = max(self.F0.shape[0], forces.shape[0])
         held = self.held[list(np.flatnonzero(still))].ravel()
         free = np.setdiff1d(np.arange(d), held)
-        rhs = -self.F0.copy()
+        rhs = np.broadcast_to(-self.F0, (B, d)).copy()
         for k in np.flatnonzero(~np.asarray(still)):
             rhs -= (
                 self.G[:, k, 0] * forces[:, k, None].real
@@ -81,14 +82,11 @@ class BalancingProblem:
         x = np.linalg.solve(A, rhs[..., None])[..., 0]
         u = np.zeros((B, d))
         u[:, free] = x[:, : free.size]
-        c = forces.astype(complex).copy()
+        c = np.broadcast_to(forces, (B, forces.shape[1])).astype(complex)
         for i, k in enumerate(np.flatnonzero(still)):
             c[:, k] = x[:, free.size + 2 * i] + 1j * x[:, free.size + 2 * i + 1]
         return u, c
 
-    def whirl(self, u: NDArray) -> NDArray:
-        """Complex whirl (B, nodes) of the balancer nodes, m."""
-        return u[:, self.held[:, 0]] + 1j * u[:, self.held[:, 1]]
 
 
 def _spread_state(model: ShaftModel) -> NDArray:
@@ -148,12 +146,15 @@ def ball_angles_for(model: ShaftModel, correction: NDArray) -> NDArray:
     offsets = np.linspace(-1.0, 1.0, per) if per > 1 else np.zeros(1)
     cap = _capacities(model)
     need = np.clip(np.abs(correction) / cap, 0.0, 1.0)  # mean of cos(s o_l) wanted
-    lo, hi = np.zeros(need.shape), np.full(need.shape, np.pi)
-    for _ in range(60):  # Σ cos(s o_l)/p decreases on [0, π]: bisection
-        mid = 0.5 * (lo + hi)
-        value = np.cos(mid[..., None] * offsets).mean(axis=-1)
-        lo, hi = np.where(value > need, mid, lo), np.where(value > need, hi, mid)
-    spread = 0.5 * (lo + hi)
+    if per <= 2:
+        spread = np.arccos(need)  # two balls at ±s: mean cos s
+    else:
+        lo, hi = np.zeros(need.shape), np.full(need.shape, np.pi)
+        for _ in range(50):  # Σ cos(s o_l)/p decreases on [0, π]: bisection
+            mid = 0.5 * (lo + hi)
+            value = np.cos(mid[..., None] * offsets).mean(axis=-1)
+            lo, hi = np.where(value > need, mid, lo), np.where(value > need, hi, mid)
+        spread = 0.5 * (lo + hi)
     angles = np.angle(correction)[..., None] + spread[..., None] * offsets
     return angles.reshape(correction.shape[0], -1)
 
@@ -187,7 +188,7 @@ def linear_balancing(model: ShaftModel, omega: NDArray) -> LinearBalancing:
     return LinearBalancing(correction, cap, np.abs(correction) <= cap, state)
 
 
-def collinear_starts(model: ShaftModel, omega: float, grid: int = 8) -> NDArray:
+def collinear_starts(model: ShaftModel, omega: float) -> NDArray:
     """Newton starts (S, ndof) at speed ω for every equilibrium with at least one collinear
     balancer (module docstring): for every split of the balancer nodes into still and
     collinear ones and every net count n = 2k − p ≥ 0 of a collinear node's balls, each
@@ -207,6 +208,7 @@ def collinear_starts(model: ShaftModel, omega: float, grid: int = 8) -> NDArray:
         ]
     )
     counts = range(per % 2, per + 1, 2)  # net counts n ≥ 0 along the line
+    maps: dict[tuple[bool, ...], tuple[NDArray, NDArray, NDArray, NDArray]] = {}
     starts = []
     for modes in itertools.product([None, *counts], repeat=n_nodes):
         coll = [i for i, mode in enumerate(modes) if mode is not None]
@@ -215,18 +217,22 @@ def collinear_starts(model: ShaftModel, omega: float, grid: int = 8) -> NDArray:
         if per < 2 and len(coll) < n_nodes:
             continue  # a single ball cannot hold a station still
         still = tuple(mode is None for mode in modes)
+        if still not in maps:
+            maps[still] = _affine(prob, still, coll)
+        u0, U, c0, Cm = maps[still]
         net = np.array([unit[i] * modes[i] for i in coll])
-        for psi in _reduced_roots(prob, still, coll, net, grid):
-            forces = np.zeros((1, n_nodes), complex)
-            forces[0, coll] = net * np.exp(1j * psi)
-            u, c_node = prob.solve(still, forces)
+        grid = (8, 8, 5)[len(coll) - 1] if len(coll) <= 3 else 4  # ≤ 125 starts per root set
+        held = prob.held[coll].ravel()
+        for psi in _reduced_roots(u0[held], U[held], net, grid):
+            F = np.stack([net * np.cos(psi), net * np.sin(psi)], axis=-1).ravel()
             q = np.zeros(model.ndof)
-            q[: 2 * model.plane] = u[0]
+            q[: 2 * model.plane] = u0 + U @ F
+            c_node = c0 + Cm @ F
             angles = q[model.ball_slice()].reshape(p.balancers, per)
             for j in range(p.balancers):
                 i = prob.node_of[j]
                 if modes[i] is None:
-                    angles[j] = ball_angles_for(model, _split(c_node[0, i], j, prob, model))[0][
+                    angles[j] = ball_angles_for(model, _split(c_node[i], j, prob, model))[0][
                         j * per : (j + 1) * per
                     ]
                 else:
@@ -235,6 +241,20 @@ def collinear_starts(model: ShaftModel, omega: float, grid: int = 8) -> NDArray:
             q[model.ball_slice()] = angles.ravel()
             starts.append(q)
     return np.array(starts).reshape(-1, model.ndof)
+
+
+def _affine(
+    prob: BalancingProblem, still: tuple[bool, ...], coll: list[int]
+) -> tuple[NDArray, NDArray, NDArray, NDArray]:
+    """The linear balancing solution with the ``still`` nodes held, as affine maps of the
+    corrections F (x, y components, 2 len(coll)) at the collinear nodes ``coll``:
+    deflections u = u0 + U F (m) and node corrections c = c0 + C F (complex kg m)."""
+    n = len(coll)
+    forces = np.zeros((2 * n + 1, len(still)), complex)
+    for k in range(2 * n):
+        forces[1 + k, coll[k // 2]] = 1.0 if k % 2 == 0 else 1j
+    u, c = prob.solve(still, forces)
+    return u[0], (u[1:] - u[0]).T, c[0], (c[1:] - c[0]).T
 
 
 def _split(c_node: complex, j: int, prob: BalancingProblem, model: ShaftModel) -> NDArray:
@@ -246,22 +266,13 @@ def _split(c_node: complex, j: int, prob: BalancingProblem, model: ShaftModel) -
     return out
 
 
-def _reduced_roots(
-    prob: BalancingProblem, still: tuple[bool, ...], coll: list[int], net: NDArray, grid: int
-) -> list[NDArray]:
-    """Distinct roots ψ (rad) of f_i = Im(z_i e^{-iψ_i}) = 0 for the collinear nodes
-    ``coll`` with net corrections ``net`` (kg m) along their lines. The whirls of those
-    nodes are affine in their corrections, z = a + B F(ψ) with F_l = n_l (cos ψ_l,
-    sin ψ_l) (real x, y components), so f and its Jacobian are explicit; Newton's method
-    from a grid of ``grid`` directions per node."""
-    n = len(coll)
-    zero = np.zeros((1, len(still)), complex)
-    a = _coll_whirl(prob, still, coll, zero)
-    B = np.empty((2 * n, 2 * n))
-    for k in range(2 * n):
-        unit = zero.copy()
-        unit[0, coll[k // 2]] = 1.0 if k % 2 == 0 else 1j
-        B[:, k] = _coll_whirl(prob, still, coll, unit) - a
+def _reduced_roots(a: NDArray, B: NDArray, net: NDArray, grid: int) -> list[NDArray]:
+    """Distinct roots ψ (rad) of f_i = Im(z_i e^{-iψ_i}) = 0 for the collinear nodes, whose
+    whirls (x, y components) are affine in their corrections, z = a + B F(ψ) with
+    F_l = n_l (cos ψ_l, sin ψ_l) and the net corrections ``net`` (kg m) along their lines;
+    f and its Jacobian are explicit. Newton's method from a grid of ``grid`` directions
+    per node."""
+    n = net.size
     psi = np.array(list(itertools.product(2 * np.pi * np.arange(grid) / grid, repeat=n)))
 
     def parts(x: NDArray) -> tuple[NDArray, NDArray, NDArray]:
@@ -271,35 +282,33 @@ def _reduced_roots(
         return z, c, s
 
     scale = np.abs(a).max() + np.abs(B).max() * np.abs(net).max() + 1e-300
+    Bb = B.reshape(n, 2, n, 2)
+    active = np.arange(psi.shape[0])
     for _ in range(40):
-        z, c, s = parts(psi)
+        x = psi[active]
+        z, c, s = parts(x)
         f = z[..., 1] * c - z[..., 0] * s
-        Bb = B.reshape(n, 2, n, 2)
         # ∂z_j/∂ψ_l = B_jl n_l (−sin ψ_l, cos ψ_l)
         dz = np.einsum("jalb,plb->pjal", Bb, np.stack([-net * s, net * c], axis=-1))
         J = dz[..., 1, :] * c[..., None] - dz[..., 0, :] * s[..., None]
         J[:, np.arange(n), np.arange(n)] -= z[..., 1] * s + z[..., 0] * c
-        try:
-            step = np.linalg.solve(J, -f[..., None])[..., 0]
-        except np.linalg.LinAlgError:
-            step = np.stack(
-                [np.linalg.lstsq(m, -r, rcond=None)[0] for m, r in zip(J, f, strict=True)]
-            )
-        psi = psi + np.clip(np.nan_to_num(step), -0.5, 0.5)
+        det_ok = np.abs(np.linalg.det(J)) > 1e-300
+        step = np.zeros_like(x)
+        step[det_ok] = np.linalg.solve(J[det_ok], -f[det_ok][..., None])[..., 0]
+        psi[active] = x + np.clip(np.nan_to_num(step), -0.5, 0.5)
+        moving = det_ok & (np.abs(step).max(axis=1) > 1e-13)
+        active = active[moving]
+        if active.size == 0:
+            break
     z, c, s = parts(psi)
     good = np.abs(z[..., 1] * c - z[..., 0] * s).max(axis=1) <= 1e-12 * scale
-    roots: list[NDArray] = []
-    for x in np.mod(psi[good], 2 * np.pi):
-        if not any(np.abs(np.angle(np.exp(1j * (x - y)))).max() < 1e-6 for y in roots):
-            roots.append(x)
-    return roots
-
-
-def _coll_whirl(
-    prob: BalancingProblem, still: tuple[bool, ...], coll: list[int], forces: NDArray
-) -> NDArray:
-    """Whirl (x, y components, 2 len(coll)) of the collinear nodes under the corrections
-    ``forces`` (1, nodes) complex, the still nodes held."""
-    u, _ = prob.solve(still, forces)
-    z = prob.whirl(u)[0, coll]
-    return np.stack([z.real, z.imag], axis=-1).ravel()
+    # distinct roots: equal where every angle agrees to 1e-6 rad (compared on a grid of
+    # 1e-7 rad, and with its neighbour cell, so that no pair straddling a cell is missed)
+    roots = np.mod(psi[good], 2 * np.pi)
+    keys = np.round(roots / 1e-7).astype(np.int64) % round(2 * np.pi / 1e-7)
+    _, first = np.unique(keys // 20, axis=0, return_index=True)
+    out: list[NDArray] = []
+    for x in roots[np.sort(first)]:
+        if not any(np.abs(np.angle(np.exp(1j * (x - y)))).max() < 1e-6 for y in out):
+            out.append(x)
+    return out

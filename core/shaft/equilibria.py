@@ -192,19 +192,29 @@ def equilibrium_kind(params: ShaftParams, q: NDArray, *, balls: bool = True) -> 
     return str(_kinds(ShaftModel(params, balls=balls), np.asarray(q, float)[None])[0])
 
 
-def _same(model: ShaftModel, a: NDArray, b: NDArray) -> bool:
-    """Equal states up to 2π in angles and the order of balls within a balancer."""
+def _same(model: ShaftModel, a: NDArray, b: NDArray, rtol: float = 1e-5) -> bool:
+    """Whether states a and b (ndof,) are the same equilibrium (:func:`_same_as_any`)."""
+    return _same_as_any(model, a, b[None], rtol)
+
+
+def _same_as_any(model: ShaftModel, a: NDArray, others: NDArray, rtol: float = 1e-5) -> bool:
+    r"""Whether the state a (ndof,) is the same equilibrium as any of ``others`` (B, ndof):
+    equal deflections (to ``rtol`` of the larger, or of :math:`10^{-6} e` with e the
+    mass-centre offset where both whirl less: perfect balancing) and, in every balancer,
+    the same resultant :math:`\sum_l e^{i\varphi_{jl}}` of the balls (to ``rtol`` per
+    ball). That identifies the balls up to their order and, where more balls than a plane
+    needs form a continuum of equilibria, its members."""
     s = model.ball_slice()
-    if np.max(np.abs(a[: s.start] - b[: s.start])) > 1e-7 * (1e-6 + np.max(np.abs(a[: s.start]))):
-        return False
-    per = model.params.balls_per_balancer
-    for j in range(model.params.balancers):
-        pa = np.sort(np.mod(a[s][j * per : (j + 1) * per], 2 * np.pi))
-        pb = np.sort(np.mod(b[s][j * per : (j + 1) * per], 2 * np.pi))
-        d = np.abs(np.angle(np.exp(1j * (pa - pb))))
-        if np.max(d) > 1e-6:
-            return False
-    return True
+    ua, ub = a[: s.start], others[:, : s.start]
+    scale = np.maximum(np.abs(ub).max(axis=1), np.abs(ua).max())
+    scale = np.maximum(scale, 1e-6 * mass_centre_offset(model))
+    same = np.abs(ub - ua).max(axis=1) <= rtol * scale
+    if model.n_balls:
+        per = model.params.balls_per_balancer
+        ra = np.exp(1j * a[s]).reshape(-1, per).sum(axis=1)
+        rb = np.exp(1j * others[:, s]).reshape(others.shape[0], -1, per).sum(axis=2)
+        same &= np.abs(rb - ra).max(axis=1) <= rtol * per
+    return bool(same.any())
 
 
 def _expected_zeros(model: ShaftModel, q: NDArray) -> int:
@@ -221,20 +231,28 @@ def _expected_zeros(model: ShaftModel, q: NDArray) -> int:
     return sum(max(b - 2, 0) for b in balls.values())
 
 
-def _equilibrium(model: ShaftModel, q: NDArray, error: float, kind: str) -> ShaftEquilibrium:
-    lam = eigenvalues(*linearise(model, q[None]))[0]
-    v = verdict(lam, _expected_zeros(model, q))
-    return ShaftEquilibrium(
-        kind,
-        q,
-        lam,
-        float(error),
-        station_amplitudes(model, q),
-        ball_angles(model, q),
-        v.stable,
-        v.growth,
-        v.warning,
-    )
+def _equilibria_at(
+    model: ShaftModel, q: NDArray, errors: NDArray, kinds: NDArray
+) -> list[ShaftEquilibrium]:
+    """Linearised, judged equilibria of states at rest q (B, ndof), all at once."""
+    spectra = eigenvalues(*linearise(model, q))
+    out = []
+    for state, lam, error, kind in zip(q, spectra, errors, kinds, strict=True):
+        v = verdict(lam, _expected_zeros(model, state))
+        out.append(
+            ShaftEquilibrium(
+                str(kind),
+                state,
+                lam,
+                float(error),
+                station_amplitudes(model, state),
+                ball_angles(model, state),
+                v.stable,
+                v.growth,
+                v.warning,
+            )
+        )
+    return out
 
 
 def _no_balance_reason(model: ShaftModel, feasible: NDArray, correction: NDArray) -> str | None:
@@ -260,10 +278,13 @@ def _no_balance_reason(model: ShaftModel, feasible: NDArray, correction: NDArray
 
 
 def _merge(model: ShaftModel, solved, found: list[tuple[NDArray, float]]) -> None:
-    """Add the converged states of ``solved`` not yet in ``found`` (most accurate first)."""
+    """Add the converged states of ``solved`` not yet in ``found`` (most accurate first),
+    by the rule of :func:`_same`."""
     for k in np.argsort(solved.error):
+        if not solved.converged[k]:
+            continue
         q = solved.q[k]
-        if solved.converged[k] and not any(_same(model, q, other) for other, _ in found):
+        if not found or not _same_as_any(model, q, np.array([f for f, _ in found])):
             found.append((q, float(solved.error[k])))
 
 
@@ -276,11 +297,13 @@ def _largest_slope(model: ShaftModel, q: NDArray) -> float:
 
 def _grid_starts(model: ShaftModel) -> NDArray:
     """Ball-angle grid starts (S, ndof) at zero deflection: every balancer's balls spread
-    by 0, 1.2 or 2.6 rad about one of four directions, all combinations."""
+    by 0, 1.2 or 2.6 rad about one of four directions (two for three balancers, one for
+    more, so that S stays within a few hundred), all combinations."""
     p = model.params
     per = p.balls_per_balancer
     offsets = np.linspace(-1, 1, per) if per > 1 else np.zeros(1)
-    choices = [(0.5 * np.pi * k, s) for k in range(4) for s in (0.0, 1.2, 2.6)]
+    directions = 4 if p.balancers <= 2 else (2 if p.balancers == 3 else 1)
+    choices = [(2 * np.pi * k / directions, s) for k in range(directions) for s in (0.0, 1.2, 2.6)]
     rows = []
     for combo in itertools.product(choices, repeat=p.balancers):
         q = np.zeros(model.ndof)
@@ -318,7 +341,9 @@ def find_equilibria(params: ShaftParams, *, balls: bool = True) -> EquilibriumSe
             f"starts ({'; '.join(why)})"
         )
     kinds = _kinds(model, np.array([q for q, _ in found]))
-    out = [_equilibrium(model, q, err, str(k)) for (q, err), k in zip(found, kinds, strict=True)]
+    out = _equilibria_at(
+        model, np.array([q for q, _ in found]), np.array([e for _, e in found]), kinds
+    )
     out.sort(key=lambda e: (e.kind != "balanced", sum(a * a for a in e.amplitudes.values())))
     if model.n_balls and params.balls_per_balancer > 1 and out[0].kind != "balanced":
         continued = _by_unbalance_continuation(params)
@@ -378,7 +403,7 @@ def _balanced_from(model: ShaftModel, start: NDArray) -> ShaftEquilibrium | None
     solved = newton(model, start)
     q = solved.q[0]
     if solved.converged[0] and _kinds(model, q[None])[0] == "balanced":
-        return _equilibrium(model, q, solved.error[0], "balanced")
+        return _equilibria_at(model, q[None], solved.error[:1], np.array(["balanced"]))[0]
     return None
 
 

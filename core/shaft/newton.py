@@ -22,11 +22,15 @@ max-norm. This test does not depend on how the rows are scaled at all, and in sc
 unknowns not on the units either.
 
 *Stopping rule.* Converged when the scaled correction is below ``tol`` (default
-:data:`TOL`: the state is known to that fraction of its scales); or when it has stopped
-contracting (the full step fails the test above) while below :data:`FLOOR`: the correction
-is then made of the residual's round-off, which no further step can lower (for a shaft
-that is far stiffer than its supports this floor lies above ``tol``). The reported error
-is the last scaled correction.
+:data:`TOL`: the state is known to that fraction of its scales), or when the residual is
+within its own round-off: every row :math:`|R_i(q)| \le 32\,\max_\pm|R_i(\tilde q_\pm)
+- R_i(q)| + 10^{-14} r_i`, where :math:`\tilde q_\pm` is the same state written otherwise
+(ball angles ± 2π, the other coordinates × (1 ± 8ε)) and :math:`r_i` the row's scale. No Newton step
+can lower a residual below that floor; for a shaft far stiffer than its supports, or balls
+far heavier than the whirl they hold still, it lies above ``tol``. Likewise when a full
+step fails the test above while its correction is below :math:`10^3\,\epsilon\,
+\sigma_{max}/\sigma_{min}` of the scaled Jacobian: a correction that small is round-off
+amplified by the conditioning. The reported error is the last scaled correction.
 """
 
 from __future__ import annotations
@@ -39,12 +43,15 @@ from numpy.typing import NDArray
 from autobalancer.shaft import compiled
 from autobalancer.shaft.model import ShaftModel
 
-__all__ = ["FLOOR", "TOL", "NewtonResult", "Scales", "newton"]
+__all__ = ["TOL", "NewtonResult", "Scales", "newton"]
 
 #: Scaled correction below which Newton's method has converged.
 TOL = 1e-10
+#: Singular values of the scaled Jacobian below this fraction of the largest count as zero
+#: (the directions along continua of equilibria).
+RCOND = 1e-12
 #: A correction that no longer contracts counts as the round-off floor when below this.
-FLOOR = 1e-6
+FLOOR = 1e-8
 
 
 @dataclass(frozen=True)
@@ -118,6 +125,7 @@ def newton(
     data = compiled.pack(model)
     scales = Scales.of(model)
     continua = _has_continua(model)
+    balls = model.ball_slice()
     error = np.full(B, np.inf)
     done = np.zeros(B, dtype=bool)
     reason = np.full(B, "", dtype=object)
@@ -140,12 +148,24 @@ def newton(
         finite = np.isfinite(J).all(axis=(1, 2))
         reason[idx[~finite]] = "the Jacobian is not finite"
         J[~finite] = 0.0
+        rows[~finite] = 1.0
         P = _pseudo_inverse(J) if continua else _inverse(J)
         step = np.einsum("bij,bj->bi", P, -r[:, mask] / rows)
-        solvable = finite
         size = np.abs(step).max(axis=1)
+        noise = np.maximum(
+            *(
+                np.abs(compiled.static_residuals(_same_state(qi, balls, k), wi, data) - r)
+                for k in (1, -1)
+            )
+        )
+        floor_noise = noise[:, mask] / rows
+        at_floor = np.all(np.abs(r[:, mask]) / rows <= 32.0 * floor_noise + 1e-14, axis=1)
+        converged = finite & ((size <= tol) | at_floor)
+        error[idx[converged]] = size[converged]
+        done[idx[converged]] = True
         lam = np.minimum(1.0, 2.0 * damping[idx])
-        pending = solvable.copy()
+        start = lam.copy()
+        pending = finite & ~converged
         while pending.any():
             sub = np.flatnonzero(pending)
             trial = qi[sub].copy()
@@ -153,31 +173,49 @@ def newton(
             r_t = compiled.static_residuals(trial, wi[sub], data)[:, mask] / rows[sub]
             bar = np.abs(np.einsum("bij,bj->bi", P[sub], -r_t)).max(axis=1)
             bar[~np.isfinite(bar)] = np.inf
-            accept = bar <= (1.0 - lam[sub] / 4.0) * size[sub]
-            floor = ~accept & (lam[sub] == 1.0) & (size[sub] <= FLOOR)
-            small = size[sub] <= tol
-            for k, g in enumerate(sub):
+            # a trial whose residual is down to the round-off floor (of the iterate) is
+            # the solution, whatever its simplified correction (then noise) says
+            quiet = np.all(np.abs(r_t) <= 32.0 * floor_noise[sub] + 1e-14, axis=1)
+            accept = quiet | (bar <= (1.0 - lam[sub] / 4.0) * size[sub])
+            for k in np.flatnonzero(accept):
+                g = sub[k]
                 i = idx[g]
-                if accept[k] or small[k]:
-                    q[i] = trial[k]
-                    damping[i] = lam[g]
-                    error[i] = bar[k] if accept[k] else size[g]
-                    done[i] = small[k] or bar[k] <= tol
-                elif floor[k]:  # noise: keep the state, it is as good as it gets
-                    error[i] = size[g]
-                    done[i] = True
-                else:
-                    lam[g] *= 0.5
-                    if lam[g] < 1e-4:
-                        reason[i] = (
-                            f"the line search failed (scaled correction {size[g]:.1e} "
-                            "does not contract)"
-                        )
-                    else:
-                        continue
-                pending[g] = False
+                q[i] = trial[k]
+                damping[i] = lam[g]
+                error[i] = lam[g] * size[g] if quiet[k] else bar[k]
+                done[i] = quiet[k] or error[i] <= tol
+            pending[sub[accept]] = False
+            rejected = sub[~accept]
+            first = rejected[lam[rejected] == start[rejected]]
+            if first.size:  # a correction within the round-off the conditioning allows
+                sigma = np.linalg.svd(J[first], compute_uv=False)
+                kept = np.where(sigma >= RCOND * sigma[:, :1], sigma, np.inf).min(axis=1)
+                floor = 1e3 * np.finfo(float).eps * sigma[:, 0] / kept
+                noisy = first[size[first] <= floor]
+                error[idx[noisy]] = size[noisy]
+                done[idx[noisy]] = True
+                pending[noisy] = False
+                rejected = rejected[~np.isin(rejected, noisy)]
+            lam[rejected] *= 0.5
+            failed = rejected[lam[rejected] < 1e-4]
+            for g in failed:
+                reason[idx[g]] = (
+                    f"the line search failed: the correction ({size[g]:.1e} of the state's "
+                    "scales) does not contract, and the residual is above its round-off"
+                )
+            pending[failed] = False
     reason[~done & (reason == "")] = f"no convergence in {iters} iterations"
     return NewtonResult(q, error, done, reason)
+
+
+def _same_state(q: NDArray, balls: slice, sign: int) -> NDArray:
+    """The states q (B, ndof) written otherwise: ball angles ± 2π, the other coordinates ×
+    (1 ± 8ε) (``sign``). The residual there differs from the residual at q by its
+    round-off (and by a change of 8ε in the state); two such samples measure the floor no
+    Newton step can go below."""
+    out = q * (1.0 + sign * 8.0 * np.finfo(float).eps)
+    out[:, balls] = q[:, balls] + sign * 2.0 * np.pi
+    return out
 
 
 def _has_continua(model: ShaftModel) -> bool:
@@ -200,4 +238,4 @@ def _pseudo_inverse(A: NDArray) -> NDArray:
     """A⁺ for a batch (B, d, d): singular values below 1e-12 of the largest are dropped,
     so that on a continuum of solutions (more balls than a plane needs) the least-norm
     step has no part along it."""
-    return np.linalg.pinv(A, rcond=1e-12)
+    return np.linalg.pinv(A, rcond=RCOND)
