@@ -38,7 +38,7 @@ import param
 from panel.io import hold
 from panel.template.base import BaseTemplate
 
-from autobalancer.errors import AutobalancerError, ParameterError
+from autobalancer.errors import AutobalancerError, ConvergenceError, ParameterError
 from autobalancer.friction.equilibrium_set import EquilibriumSetMap, equilibrium_set_map
 from autobalancer.friction.params import FrictionParams
 from autobalancer.friction.simulation import (
@@ -50,10 +50,12 @@ from autobalancer.friction.startup import StartupComparison, compare_startup
 from autobalancer.friction.viscous import ViscousEquilibrium, viscous_equilibria
 from autobalancer.presets import load
 from autobalancer.shaft.equilibria import (
+    EquilibriumSet,
     LinearisedBranch,
     ShaftEquilibrium,
     balanced_equilibrium,
     branch_stability_map,
+    find_equilibria,
     linearised_branch,
 )
 from autobalancer.shaft.frequencies import natural_frequencies
@@ -704,8 +706,11 @@ balanced state of the flexible shaft, linearised, against the drive speed: below
 zero line small disturbances die out and the balls settle where they balance the rotor; \
 above it they grow. The dotted line is the first natural frequency; below it balancing \
 is impossible, and in our model the balanced state becomes stable only above the second \
-(rocking) critical speed. Without fluid drag D the balanced state is never stable. Move the \
-balancers towards the unbalance (at mid-span) to see the whirl shrink.
+(rocking) critical speed. Without fluid drag D the balanced state is never stable. The \
+closer the balancers sit to the unbalance (at mid-span), the less the shaft whirls when \
+balanced, as long as each balancer's balls can still supply the correction its station \
+needs: where they cannot (with one balancer far from the other), there is no balanced \
+state, and the summary says why and where the balls come to rest instead.
 """
 
 #: Speeds of the shaft's stability diagram, rad/s: (start, stop, count).
@@ -762,22 +767,32 @@ def first_natural_frequency(params: ShaftParams) -> float:
     return float(natural_frequencies(params)[0])
 
 
-#: Balanced states by parameters, each as a 1-tuple (the state, or None: there is none).
+#: Balanced states by parameters, each as a pair (the state or None, and where there is
+#: none, all the equilibria found with the reason).
 BALANCED = Finished(64)
 
 
 def balanced_state(
     params: ShaftParams, branch: LinearisedBranch, search: bool = True
-) -> tuple[ShaftEquilibrium | None] | None:
-    """The balanced state at ``params.omega`` as a 1-tuple, kept: Newton's method from
-    ``branch`` (the same branch the diagrams show; a few ms), else the full search of
-    :func:`balanced_equilibrium` (0.1 s to seconds) unless ``search`` is False (then None
-    if Newton's method did not reach it)."""
+) -> tuple[ShaftEquilibrium | None, EquilibriumSet | None] | None:
+    """The balanced state at ``params.omega`` and, where there is none, every equilibrium
+    :func:`find_equilibria` finds (with why none is balanced), kept: Newton's method from
+    ``branch`` (the same branch the diagrams show; a few ms), else the search of
+    :func:`balanced_equilibrium` and :func:`find_equilibria` (0.1 s to seconds) unless
+    ``search`` is False (then None if Newton's method did not reach it)."""
     kept = BALANCED.get(params)
     if kept is not None:
         return kept
     found = balanced_equilibrium(params, branch.state_at(params.omega), search=search)
-    return BALANCED.put(params, (found,)) if found is not None or search else None
+    if found is not None:
+        return BALANCED.put(params, (found, None))
+    if not search:
+        return None
+    try:
+        others = find_equilibria(params)
+    except ConvergenceError as exc:
+        others = EquilibriumSet([], str(exc))
+    return BALANCED.put(params, (None, others))
 
 
 class ShaftSection:
@@ -958,7 +973,7 @@ class ShaftSection:
             if diagrams is not None:
                 self._show_diagrams(diagrams)
             if balanced is not None:
-                self._show_summary((params, balanced[0], diagrams[2]))
+                self._show_summary((params, *balanced, diagrams[2]))
         if balanced is None:  # the rest on a worker thread
             shown = diagrams is not None
             self.job.start(lambda emit, cancelled: self._compute(params, emit, shown, cancelled))
@@ -1070,7 +1085,7 @@ class ShaftSection:
                 ),
             )
             emit((params, sweep, w1, stability), 0.6)
-        return params, balanced_state(params, branch)[0], w1
+        return params, *balanced_state(params, branch), w1
 
     def _show_diagrams(self, computed: tuple) -> None:
         """Show (params, sweep, ω₁, (ω, D) map or None) in place: a new speed moves the
@@ -1216,26 +1231,54 @@ def response_summary(table: Table) -> str:
     )
 
 
-def shaft_summary(params: ShaftParams, balanced: ShaftEquilibrium | None, w1: float) -> str:
-    """The balanced state at the current speed as a Markdown table (mm, deg, rad/s)."""
+def shaft_summary(
+    params: ShaftParams,
+    balanced: ShaftEquilibrium | None,
+    others: EquilibriumSet | None,
+    w1: float,
+) -> str:
+    """The balanced state at the current speed as a Markdown table (mm, deg, rad/s); where
+    there is none, why, and the stable state the rotor comes to instead (``others``)."""
     if balanced is None:
-        return f"No balanced equilibrium at ω = {params.omega:.4g} rad/s (ω₁ = {w1:.4g} rad/s)."
-    a = balanced.amplitudes
+        reason = others.no_balance_reason if others is not None else None
+        lines = [
+            f"**No balanced state** at ω = {params.omega:.4g} rad/s (ω₁ = {w1:.4g} rad/s)"
+            + (f": {reason}." if reason else ".")
+        ]
+        stable = [e for e in (others.equilibria if others is not None else []) if e.stable]
+        if stable:
+            lines.append(
+                "\nInstead the balls come to rest where they do not balance; the stable state "
+                "with the least whirl:\n"
+            )
+            lines.append(_state_table(stable[0], params, w1))
+        else:
+            lines.append("\nNo other state is stable either: the balls keep moving.")
+        return "\n".join(lines)
+    return _state_table(balanced, params, w1)
+
+
+def _state_table(state: ShaftEquilibrium, params: ShaftParams, w1: float) -> str:
+    """An equilibrium as a Markdown table: stability, whirl (mm), ball angles (deg)."""
+    a = state.amplitudes
     angles = ", ".join(
-        "/".join(f"{np.degrees(x):.0f}°" for x in balancer) for balancer in balanced.ball_angles
+        "/".join(f"{np.degrees(x):.0f}°" for x in balancer) for balancer in state.ball_angles
     )
     rows = [
-        ("balanced state", "stable" if balanced.stable else "unstable"),
-        ("max Re λ", f"{balanced.max_real_eigenvalue:.3g} 1/s"),
+        (f"{state.kind} state", "stable" if state.stable else "unstable"),
+        ("largest growth rate (max Re λ)", f"{state.max_real_eigenvalue:.3g} 1/s"),
         (
-            "whirl rs1, rb1, rim1",
+            "whirl at support 1, balancer 1, unbalance 1",
             f"{a['rs1'] * 1e3:.3g}, {a['rb1'] * 1e3:.3g}, {a['rim1'] * 1e3:.3g} mm",
         ),
-        ("target function", f"{balanced.target_function_mm2:.4g} mm²"),
-        ("ball angles", angles),
+        ("target function", f"{state.target_function_mm2:.4g} mm²"),
+        ("ball angles (from the unbalance)", angles),
         ("first natural frequency ω₁", f"{w1:.4g} rad/s (ω/ω₁ = {params.omega / w1:.3g})"),
     ]
-    return "\n".join(["| result | value |", "|:--|--:|", *(f"| {n} | {v} |" for n, v in rows)])
+    table = ["| result | value |", "|:--|--:|", *(f"| {n} | {v} |" for n, v in rows)]
+    if state.warning:
+        table.append(f"\n*Note:* {state.warning}.")
+    return "\n".join(table)
 
 
 def summary_markdown(

@@ -891,3 +891,22 @@ def test_a_new_balancer_position_shows_a_quick_diagram_then_the_full_one(shaft):
     quick = np.array([np.nan if g is None else g for g in sweeps[0]["max_real_eigenvalue"]])
     coarse = np.array([np.nan if g is None else g for g in full["max_real_eigenvalue"]])
     np.testing.assert_allclose(quick, coarse[::QUICK_STEP], rtol=1e-6, atol=1e-8)
+
+
+def test_shaft_summary_without_a_balanced_state_says_why_and_where_the_balls_rest():
+    """Balancer 1 at 0.9 m, next to the unbalance: its balls cannot supply the correction
+    that would hold its station still, so there is no balanced state; the summary says so
+    and shows the stable state the rotor comes to instead (a state that time responses
+    settle at: tests/test_shaft_family.py)."""
+    from autobalancer.app.dashboard import shaft_summary
+    from autobalancer.shaft.equilibria import find_equilibria
+
+    params = load("flexible-shaft").params.replace(balancer_z=(0.9, 1.5))
+    found = find_equilibria(params)
+    assert found.no_balance_reason and "balancer 1's balls" in found.no_balance_reason
+    text = shaft_summary(params, None, found, 52.5)
+    assert text.startswith("**No balanced state** at ω = 300 rad/s")
+    assert found.no_balance_reason in text
+    stable = next(e for e in found.equilibria if e.stable)
+    assert "| unbalanced state | stable |" in text
+    assert f"{stable.target_function_mm2:.4g} mm²" in text
