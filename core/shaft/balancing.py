@@ -88,7 +88,6 @@ class BalancingProblem:
         return u, c
 
 
-
 def _spread_state(model: ShaftModel) -> NDArray:
     """Zero deflection, every balancer's balls evenly spread (no net correction)."""
     q = np.zeros(model.ndof)
@@ -107,7 +106,6 @@ def problem(model: ShaftModel, omega: NDArray) -> BalancingProblem:
     masters = lay.beam.masters
     m = model.plane
     held = np.array([[masters.index(("w", k)), m + masters.index(("w", k))] for k in nodes])
-    B = omega.size
     data = compiled.pack(model)
     base = _spread_state(model)
     first = [node_of.index(k) for k in range(len(nodes))]  # one balancer per node
@@ -118,16 +116,33 @@ def problem(model: ShaftModel, omega: NDArray) -> BalancingProblem:
             q[model.ball_slice()][j * per : (j + 1) * per] = angle
             states.append(q)
     S = np.array(states)
-    R = compiled.static_residuals(np.tile(S, (B, 1)), np.repeat(omega, len(S)), data)
-    R = R.reshape(B, len(S), -1)[:, :, : 2 * m]
+    # At rest R is a polynomial of degree two in ω (centrifugal terms ω², the dampers' ω),
+    # so three speeds give it at every speed exactly (to rounding).
+    nodes_w = np.unique(omega) if omega.size <= 3 else np.linspace(omega.min(), omega.max(), 3)
+    R = compiled.static_residuals(np.tile(S, (nodes_w.size, 1)), np.repeat(nodes_w, len(S)), data)
+    R = _quadratic(nodes_w, R.reshape(nodes_w.size, len(S), -1)[:, :, : 2 * m], omega)
     F0 = R[:, 0]
-    G = np.empty((B, len(nodes), 2, 2 * m))
+    G = np.empty((omega.size, len(nodes), 2, 2 * m))
     for i, j in enumerate(first):
         unit = per * p.ball_mass[j] * p.race_radius[j]
         G[:, i, 0] = (R[:, 1 + 2 * i] - F0) / unit
         G[:, i, 1] = (R[:, 2 + 2 * i] - F0) / unit
-    J = compiled.static_jacobians(np.tile(base, (B, 1)), omega, data, 0)[:, : 2 * m, : 2 * m]
+    J = compiled.static_jacobians(np.tile(base, (nodes_w.size, 1)), nodes_w, data, 0)
+    J = _quadratic(nodes_w, J[:, : 2 * m, : 2 * m], omega)
     return BalancingProblem(J, F0, G, nodes, node_of, held)
+
+
+def _quadratic(nodes: NDArray, values: NDArray, at: NDArray) -> NDArray:
+    """Values (len(at), ...) at the speeds ``at`` of the polynomial of degree two in ω (or
+    less, for fewer ``nodes``) through ``values`` (len(nodes), ...) at ``nodes`` (rad/s)."""
+    if nodes.size == at.size and np.array_equal(nodes, at):
+        return values
+    weights = np.ones((at.size, nodes.size))  # Lagrange basis
+    for i, wi in enumerate(nodes):
+        for j, wj in enumerate(nodes):
+            if i != j:
+                weights[:, i] *= (at - wj) / (wi - wj)
+    return np.tensordot(weights, values, axes=1)
 
 
 def _capacities(model: ShaftModel) -> NDArray:

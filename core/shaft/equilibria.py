@@ -288,11 +288,16 @@ def _merge(model: ShaftModel, solved, found: list[tuple[NDArray, float]]) -> Non
             found.append((q, float(solved.error[k])))
 
 
-def _largest_slope(model: ShaftModel, q: NDArray) -> float:
-    """The largest shaft slope (rad) at any node of states q (B, ndof)."""
+def _slopes(model: ShaftModel, q: NDArray) -> NDArray:
+    """The largest shaft slope (rad) at any node of each state q (B, ndof): (B,)."""
     S = model.layout.beam.slope_map
     m = model.plane
-    return float(max(np.abs(q[:, :m] @ S.T).max(), np.abs(q[:, m : 2 * m] @ S.T).max()))
+    return np.maximum(np.abs(q[:, :m] @ S.T).max(axis=1), np.abs(q[:, m : 2 * m] @ S.T).max(axis=1))
+
+
+def _largest_slope(model: ShaftModel, q: NDArray) -> float:
+    """The largest shaft slope (rad) at any node of states q (B, ndof)."""
+    return float(_slopes(model, q).max())
 
 
 def _grid_starts(model: ShaftModel) -> NDArray:
@@ -475,11 +480,10 @@ def balanced_branch(
     if not search:
         return out
     # large slopes: several balanced states; the least-whirl one of the full search
-    for k in np.flatnonzero(good):
-        if _largest_slope(model, out[k : k + 1]) > LARGE_SLOPE:
-            check()
-            found = balanced_equilibrium(params.replace(omega=float(omegas[k])))
-            out[k] = np.nan if found is None else found.q
+    for k in np.flatnonzero(good & (_slopes(model, np.nan_to_num(out)) > LARGE_SLOPE)):
+        check()
+        found = balanced_equilibrium(params.replace(omega=float(omegas[k])))
+        out[k] = np.nan if found is None else found.q
     # then along the speeds from the states found, outwards, halving the steps
     for order in (np.arange(omegas.size), np.arange(omegas.size)[::-1]):
         for i, k in itertools.pairwise(order):

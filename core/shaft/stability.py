@@ -36,7 +36,16 @@ from numpy.typing import NDArray
 from autobalancer.shaft import compiled
 from autobalancer.shaft.model import ShaftModel
 
-__all__ = ["NOISE", "RTOL", "Verdict", "eigenvalues", "linearise", "verdict"]
+__all__ = [
+    "NOISE",
+    "RTOL",
+    "Verdict",
+    "eigenvalues",
+    "growth_and_stability",
+    "linearise",
+    "thresholds",
+    "verdict",
+]
 
 #: Noise level of the eigenvalues relative to the largest |λ|.
 NOISE = 1e-10
