@@ -2,12 +2,23 @@
 
 import numpy as np
 import pytest
+from rotor_family import random_rotor, scaled
 
+from autobalancer.errors import ConvergenceError, ParameterError
 from autobalancer.presets import load
 from autobalancer.profiles import SpeedProfile
+from autobalancer.shaft import response
 from autobalancer.shaft.equilibria import balanced_equilibrium, equilibria
+from autobalancer.shaft.frequencies import natural_frequencies
 from autobalancer.shaft.model import ShaftModel
-from autobalancer.shaft.response import initial_state, simulate
+from autobalancer.shaft.response import (
+    REST_TOL,
+    initial_state,
+    rest_measure,
+    rest_scales,
+    simulate,
+    simulate_to_rest,
+)
 
 
 @pytest.fixture(scope="module")
@@ -121,3 +132,142 @@ def test_table4_from_time_responses():
             assert r.converged["amplitudes"][k] == pytest.approx(a, rel=5e-3, abs=2e-5)
         targets.append(r.target_function_mm2)
     assert targets[0] < 1e-3 < 280 < targets[1] < 300 < 11000 < targets[2]
+
+
+# -- runs to rest ---------------------------------------------------------------------
+
+
+def _samples_of(params, run, initial=None):
+    """The samples of ``run`` recomputed by a fixed-time :func:`simulate` to ``run.t`` with
+    its steps, and their rest measures."""
+    s = run.scales
+    r = simulate(params, run.t, h=s.h, sample=s.stride * s.h, initial=initial)
+    return r, rest_measure(ShaftModel(params), r.q, r.v, s.floor)
+
+
+def test_a_run_to_rest_stops_once_at_rest_over_the_window(fast):
+    run = simulate_to_rest(fast)
+    s = run.scales
+    assert run.settled and run.reason is None and run.restarts == 0
+    assert run.measure <= run.tol == REST_TOL
+    assert s.window <= run.t - run.t_rest < s.window + s.stride * s.h
+    assert run.t < 0.5 * s.max_time  # stopped at rest, long before the time limit
+    # the criterion on the same samples of a fixed-time run: above tol just before t_rest,
+    # at most tol from there on
+    full, measure = _samples_of(fast, run)
+    np.testing.assert_allclose(full.t[-1], run.t, rtol=1e-12)
+    np.testing.assert_allclose(full.q[-1], run.q, rtol=1e-9, atol=1e-12)
+    start = int(np.argmin(np.abs(full.t - run.t_rest)))
+    assert measure[start - 1] > run.tol and np.all(measure[start:] <= run.tol)
+    # and it is the stable balanced equilibrium: perfect balancing, the balls at ±114°
+    balanced = next(e for e in equilibria(fast) if e.kind == "balanced")
+    np.testing.assert_allclose(
+        np.sort(run.ball_angles[0]), np.sort(balanced.ball_angles[0]), atol=1e-5
+    )
+    assert max(run.amplitudes.values()) < s.floor
+
+
+def test_the_time_of_rest_depends_on_the_start_not_on_a_fixed_time(fast):
+    """From near the balanced state the run comes to rest sooner than from Table 2,
+    at the same state."""
+    far = simulate_to_rest(fast)
+    near_start = far.q.copy()
+    near_start[ShaftModel(fast).ball_slice()] += np.radians(0.5)
+    near = simulate_to_rest(fast, initial=(near_start, np.zeros_like(far.q)))
+    assert near.settled and near.t_rest < 0.7 * far.t_rest
+    np.testing.assert_allclose(near.ball_angles, far.ball_angles, atol=1e-4)
+
+
+def test_a_run_that_cannot_come_to_rest_says_so(fast):
+    # not long enough: stopped at max_time, still moving
+    short = simulate_to_rest(fast, max_time=3 * rest_scales(fast).window)
+    assert not short.settled and short.t_rest is None
+    assert short.t == pytest.approx(short.scales.max_time, rel=1e-12)
+    assert short.measure > short.tol
+    assert short.reason.startswith("not at rest by max_time")
+    # at rest, but for less than the window when the time is up
+    run = simulate_to_rest(fast)
+    late = simulate_to_rest(fast, max_time=run.t_rest + 0.5 * run.scales.window)
+    assert not late.settled and "at rest only since" in late.reason
+    assert late.measure <= late.tol
+    # balls without drag never come to rest: the longest default time, and a reason
+    free = fast.replace(ball_damping=0.0)
+    scales = rest_scales(free)
+    assert scales.decay == 0.0
+    assert scales.max_time * free.omega / (2 * np.pi) == pytest.approx(2e4)
+    run = simulate_to_rest(free, max_time=100 * 2 * np.pi / free.omega)
+    assert not run.settled and "rest measure" in run.reason and run.measure > 1e3 * run.tol
+    with pytest.raises(ParameterError, match="max_time must exceed the window"):
+        simulate_to_rest(fast, max_time=0.5 * scales.window)
+    with pytest.raises(ParameterError, match="tol"):
+        simulate_to_rest(fast, tol=0.0)
+    with pytest.raises(ParameterError, match="initial state"):
+        simulate_to_rest(fast, initial=(np.zeros(3), np.zeros(3)))
+
+
+def test_the_default_step_resolves_the_rotating_frame_motion(fast):
+    s = rest_scales(fast)
+    w, freqs = fast.omega, natural_frequencies(fast, balls=True)
+    assert s.resolved == pytest.approx(w + max(freqs[0], freqs[freqs <= 2 * w].max()))
+    assert s.resolved * s.h == pytest.approx(2 * np.pi / 24)
+    assert s.window >= 4 * 2 * np.pi / w and s.window >= 2 * 2 * np.pi / freqs[0]
+    assert 100 <= s.max_time * w / (2 * np.pi) <= 2e4
+
+
+@pytest.mark.parametrize("seed", [None, 47])
+def test_the_verdict_and_the_time_of_rest_do_not_depend_on_units(fast, seed):
+    """A rotor in other units (masses × 10³, lengths × 10⁻², times × 10) comes to rest at
+    the same nondimensional time ωt, at the same state (the preset-based rotor and a
+    member of the random family with two unbalances)."""
+    base = fast if seed is None else random_rotor(np.random.default_rng(seed))
+    mass, length, time = 1e3, 1e-2, 10.0
+    other = scaled(base, mass=mass, length=length, time=time)
+    a, b = rest_scales(base), rest_scales(other)
+    for x, y in ((a.h, b.h), (a.window, b.window), (a.max_time, b.max_time)):
+        assert y * other.omega == pytest.approx(x * base.omega, rel=1e-9)
+    assert b.floor == pytest.approx(a.floor * length, rel=1e-12)
+    model = ShaftModel(base)
+    q, v = initial_state(model, deflection=a.floor)
+    # deflections scale with the lengths; slopes and ball angles do not
+    factor = np.ones(model.ndof)
+    factor[: 2 * model.plane][[k == "w" for k, _ in model.layout.beam.masters] * 2] = length
+    runs = [
+        simulate_to_rest(base, initial=(q, v)),
+        simulate_to_rest(other, initial=(q * factor, v * factor / time)),
+    ]
+    assert runs[0].settled and runs[1].settled
+    sample = a.stride * a.h * base.omega
+    assert abs(runs[1].t_rest * other.omega - runs[0].t_rest * base.omega) <= 1.01 * sample
+    for k, r in runs[0].amplitudes.items():
+        assert runs[1].amplitudes[k] == pytest.approx(r * length, rel=1e-6, abs=1e-9 * a.floor)
+    np.testing.assert_allclose(runs[1].ball_angles, runs[0].ball_angles, atol=1e-7)
+
+
+def test_a_run_starts_again_where_newton_fails(fast, monkeypatch):
+    """A Newton failure after the first chunk: the run starts again from the last sample
+    and comes to rest where it would have; failures without progress end it."""
+    real = response.stream
+    calls = []
+
+    def failing_once(*args, **kw):
+        calls.append(args[3])  # the time to integrate
+        for k, part in enumerate(real(*args, **kw)):
+            if len(calls) == 1 and k == 1:
+                raise ConvergenceError("generalized-alpha: Newton did not converge (test)")
+            yield part
+
+    plain = simulate_to_rest(fast)
+    monkeypatch.setattr(response, "stream", failing_once)
+    again = simulate_to_rest(fast)
+    assert again.settled and again.restarts == 1 and len(calls) == 2
+    assert calls[1] < calls[0]  # from the last sample on, not from the start
+    np.testing.assert_allclose(again.ball_angles, plain.ball_angles, atol=1e-6)
+
+    def failing(*args, **kw):
+        raise ConvergenceError("generalized-alpha: Newton did not converge (test)")
+        yield  # a generator, like stream()
+
+    monkeypatch.setattr(response, "stream", failing)
+    failed = simulate_to_rest(fast)
+    assert not failed.settled and failed.restarts == response._RETRIES + 1
+    assert failed.reason.startswith("integration failed") and failed.t == 0.0

@@ -5,14 +5,18 @@ from the initial state of Table 2 (or a given one), at the constant ω or under 
 profile ω(t), and reports every station's whirl radius (with its extremes between samples)
 and the ball angles over time, the converged values at the end, the target function and
 whether the response has settled; :func:`stream_response` hands the same out in
-:class:`Samples` while it is computed. The equations and the stepping loop run compiled
-(:mod:`autobalancer.shaft.compiled`); method, accuracy and speed: docs/shaft-response.md.
+:class:`Samples` while it is computed. :func:`simulate_to_rest` integrates at the constant ω
+until the state is at rest in the rotating frame (or a maximum time), with a step, a
+window and a maximum time taken from the rotor's own time scales (:func:`rest_scales`).
+The equations and the stepping loop run compiled (:mod:`autobalancer.shaft.compiled`);
+method, accuracy and speed: docs/shaft-response.md.
 """
 
 from __future__ import annotations
 
 import hashlib
 import inspect
+import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 
@@ -21,22 +25,30 @@ import numpy as np
 from numpy.typing import NDArray
 
 from autobalancer import generalized_alpha
-from autobalancer.errors import ParameterError
+from autobalancer.errors import ConvergenceError, ParameterError
 from autobalancer.generalized_alpha import Compiled, GeneralizedAlpha, compiled_steps, stream
 from autobalancer.profiles import SpeedProfile
 from autobalancer.shaft import compiled
 from autobalancer.shaft.equilibria import ball_angle_rows, station_whirl
+from autobalancer.shaft.frequencies import natural_frequencies
 from autobalancer.shaft.model import ShaftModel
+from autobalancer.shaft.newton import mass_centre_offset
 from autobalancer.shaft.params import ShaftParams
 
 __all__ = [
+    "REST_TOL",
     "RHO_INF",
     "SAMPLE",
     "H",
+    "RestResponse",
+    "RestScales",
     "Samples",
     "ShaftResponse",
     "initial_state",
+    "rest_measure",
+    "rest_scales",
     "simulate",
+    "simulate_to_rest",
     "stream_response",
     "system",
 ]
@@ -271,3 +283,370 @@ def simulate(
     if model.n_balls:
         steady = steady and float(np.max(np.abs(v[tail][:, model.ball_slice()]))) < 1e-3
     return ShaftResponse(t, q, v, amplitudes, extremes, angles, bool(steady))
+
+
+#: Default tolerance of the rest criterion of :func:`simulate_to_rest` (dimensionless).
+REST_TOL = 1e-6
+#: Steps per period 2π/Ω of the fastest resolved rotating-frame motion (:func:`rest_scales`).
+_STEPS_PER_PERIOD = 24
+#: Steps between two samples of the rest criterion: four samples per period 2π/Ω.
+_STRIDE = 6
+#: Decay times 1/σ of the slowest motion in the default maximum time.
+_DECAYS = 300.0
+#: Bounds of the default maximum time, in revolutions 2π/ω.
+_REVOLUTIONS = (100.0, 2e4)
+#: Floor of the whirl scale of the rest criterion, relative to the rotor's offset scale e.
+_FLOOR = 1e-3
+#: Halvings of the step at one sample before a run to rest gives up (:class:`_Segments`).
+_RETRIES = 3
+
+
+@dataclass(frozen=True)
+class RestScales:
+    """Step, sampling, window and time limit of :func:`simulate_to_rest` for one rotor.
+
+    ``h`` (s) the step (in a run: the one it used, the largest not above the one asked
+    for that fits a whole number of samples into ``max_time``; after a restart the steps
+    fit the time left), ``stride`` the steps between two samples of the rest criterion,
+    ``window`` (s) how long the criterion must hold, ``max_time`` (s) where the run stops
+    if it does not come to rest; ``floor`` (m) the smallest whirl scale of the criterion;
+    ``resolved`` (rad/s) the fastest rotating-frame frequency Ω that the step resolves;
+    ``decay`` (1/s) the estimate σ of the slowest decay rate. Formulae: :func:`rest_scales`.
+    """
+
+    h: float
+    stride: int
+    window: float
+    max_time: float
+    floor: float
+    resolved: float
+    decay: float
+
+
+@dataclass(frozen=True)
+class RestResponse:
+    """The end of a run of :func:`simulate_to_rest`.
+
+    ``settled``: the rest criterion held over the whole window; then ``t_rest`` (s) is
+    the sample where it began to hold and ``t`` the first sample a window or more after
+    it; otherwise ``t_rest`` is None, ``t`` (s) where the run stopped and ``reason`` says
+    why. ``q``, ``v``: the state at ``t`` (SI); ``measure``: the rest measure there
+    (:func:`rest_measure`, ≤ ``tol`` when settled); ``restarts``: how often the
+    integration started again after Newton's method had failed; ``amplitudes`` (m) the
+    station whirl radii and ``ball_angles`` (rad, from the first unbalance, per balancer)
+    at ``t``; ``scales`` as used; ``tol`` the criterion's tolerance.
+    """
+
+    settled: bool
+    t_rest: float | None
+    t: float
+    q: NDArray
+    v: NDArray
+    measure: float
+    reason: str | None
+    restarts: int
+    amplitudes: dict[str, float]
+    ball_angles: list[list[float]]
+    scales: RestScales
+    tol: float
+
+
+def _total_mass(model: ShaftModel) -> float:
+    """M: every point mass of the model (supports, disks, balls, unbalances), kg."""
+    return float(sum(pt.mass for pt in model.points))
+
+
+def _shaft_decay(params: ShaftParams, resolved: float) -> float:
+    """σ_s (1/s): the slowest decay rate of the shaft without balls, -max Re λ of its
+    linearisation about the straight shaft in the rotating frame over the modes whose
+    frequency |Im λ| is at most ``resolved`` (rad/s); 0 if one of them does not decay."""
+    model = ShaftModel(params, balls=False)
+    d = model.ndof
+    zero = np.zeros((d, d))
+    step = 1e-30
+    unit = 1j * step * np.eye(d)  # complex steps: exact derivatives
+    K = model.residual(unit, zero, zero).imag.T / step
+    C = model.residual(zero, unit, zero).imag.T / step
+    M = model.mass_matrix(np.zeros((1, d)))[0]
+    A = np.block([[zero, np.eye(d)], [-np.linalg.solve(M, K), -np.linalg.solve(M, C)]])
+    lam = np.linalg.eigvals(A)
+    return max(0.0, -float(np.max(lam.real[np.abs(lam.imag) <= resolved], initial=-np.inf)))
+
+
+def rest_scales(params: ShaftParams, *, balls: bool = True) -> RestScales:
+    r"""The default step, sampling, window and maximum time of :func:`simulate_to_rest`,
+    all from the rotor's own time scales (never fixed seconds).
+
+    With the speed ω (rad/s), the natural frequencies at rest :math:`\omega_k` (rad/s,
+    :func:`~autobalancer.shaft.frequencies.natural_frequencies`, with the balls' mass when
+    they are modelled), the lowest :math:`\omega_1`:
+
+    * **Step.** A mode of natural frequency :math:`\omega_k` whirls at
+      :math:`|\omega_k \mp \omega|` in the rotating frame, at most :math:`\omega_k + \omega`,
+      and the balls turn on their races at up to ω. The step resolves ω and the first
+      pair of modes always, and every mode up to twice the speed (higher ones respond
+      nearly statically; generalized-α with ρ∞ < 1 damps their ringing):
+
+      .. math:: \Omega = \omega + \max\big(\{\omega_1\} \cup \{\omega_k \le 2\omega\}\big),
+          \qquad h = \frac{2\pi}{24\,\Omega}\ \mathrm{s} \quad (\Omega h = 0.26),
+
+      so the phase error of these motions is below 1 % per period and their algorithmic
+      damping negligible. The rest criterion is sampled every 6 steps (4 samples per
+      period 2π/Ω).
+    * **Decay rates.** :math:`\sigma_s` (1/s), the slowest decay rate of the shaft
+      without balls: -max Re λ of its linearisation about the straight shaft in the
+      rotating frame, over the modes that the step resolves (:math:`|\mathrm{Im}\,\lambda|
+      \le \Omega`; the integrator damps the others, such as light masses ringing on a
+      stiff shaft, which the model damps little or not at all). For the balls of
+      balancer j (mass :math:`m_j`, race radius :math:`\rho_j`, drag :math:`D_j`), with
+      the total mass M (kg) of all point masses:
+      the drag time :math:`\tau_j = m_j\rho_j^2/D_j` (s) and the mass ratio
+      :math:`\mu_j = m_j/M`. A ball displaced from rest feels the restoring torque of the
+      whirl it causes, :math:`k_j \approx \mu_j m_j \rho_j^2 \omega^2` (N m; far above the
+      critical speeds the rotor turns about its centre of mass); it oscillates at
+      :math:`\omega\sqrt{\mu_j}` and decays at the drag rate :math:`1/(2\tau_j)` when the
+      drag is light, and creeps at :math:`k_j/D_j = \mu_j\omega^2\tau_j` when it is heavy:
+
+      .. math:: \sigma_j = \min\big(1/(2\tau_j),\ \mu_j\omega^2\tau_j\big), \qquad
+          \sigma = \min(\sigma_s, \sigma_j) \quad (1/\mathrm{s};\ 0 \text{ when } D_j = 0).
+
+    * **Maximum time.** 300 decay times of the slowest motion, between 100 and 20 000
+      revolutions:
+      :math:`T_\max = \mathrm{clip}(300/\sigma,\ 100\cdot2\pi/\omega,\
+      2\cdot10^4\cdot2\pi/\omega)` (s). A start far from rest needs about
+      :math:`\ln 10^6 \approx 14` decay times to reach the default tolerance, but σ is
+      only an estimate: the runs of the rotor family of the tests (tests/rotor_family.py)
+      came to rest at σt = 23 (median), 145 (90 %) and 242 at most (balls creeping along a
+      near-continuum of equilibria, transients that pass an unstable one), while a run
+      that cannot come to rest (a limit cycle) costs all of it.
+    * **Window.** Four revolutions, two periods of the first mode and one period of the
+      balls' oscillation about their rest angles:
+      :math:`W = \max(4\cdot2\pi/\omega,\ 2\cdot2\pi/\omega_1,\ 2\pi/(\omega\sqrt{\min_j\mu_j}))`
+      (s), at most half of :math:`T_\max`.
+    * **Floor of the whirl scale** (m): :math:`r_0 = 10^{-3} e` with
+      :math:`e = \sum_p m_p r_p / M` the mass-weighted offset of all point masses from the
+      axis (unbalances, disk eccentricities, balls), the whirl of the free rotor far above
+      its critical speeds (:math:`10^{-12} L` if nothing is off the axis).
+
+    Every quantity is a pure number times a time (length) scale of the rotor, so a rotor
+    with all masses, lengths and times scaled gets the same scales in units of 1/ω.
+    """
+    model = ShaftModel(params, balls=balls)
+    omega = params.omega
+    revolution = 2 * math.pi / omega
+    freqs = natural_frequencies(params, balls=balls)
+    w1 = float(freqs[0])
+    resolved = omega + max(w1, float(np.max(freqs[freqs <= 2 * omega], initial=0.0)))
+    h = 2 * math.pi / (_STEPS_PER_PERIOD * resolved)
+    total = _total_mass(model)
+    sigma = _shaft_decay(params, resolved)
+    window = max(4 * revolution, 2 * 2 * math.pi / w1)
+    if model.n_balls:
+        for m, rho, D in zip(
+            params.ball_mass, params.race_radius, params.ball_damping, strict=True
+        ):
+            mu = m / total
+            tau = m * rho**2 / D if D > 0 else math.inf
+            sigma = min(sigma, 1 / (2 * tau), mu * omega**2 * tau)
+            window = max(window, revolution / math.sqrt(mu))
+    lo, hi = (n * revolution for n in _REVOLUTIONS)
+    max_time = hi if sigma <= 0 else min(max(_DECAYS / sigma, lo), hi)
+    window = min(window, 0.5 * max_time)
+    offset = mass_centre_offset(model)
+    floor = _FLOOR * offset if offset > 0 else 1e-12 * params.shaft_length
+    return RestScales(h, _STRIDE, window, max_time, floor, resolved, sigma)
+
+
+def rest_measure(model: ShaftModel, x: NDArray, v: NDArray, floor: float) -> NDArray:
+    r"""How far states (B, ndof) are from rest in the rotating frame, dimensionless (B,).
+
+    The larger of the balls' rates relative to the speed ω and the shaft's rates relative
+    to ω times its current whirl scale:
+
+    .. math:: \max\Big(\frac{\max_l|\dot\varphi_l|}{\omega},\
+        \frac{\max(\max_k|\dot u_k|,\ \max_j R_j|\dot s_j|)}
+        {\omega\,\max(\max_k|u_k|,\ \max_j R_j|s_j|,\ r_0)}\Big),
+
+    with :math:`u_k` (m) the deflection (x, y) of node k, :math:`s_j` the slopes of disk j
+    and :math:`R_j` (m) its radius (:math:`R_j\dot s_j`: the axial speed of its rim), and
+    the floor :math:`r_0` = ``floor`` (m) for a whirl that vanishes.
+    """
+    p = model.params
+    m = model.plane
+    beam = model.layout.beam
+    nodes = beam.deflection_map
+    disks = beam.slope_map[[d.node for d in model.disks]]
+    radius = np.asarray(p.balancer_radius)[: len(model.disks)]
+
+    def radii(y: NDArray) -> tuple[NDArray, NDArray]:
+        u = np.hypot(y[:, :m] @ nodes.T, y[:, m : 2 * m] @ nodes.T).max(axis=1)
+        s = radius * np.hypot(y[:, :m] @ disks.T, y[:, m : 2 * m] @ disks.T)
+        return u, s.max(axis=1, initial=0.0)
+
+    u, s = radii(x)
+    du, ds = radii(v)
+    shaft = np.maximum(du, ds) / (p.omega * np.maximum(np.maximum(u, s), floor))
+    if not model.n_balls:
+        return shaft
+    return np.maximum(shaft, np.abs(v[:, model.ball_slice()]).max(axis=1) / p.omega)
+
+
+class _Segments:
+    """The samples of a run to rest, in chunks ``(t, x, v)`` from ``(q, v)`` at t = 0 to
+    ``max_time`` (one sample every ``stride`` steps of ``h``; the first chunk also holds
+    t = 0).
+
+    When Newton's method fails, the integration starts again from the last sample (its
+    acceleration solved afresh): at the step ``h`` if the failing segment had got beyond
+    that sample, else at half the step of the failed attempt (keeping the sample
+    interval). ``restarts`` counts these. After :data:`_RETRIES` halvings at one sample
+    the iteration raises the last :class:`ConvergenceError`.
+    """
+
+    def __init__(
+        self, model: ShaftModel, q: NDArray, v: NDArray, scales: RestScales, rho_inf: float
+    ) -> None:
+        self.model, self.q, self.v, self.scales, self.rho_inf = model, q, v, scales, rho_inf
+        self.restarts = 0
+
+    def __iter__(self) -> Iterator[tuple[NDArray, NDArray, NDArray]]:
+        scales = self.scales
+        q, v, t0, level = self.q, self.v, 0.0, 0
+        chunk = max(16, math.ceil(scales.window / (4 * scales.stride * scales.h)))
+        while True:
+            progress = False
+            try:
+                for part in stream(
+                    system(self.model),
+                    q,
+                    v,
+                    scales.max_time - t0,
+                    scales.h / 2**level,
+                    method=GeneralizedAlpha(self.rho_inf),
+                    stride=scales.stride * 2**level,
+                    chunk=chunk,
+                ):
+                    keep = slice(1 if t0 > 0 and not progress else 0, None)  # not the restart
+                    t, x, w = t0 + part.t[keep], part.x[keep], part.v[keep]
+                    progress = True
+                    yield t, x, w
+                    q, v, last = x[-1], w[-1], float(t[-1])
+                return
+            except ConvergenceError:
+                self.restarts += 1
+                level = 0 if progress else level + 1
+                if level > _RETRIES:
+                    raise
+                if progress:
+                    t0 = last
+
+
+def simulate_to_rest(
+    params: ShaftParams,
+    *,
+    initial: tuple[NDArray, NDArray] | None = None,
+    balls: bool = True,
+    tol: float = REST_TOL,
+    h: float | None = None,
+    window: float | None = None,
+    max_time: float | None = None,
+    rho_inf: float = RHO_INF,
+) -> RestResponse:
+    r"""Integrate at the constant ω from ``initial`` (default: Table 2, :func:`initial_state`)
+    until the state is at rest in the rotating frame, or until ``max_time`` (s).
+
+    At rest: the rest measure (:func:`rest_measure`: ball rates :math:`|\dot\varphi|`
+    relative to ω, deflection and tilt rates relative to ω times the current whirl scale,
+    with the floor :math:`r_0`) stays at most ``tol`` at every sample over ``window`` (s).
+    The run stops at the end of that window; ``t_rest`` is its first sample. The state is
+    then within about ``tol`` ω/σ (relative to its scales) of an equilibrium whose slowest
+    decay rate is σ. An equilibrium reached so is exact whatever the step (at rest every
+    step's residual is the static one, :math:`R(q, 0, 0) = 0`); the step decides which one
+    the run reaches, so the default resolves the rotating-frame motions of ω and the first
+    modes.
+
+    Defaults of ``h`` (s), ``window`` (s) and ``max_time`` (s): :func:`rest_scales`; the
+    steps shrink a little so that a whole number of samples fits ``max_time``. The
+    integration is :func:`~autobalancer.generalized_alpha.stream` of the compiled
+    equations in segments: one from the start, checked chunk by chunk as it comes, and,
+    where Newton's method fails (as it can at rounding level for very stiff shafts), a
+    new one from the last sample (``restarts`` counts them), with the step halved where
+    it fails again there (three times at most). The state returned is the sample at the
+    end of the window, whatever the chunks. A run that does not come to rest says why in
+    ``reason`` (still moving at ``max_time``, with its rest measure, or Newton's method
+    failed); ``q``, ``v`` are then the last sample.
+    """
+    if not (np.isfinite(tol) and tol > 0):
+        raise ParameterError(f"tol must be > 0 (got {tol!r})")
+    model = ShaftModel(params, balls=balls)
+    default = rest_scales(params, balls=balls)
+    h = default.h if h is None else h
+    window = default.window if window is None else window
+    max_time = default.max_time if max_time is None else max_time
+    for name, value in (("h", h), ("window", window)):
+        if not (np.isfinite(value) and value > 0):
+            raise ParameterError(f"{name} must be > 0 s (got {value!r})")
+    if not (np.isfinite(max_time) and max_time > window):
+        raise ParameterError(
+            f"max_time must exceed the window of {window:.6g} s (got {max_time!r})"
+        )
+    samples = math.ceil(max_time / (h * default.stride) - 1e-9)  # as stream() fits the steps
+    h = max_time / (samples * default.stride)
+    scales = RestScales(
+        h, default.stride, window, max_time, default.floor, default.resolved, default.decay
+    )
+    q0, v0 = initial if initial is not None else initial_state(model)
+    q0, v0 = np.array(q0, dtype=float), np.array(v0, dtype=float)
+    if q0.shape != (model.ndof,) or v0.shape != (model.ndof,):
+        raise ParameterError(f"initial state needs {model.ndof} coordinates (got {q0.shape})")
+
+    def end(
+        t: float, x: NDArray, v: NDArray, measure: float, t_rest: float | None, reason: str | None
+    ) -> RestResponse:
+        return RestResponse(
+            settled=reason is None,
+            t_rest=t_rest,
+            t=float(t),
+            q=x.copy(),
+            v=v.copy(),
+            measure=float(measure),
+            reason=reason,
+            restarts=segments.restarts,
+            amplitudes={k: float(r[0]) for k, r in station_whirl(model, x[None]).items()},
+            ball_angles=ball_angle_rows(model, x[None])[0].tolist(),
+            scales=scales,
+            tol=tol,
+        )
+
+    since: float | None = None  # since when the criterion has held; None: it does not
+    segments = _Segments(model, q0, v0, scales, rho_inf)
+    last = (0.0, q0, v0, float(rest_measure(model, q0[None], v0[None], scales.floor)[0]))
+    try:
+        for t, x, v in segments:
+            measure = rest_measure(model, x, v, scales.floor)
+            still = measure <= tol
+            # the first sample of the run of still samples that each sample belongs to
+            moving = np.maximum.accumulate(np.where(still, -1, np.arange(t.size)))
+            carried = t[0] if since is None else since
+            start = np.where(moving >= 0, t[np.minimum(moving + 1, t.size - 1)], carried)
+            done = still & (t - start >= scales.window * (1 - 1e-12))
+            if done.any():
+                i = int(np.argmax(done))
+                return end(t[i], x[i], v[i], measure[i], float(start[i]), None)
+            since = float(start[-1]) if still[-1] else None
+            last = (float(t[-1]), x[-1], v[-1], float(measure[-1]))
+    except ConvergenceError as error:
+        failed = f"integration failed (Newton's method failed {segments.restarts} times): {error}"
+        return end(*last, None, failed)
+    revolutions = scales.max_time * params.omega / (2 * math.pi)
+    state = (
+        f"rest measure {last[3]:.3g} > tol {tol:.3g}"
+        if since is None
+        else f"at rest only since t = {since:.6g} s, less than the window {scales.window:.6g} s"
+    )
+    return end(
+        *last,
+        None,
+        f"not at rest by max_time = {scales.max_time:.6g} s ({revolutions:.6g} revolutions): "
+        + state,
+    )
