@@ -82,7 +82,10 @@ class Job:
             value=-1, max=100, visible=False, sizing_mode="stretch_width", height=12
         )
         self.generation = 0
-        self._lock = threading.Lock()
+        # Held while the generation changes and, outside a server session, while a result
+        # is delivered: a superseded computation can then not deliver after cancel() or
+        # start() has returned.
+        self._lock = threading.RLock()
         self._future: Future | None = None
         self._watched_doc = None
         _JOBS.add(self)
@@ -98,11 +101,15 @@ class Job:
             self.generation += 1
         self._deliver(self.generation, self._hide, None)
 
-    def start(self, work: Work) -> Future:
-        """Run ``work`` on a worker thread; returns its future (already superseding any older)."""
+    def start(self, work: Work, prepare: Callable[[], None] | None = None) -> Future:
+        """Run ``work`` on a worker thread; returns its future (already superseding any older).
+        ``prepare()``, if given, runs first on the calling thread once the older computation
+        is superseded and can deliver nothing more (e.g. to clear what it showed)."""
         with self._lock:
             self.generation += 1
             generation = self.generation
+            if prepare is not None:
+                prepare()
         doc = pn.state.curdoc
         if doc is not None and doc.session_context and doc is not self._watched_doc:
             self._watched_doc = doc
@@ -153,7 +160,8 @@ class Job:
                 callback(value)
 
         if doc is None or not doc.session_context:
-            current()
+            with self._lock:
+                current()
             return
         with set_curdoc(doc):
             pn.state.execute(current, schedule=True)

@@ -1113,9 +1113,11 @@ class ShaftSection:
         self.response = {}
         self.download_responses.disabled = True
         self._shown_t_end = t_end
-        self.buffer.clear()
         self.response_summary.object = f"Computing the time responses up to t = {t_end:g} s …"
-        self.response_job.start(lambda emit, cancelled: _responses(params, t_end, emit, cancelled))
+        self.response_job.start(
+            lambda emit, cancelled: _responses(params, t_end, emit, cancelled),
+            prepare=self.buffer.clear,  # once nothing of an older run can arrive
+        )
 
     def _response_partial(self, block: Table) -> None:
         self.buffer.send(pd.DataFrame(block))

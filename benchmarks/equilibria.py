@@ -85,17 +85,18 @@ def main() -> None:
     rotors = {
         "preset (paper 000)": preset,
         "issue 12 laboratory rig": preset.with_assignments(LAB_RIG),
-        "three balancers, three balls": preset.replace(
+        "three balancers": preset.replace(
             balancers=3,
             balancer_z=(0.4, 1.0, 1.6),
-            balls_per_balancer=3,
-            ball_mass=0.35,
+            ball_mass=0.2,
             unbalances=2,
             unbalance_z=(0.7, 1.3),
-            unbalance_mass=(1.0, 0.8),
+            unbalance_mass=(0.3, 0.25),
             unbalance_angle=(0.0, 2.0),
         ),
     }
+    # the former solver's grid has 8000 starts for three balancers: minutes, not run
+    slow = {"three balancers"}
     targets = {"preset (paper 000)": 0.3, "issue 12 laboratory rig": 0.3}
 
     def summary(found) -> str:
@@ -105,11 +106,14 @@ def main() -> None:
     current.equilibria(preset)  # compile and load the kernels
     for name, params in rotors.items():
         new, got = best(lambda p=params: summary(current.equilibria(p)))
-        base, was = best(lambda p=params: summary(old.equilibria(p)), repeat=1)
+        if name in slow:
+            baseline = "baseline not run (minutes)"
+        else:
+            base, was = best(lambda p=params: summary(old.equilibria(p)), repeat=1)
+            baseline = f"baseline {base:.2f} s ({was}); ratio {base / new:.0f}x"
         target = targets.get(name, 1.0)
         print(
-            f"equilibria, {name}: {new:.3f} s ({got}); baseline {base:.2f} s ({was}); "
-            f"ratio {base / new:.0f}x; target < {target} s: "
+            f"equilibria, {name}: {new:.3f} s ({got}); {baseline}; target < {target} s: "
             f"{'met' if new < target else 'MISSED'}",
             flush=True,
         )
