@@ -15,7 +15,7 @@ from hypothesis import Phase, given, settings
 from hypothesis import strategies as st
 from rotor_family import random_rotor, scaled
 
-from autobalancer.shaft.equilibria import _same, find_equilibria
+from autobalancer.shaft.equilibria import _matches, _signatures, find_equilibria
 from autobalancer.shaft.model import ShaftModel
 
 
@@ -26,9 +26,11 @@ def _nondimensional(model: ShaftModel, q: np.ndarray, length: float) -> np.ndarr
     return out
 
 
-def _matches(model: ShaftModel, a: np.ndarray, b: np.ndarray) -> bool:
-    """The equilibria rule for the same state (``_same``), on nondimensional states."""
-    return _same(model, a, b)
+def _twins(model: ShaftModel, a: np.ndarray, others: np.ndarray) -> np.ndarray:
+    """Indices of the states ``others`` (B, ndof) that are the state a (ndof,) by the
+    equilibria's own rule for the same state (``_matches``), all nondimensional."""
+    sig_a, sig = _signatures(model, a[None])[0], _signatures(model, others)
+    return np.flatnonzero(_matches(model, a, sig_a, others, sig, 1e-5))
 
 
 @settings(
@@ -54,12 +56,9 @@ def test_equilibria_are_the_same_in_any_units(seed, k, m, n):
     model_a, model_b = ShaftModel(base), ShaftModel(other)
 
     unmatched = 0
+    others = np.array([_nondimensional(model_b, eb.q, length) for eb in b.equilibria])
     for ea in a.equilibria:
-        found = [
-            eb
-            for eb in b.equilibria
-            if _matches(model_a, ea.q, _nondimensional(model_b, eb.q, length))
-        ]
+        found = [b.equilibria[i] for i in _twins(model_a, ea.q, others)]
         assert len(found) <= 1
         if not found:
             # every stable equilibrium has its twin; of rotors with dozens of unstable

@@ -39,6 +39,7 @@ from numpy.typing import NDArray
 
 from autobalancer.shaft import compiled
 from autobalancer.shaft.model import ShaftModel
+from autobalancer.shaft.newton import mass_centre_offset
 
 __all__ = ["BalancingProblem", "ball_angles_for", "collinear_starts", "linear_balancing"]
 
@@ -198,7 +199,11 @@ def linear_balancing(model: ShaftModel, omega: NDArray) -> LinearBalancing:
     )
     correction = c_node[:, list(prob.node_of)] * share
     state = np.zeros((omega.size, model.ndof))
-    state[:, : 2 * model.plane] = u
+    # Perfect balancing (every deflection within 1e-9 of the mass-centre offset e): the
+    # whirl is zero, where the linear problem is exact; its round-off (~ε e) would
+    # otherwise set the scale of the balls' rows in Newton's method.
+    perfect = np.abs(u).max(axis=1) <= 1e-9 * mass_centre_offset(model)
+    state[:, : 2 * model.plane] = np.where(perfect[:, None], 0.0, u)
     state[:, model.ball_slice()] = ball_angles_for(model, correction)
     return LinearBalancing(correction, cap, np.abs(correction) <= cap, state)
 

@@ -34,6 +34,7 @@ from numpy.typing import NDArray
 
 from autobalancer.errors import Cancelled, ConvergenceError
 from autobalancer.shaft.balancing import collinear_starts, linear_balancing
+from autobalancer.shaft.ball_groups import ball_torques, grouped_starts
 from autobalancer.shaft.model import ShaftModel
 from autobalancer.shaft.newton import mass_centre_offset, newton
 from autobalancer.shaft.params import ShaftParams
@@ -192,18 +193,47 @@ def equilibrium_kind(params: ShaftParams, q: NDArray, *, balls: bool = True) -> 
     return str(_kinds(ShaftModel(params, balls=balls), np.asarray(q, float)[None])[0])
 
 
-def _same(model: ShaftModel, a: NDArray, b: NDArray, rtol: float = 1e-5) -> bool:
-    """Whether states a and b (ndof,) are the same equilibrium (:func:`_same_as_any`)."""
-    return _same_as_any(model, a, b[None], rtol)
+def _unbroken(model: ShaftModel, q: NDArray) -> NDArray:
+    """Whether each balancer's balls lie on an unbroken continuum of equilibria at states q
+    (B, ndof): still, with three balls or more, and either sharing a station or tilted too
+    little to break the continuum (:mod:`.ball_groups`); (B, balancers) bool."""
+    p = model.params
+    out = np.zeros((q.shape[0], p.balancers), dtype=bool)
+    if not model.n_balls or p.balls_per_balancer < 3:
+        return out
+    nodes = model.layout.balancer_node
+    out[:] = _still(model, q)
+    pairs = [(b, j) for b, j in np.argwhere(out) if nodes.count(nodes[j]) == 1]
+    torques = ball_torques(model, q[[b for b, _ in pairs]], [int(j) for _, j in pairs])
+    for (b, j), torque in zip(pairs, torques, strict=True):
+        out[b, j] = torque.exact_continuum
+    return out
 
 
-def _same_as_any(model: ShaftModel, a: NDArray, others: NDArray, rtol: float = 1e-5) -> bool:
-    r"""Whether the state a (ndof,) is the same equilibrium as any of ``others`` (B, ndof):
-    equal deflections (to ``rtol`` of the larger, or of :math:`10^{-6} e` with e the
-    mass-centre offset where both whirl less: perfect balancing) and, in every balancer,
-    the same resultant :math:`\sum_l e^{i\varphi_{jl}}` of the balls (to ``rtol`` per
-    ball). That identifies the balls up to their order and, where more balls than a plane
-    needs form a continuum of equilibria, its members."""
+def _signatures(model: ShaftModel, q: NDArray) -> NDArray:
+    r"""The balls of states q (B, ndof) up to their order within a balancer: the power sums
+    :math:`\sum_l e^{ik\varphi_{jl}}`, k = 1 to p, which determine the set of angles, with
+    only the resultant (k = 1) kept where the balls lie on an unbroken continuum
+    (:func:`_unbroken`), so that its members look alike; (B, balancers, p) complex."""
+    p = model.params
+    if not model.n_balls:
+        return np.zeros((q.shape[0], 0, 0), complex)
+    per = p.balls_per_balancer
+    phi = q[:, model.ball_slice()].reshape(q.shape[0], p.balancers, per)
+    k = np.arange(1, per + 1)
+    sums = np.exp(1j * phi[..., None] * k).sum(axis=2)
+    sums[..., 1:] *= ~_unbroken(model, q)[..., None]
+    return sums
+
+
+def _matches(
+    model: ShaftModel, a: NDArray, sig_a: NDArray, others: NDArray, sig: NDArray, rtol: float
+) -> NDArray:
+    r"""(B,) whether the state a (ndof,) with signature ``sig_a`` is the same equilibrium
+    as each of ``others`` (B, ndof) with signatures ``sig`` (:func:`_signatures`): equal
+    deflections (to ``rtol`` of the larger, or of :math:`10^{-6} e` with e the mass-centre
+    offset where both whirl less: perfect balancing) and, in every balancer, the same
+    balls up to their order (the signatures to ``rtol`` per ball)."""
     s = model.ball_slice()
     ua, ub = a[: s.start], others[:, : s.start]
     scale = np.maximum(np.abs(ub).max(axis=1), np.abs(ua).max())
@@ -211,22 +241,20 @@ def _same_as_any(model: ShaftModel, a: NDArray, others: NDArray, rtol: float = 1
     same = np.abs(ub - ua).max(axis=1) <= rtol * scale
     if model.n_balls:
         per = model.params.balls_per_balancer
-        ra = np.exp(1j * a[s]).reshape(-1, per).sum(axis=1)
-        rb = np.exp(1j * others[:, s]).reshape(others.shape[0], -1, per).sum(axis=2)
-        same &= np.abs(rb - ra).max(axis=1) <= rtol * per
-    return bool(same.any())
+        same &= np.abs(sig - sig_a).reshape(others.shape[0], -1).max(axis=1) <= rtol * per
+    return same
 
 
-def _expected_zeros(model: ShaftModel, q: NDArray) -> int:
-    """Zero eigenvalues explained by continua: at every still balancer node, its balls
-    less the two that holding it still takes."""
+def _expected_zeros(model: ShaftModel, unbroken: NDArray) -> int:
+    """Zero eigenvalues explained by continua: at every balancer node whose still balls lie
+    on an unbroken continuum (``unbroken`` (balancers,), :func:`_unbroken`), its still
+    balls less the two that holding it still takes."""
     if not model.n_balls:
         return 0
     per = model.params.balls_per_balancer
-    still = _still(model, q[None])[0]
     balls: dict[int, int] = {}
     for j, node in enumerate(model.layout.balancer_node):
-        if still[j]:
+        if unbroken[j]:
             balls[node] = balls.get(node, 0) + per
     return sum(max(b - 2, 0) for b in balls.values())
 
@@ -237,8 +265,9 @@ def _equilibria_at(
     """Linearised, judged equilibria of states at rest q (B, ndof), all at once."""
     spectra = eigenvalues(*linearise(model, q))
     out = []
-    for state, lam, error, kind in zip(q, spectra, errors, kinds, strict=True):
-        v = verdict(lam, _expected_zeros(model, state))
+    unbroken = _unbroken(model, q)
+    for state, lam, error, kind, free in zip(q, spectra, errors, kinds, unbroken, strict=True):
+        v = verdict(lam, _expected_zeros(model, free))
         out.append(
             ShaftEquilibrium(
                 str(kind),
@@ -279,13 +308,19 @@ def _no_balance_reason(model: ShaftModel, feasible: NDArray, correction: NDArray
 
 def _merge(model: ShaftModel, solved, found: list[tuple[NDArray, float]]) -> None:
     """Add the converged states of ``solved`` not yet in ``found`` (most accurate first),
-    by the rule of :func:`_same`."""
-    for k in np.argsort(solved.error):
-        if not solved.converged[k]:
-            continue
-        q = solved.q[k]
-        if not found or not _same_as_any(model, q, np.array([f for f, _ in found])):
-            found.append((q, float(solved.error[k])))
+    by the rule of :func:`_matches`."""
+    order = [k for k in np.argsort(solved.error) if solved.converged[k]]
+    if not order:
+        return
+    states = np.concatenate(
+        [np.array([f for f, _ in found]).reshape(-1, model.ndof), solved.q[order]]
+    )
+    sig = _signatures(model, states)
+    kept = list(range(len(found)))
+    for i, k in enumerate(order, start=len(found)):
+        if not kept or not _matches(model, states[i], sig[i], states[kept], sig[kept], 1e-5).any():
+            kept.append(i)
+            found.append((solved.q[k], float(solved.error[k])))
 
 
 def _slopes(model: ShaftModel, q: NDArray) -> NDArray:
@@ -330,7 +365,9 @@ def find_equilibria(params: ShaftParams, *, balls: bool = True) -> EquilibriumSe
         reason = _no_balance_reason(model, np.zeros(params.balancers, bool), np.zeros(1))
     else:
         lin = linear_balancing(model, np.array([params.omega]))
-        starts = np.concatenate([lin.state, collinear_starts(model, params.omega)])
+        starts = grouped_starts(
+            model, np.concatenate([lin.state, collinear_starts(model, params.omega)])
+        )
         reason = _no_balance_reason(model, lin.feasible[0], lin.correction[0])
     solved = newton(model, starts)
     found: list[tuple[NDArray, float]] = []
