@@ -415,7 +415,9 @@ def equilibria(params: ShaftParams, *, balls: bool = True) -> list[ShaftEquilibr
 def balanced_equilibrium(
     params: ShaftParams, start: NDArray | None = None, *, search: bool = True
 ) -> ShaftEquilibrium | None:
-    """The balanced equilibrium, or None if there is none.
+    """The balanced equilibrium, or None if there is none. With three balls or more per
+    balancer there are several (groups of balls, :mod:`.ball_groups`): the stable one that
+    whirls least, else the one that whirls least.
 
     With ``start`` (a state near it, e.g. at a neighbouring speed, or
     :meth:`LinearisedBranch.state_at`) Newton's method is tried from there first; then
@@ -432,6 +434,9 @@ def balanced_equilibrium(
             return found
     elif not search:
         return None
+    if params.balls_per_balancer >= 3:  # groups of balls: several balanced states
+        balanced = [e for e in equilibria(params) if e.kind == "balanced"]
+        return next((e for e in balanced if e.stable), balanced[0] if balanced else None)
     lin = linear_balancing(model, np.array([params.omega]))
     found = _balanced_from(model, lin.state)
     if found is not None and _largest_slope(model, found.q[None]) <= LARGE_SLOPE:
