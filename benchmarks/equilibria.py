@@ -23,6 +23,9 @@ import numpy as np
 from autobalancer.errors import AutobalancerError
 from autobalancer.presets import load
 from autobalancer.shaft import equilibria as current
+from autobalancer.shaft.model import ShaftModel
+from autobalancer.shaft.params import ShaftParams
+from autobalancer.shaft.stability import eigenvalues, linearise
 
 BASELINE = "13bb17c"
 LAB_RIG = [
@@ -79,6 +82,19 @@ def best(run: Callable[[], object], repeat: int = 3) -> tuple[float, str]:
     return min(times), outcome
 
 
+def sweep_stages(params: ShaftParams, omegas: np.ndarray) -> str:
+    """Best-of-three times of the current sweep's stages: following the balanced branch,
+    linearising it (K, C, M) and the eigenvalues."""
+    states = current.balanced_branch(params, omegas)
+    found = ~np.isnan(states[:, 0])
+    model = ShaftModel(params)
+    branch, _ = best(lambda: current.balanced_branch(params, omegas))
+    lin, _ = best(lambda: linearise(model, states[found], omegas[found]))
+    K, C, M = linearise(model, states[found], omegas[found])
+    eig, _ = best(lambda: eigenvalues(K, C, M))
+    return f"branch {branch:.3f} s, linearise {lin:.3f} s, eigenvalues {eig:.3f} s"
+
+
 def main() -> None:
     old = baseline_solver()
     preset = load("flexible-shaft").params
@@ -129,7 +145,7 @@ def main() -> None:
         print(
             f"200-speed stability sweep, {name}: {new:.3f} s ({got}); baseline {base:.2f} s "
             f"({was}); ratio {base / new:.1f}x; target < 0.2 s: "
-            f"{'met' if new < 0.2 else 'MISSED'}",
+            f"{'met' if new < 0.2 else 'MISSED'}; of it: {sweep_stages(params, w)}",
             flush=True,
         )
 

@@ -114,21 +114,33 @@ def speed(t: float, times: NDArray, speeds: NDArray) -> tuple[float, float]:
 def _nodes(q, v, a, data):
     """Per node: deflection x, y (0, 1), slopes β = s_x, α = -s_y (2, 3), each with its first
     and second rates (+4, +8), and cos α, sin α, cos β, sin β (12-15); shape (N, 16)."""
-    m = data.plane
     N = data.deflection.shape[0]
     out = np.zeros((N, 16), dtype=q.dtype)
     for k in range(N):
-        D, S = data.deflection[k], data.slope[k]
-        for i in range(m):
-            for r, x in ((0, q[i]), (1, v[i]), (2, a[i])):
-                out[k, 4 * r] += D[i] * x
-                out[k, 4 * r + 2] += S[i] * x
-            for r, y in ((0, q[m + i]), (1, v[m + i]), (2, a[m + i])):
-                out[k, 4 * r + 1] += D[i] * y
-                out[k, 4 * r + 3] -= S[i] * y
-        out[k, 12], out[k, 13] = np.cos(out[k, 3]), np.sin(out[k, 3])
-        out[k, 14], out[k, 15] = np.cos(out[k, 2]), np.sin(out[k, 2])
+        _node_row(k, q, v, a, data, out, -1, -1)
     return out
+
+
+@numba.njit(cache=True, inline="always")
+def _node_row(k, q, v, a, data, out, rate, plane):
+    """Add node k's row of :func:`_nodes` to ``out[k]`` (zero on entry): only the entries of
+    one ``rate`` (0 q, 1 v, 2 a; -1 all) in one ``plane`` (0 x and β, 1 y and α; -1 both),
+    with the cosine and sine of that plane's slope where the rate is 0."""
+    m = data.plane
+    D, S = data.deflection, data.slope
+    for i in range(m):
+        for r, x in ((0, q[i]), (1, v[i]), (2, a[i])):
+            if (rate < 0 or r == rate) and plane != 1:
+                out[k, 4 * r] += D[k, i] * x
+                out[k, 4 * r + 2] += S[k, i] * x
+        for r, y in ((0, q[m + i]), (1, v[m + i]), (2, a[m + i])):
+            if (rate < 0 or r == rate) and plane != 0:
+                out[k, 4 * r + 1] += D[k, i] * y
+                out[k, 4 * r + 3] -= S[k, i] * y
+    if rate <= 0 and plane != 0:
+        out[k, 12], out[k, 13] = np.cos(out[k, 3]), np.sin(out[k, 3])
+    if rate <= 0 and plane != 1:
+        out[k, 14], out[k, 15] = np.cos(out[k, 2]), np.sin(out[k, 2])
 
 
 @numba.njit(cache=True, inline="always")
@@ -163,9 +175,35 @@ def residual_at(q, v, a, w, wd, data):
     # generalised forces per node: on the deflections (0, 1) and on the slopes s_x, s_y (2, 3)
     force = np.zeros((nodes.shape[0], 4), dtype=q.dtype)
     out = np.zeros(q.size, dtype=q.dtype)
+    _add_node_forces(nodes, q, v, a, w, wd, data, -1, force, out)
+    for k in range(nodes.shape[0]):
+        D, S = data.deflection[k], data.slope[k]
+        for i in range(m):
+            out[i] += force[k, 0] * D[i] + force[k, 2] * S[i]
+            out[m + i] += force[k, 1] * D[i] + force[k, 3] * S[i]
+    K = data.stiffness
+    for i in range(m):
+        for k in range(m):
+            out[i] += q[k] * K[k, i]
+            out[m + i] += q[m + k] * K[k, i]
+    for b in range(data.drag.size):
+        out[2 * m + b] += data.drag[b] * v[2 * m + b]
+    return out
+
+
+@numba.njit(cache=True, inline="always")
+def _add_node_forces(nodes, q, v, a, w, wd, data, only, force, out):
+    r"""Add the forces of the point masses, disks and dampers at node ``only`` (every node
+    for -1) to ``force`` (N, 4): the generalised forces on each node's deflections x, y
+    (N) and slopes :math:`s_x, s_y` (N m), from its kinematics ``nodes`` (:func:`_nodes`);
+    and the balls' torques (N m) to their rows of ``out``. Each depends on its own node's
+    kinematics (and a ball on its own angle) only."""
+    m = data.plane
     zero = 0.0 * q[0]
     for p in range(data.mass.size):
         k, mass, radius, b = data.node[p], data.mass[p], data.radius[p], data.ball[p]
+        if only >= 0 and k != only:
+            continue
         n = nodes[k]
         ux, uy = n[0], n[1]
         if radius == 0.0:  # a point on the axis: no offset, no tilt terms
@@ -209,6 +247,8 @@ def residual_at(q, v, a, w, wd, data):
             out[2 * m + b] += f0 * gp[0] + f1 * gp[1] + f2 * gp[2]
     for j in range(data.disk_node.size):
         k, J = data.disk_node[j], data.inertia[j]
+        if only >= 0 and k != only:
+            continue
         n = nodes[k]
         be, dbe, ddbe, al, dal, ddal = n[2], n[6], n[10], n[3], n[7], n[11]
         ca, sa, cb, sb = n[12], n[13], n[14], n[15]
@@ -224,22 +264,11 @@ def residual_at(q, v, a, w, wd, data):
         force[k, 3] += -(T0 * cb + T2 * sb) + cr * (-dal + w * be)  # cr (ṡy + ω sx)
     for i in range(data.damping.size):
         k, c = data.dampers[i], data.damping[i]
+        if only >= 0 and k != only:
+            continue
         n = nodes[k]
         force[k, 0] += c * (n[4] - w * n[1])
         force[k, 1] += c * (n[5] + w * n[0])
-    for k in range(nodes.shape[0]):
-        D, S = data.deflection[k], data.slope[k]
-        for i in range(m):
-            out[i] += force[k, 0] * D[i] + force[k, 2] * S[i]
-            out[m + i] += force[k, 1] * D[i] + force[k, 3] * S[i]
-    K = data.stiffness
-    for i in range(m):
-        for k in range(m):
-            out[i] += q[k] * K[k, i]
-            out[m + i] += q[m + k] * K[k, i]
-    for b in range(data.drag.size):
-        out[2 * m + b] += data.drag[b] * v[2 * m + b]
-    return out
 
 
 @numba.njit(cache=True)
@@ -273,12 +302,42 @@ def static_residuals(Q, W, data):
 def static_jacobians(Q, W, data, rates):
     r"""Exact derivatives of R at rest for states Q (B, ndof) at speeds W (B,), one complex
     step per column: :math:`K = \partial R/\partial q` (``rates`` 0), :math:`C = \partial
-    R/\partial\dot q` (1) or :math:`M = \partial R/\partial\ddot q` (2); shape (B, d, d)."""
+    R/\partial\dot q` (1) or :math:`M = \partial R/\partial\ddot q` (2); shape (B, d, d).
+
+    A step in coordinate j moves only the nodes whose deflection or slope rows involve it
+    (or, for a ball, its own node), and of their kinematics only the entries of its rate
+    and plane: only those are evaluated again, and those nodes' forces, in the operations
+    of :func:`residual_at`, so every column is the one that the complex step of the whole
+    residual gives, to the last bit (the other nodes add exact zeros to its imaginary part).
+    """
     B, d = Q.shape
-    out = np.empty((B, d, d))
+    m = data.plane
+    N = data.deflection.shape[0]
+    # the nodes that coordinate j moves: moved[first[j]:first[j + 1]], ascending
+    first = np.zeros(d + 1, dtype=np.int64)
+    moved = np.empty(d * N, dtype=np.int64)
+    for j in range(d):
+        count = 0
+        for k in range(N):
+            if j < 2 * m:
+                hit = data.deflection[k, j % m] != 0.0 or data.slope[k, j % m] != 0.0
+            else:
+                hit = False
+                for p in range(data.ball.size):
+                    hit = hit or (data.ball[p] == j - 2 * m and data.node[p] == k)
+            if hit:
+                moved[first[j] + count] = k
+                count += 1
+        first[j + 1] = first[j] + count
+    out = np.zeros((B, d, d))
+    nodes = np.zeros((N, 16), dtype=np.complex128)
+    force = np.zeros((N, 4), dtype=np.complex128)
+    res = np.zeros(d, dtype=np.complex128)
+    K = data.stiffness
     for b in range(B):
         q = Q[b].astype(np.complex128)
         v, a = np.zeros(d, dtype=np.complex128), np.zeros(d, dtype=np.complex128)
+        base = _nodes(q, v, a, data)
         for j in range(d):
             if rates == 0:
                 q[j] += 1j * _STEP
@@ -286,8 +345,32 @@ def static_jacobians(Q, W, data, rates):
                 v[j] = 1j * _STEP
             else:
                 a[j] = 1j * _STEP
-            col = residual_at(q, v, a, W[b], 0.0, data).imag / _STEP
+            plane = j // m  # 0 x, 1 y, 2 or more a ball (the nodes' kinematics stay)
+            res[:] = 0.0
+            for c in range(first[j], first[j + 1]):
+                k = moved[c]
+                nodes[k] = base[k]
+                if plane < 2:
+                    for e in (0, 2) if plane == 0 else (1, 3):
+                        nodes[k, 4 * rates + e] = 0.0
+                    _node_row(k, q, v, a, data, nodes, rates, plane)
+                force[k] = 0.0
+                _add_node_forces(nodes, q, v, a, W[b], 0.0, data, k, force, res)
+            for c in range(first[j], first[j + 1]):
+                k = moved[c]
+                D, S = data.deflection[k], data.slope[k]
+                for i in range(m):
+                    res[i] += force[k, 0] * D[i] + force[k, 2] * S[i]
+                    res[m + i] += force[k, 1] * D[i] + force[k, 3] * S[i]
+            if rates == 0 and j < m:
+                for i in range(m):
+                    res[i] += q[j] * K[j, i]
+            elif rates == 0 and j < 2 * m:
+                for i in range(m):
+                    res[m + i] += q[j] * K[j - m, i]
+            elif rates == 1 and j >= 2 * m:
+                res[j] += data.drag[j - 2 * m] * v[j]
             for i in range(d):
-                out[b, i, j] = col[i]
+                out[b, i, j] = res[i].imag / _STEP
             q[j], v[j], a[j] = Q[b, j], 0j, 0j
     return out

@@ -177,13 +177,13 @@ def newton(
             # the solution, whatever its simplified correction (then noise) says
             quiet = np.all(np.abs(r_t) <= 32.0 * floor_noise[sub] + 1e-14, axis=1)
             accept = quiet | (bar <= (1.0 - lam[sub] / 4.0) * size[sub])
-            for k in np.flatnonzero(accept):
-                g = sub[k]
-                i = idx[g]
-                q[i] = trial[k]
-                damping[i] = lam[g]
-                error[i] = lam[g] * size[g] if quiet[k] else bar[k]
-                done[i] = quiet[k] or error[i] <= tol
+            k = np.flatnonzero(accept)
+            g = sub[k]
+            i = idx[g]
+            q[i] = trial[k]
+            damping[i] = lam[g]
+            error[i] = np.where(quiet[k], lam[g] * size[g], bar[k])
+            done[i] = quiet[k] | (error[i] <= tol)
             pending[sub[accept]] = False
             rejected = sub[~accept]
             first = rejected[lam[rejected] == start[rejected]]

@@ -66,12 +66,13 @@ def linearise(
 
 
 def eigenvalues(K: NDArray, C: NDArray, M: NDArray) -> NDArray:
-    """Eigenvalues (B, 2 ndof), 1/s, of M x'' + C x' + K x = 0, batched."""
+    r"""Eigenvalues (B, 2 ndof), 1/s, of M x'' + C x' + K x = 0, batched: those of the
+    first-order form :math:`A = \begin{pmatrix} 0 & I \\ -M^{-1}K & -M^{-1}C \end{pmatrix}`
+    (one factorisation of M for both blocks)."""
     B, d, _ = K.shape
     A = np.zeros((B, 2 * d, 2 * d))
     A[:, :d, d:] = np.eye(d)
-    A[:, d:, :d] = -np.linalg.solve(M, K)
-    A[:, d:, d:] = -np.linalg.solve(M, C)
+    A[:, d:, :] = -np.linalg.solve(M, np.concatenate([K, C], axis=2))
     return np.linalg.eigvals(A)
 
 
