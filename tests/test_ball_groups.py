@@ -14,6 +14,13 @@ from scipy.optimize import root
 from autobalancer.shaft import compiled
 from autobalancer.shaft.balancing import linear_balancing
 from autobalancer.shaft.ball_groups import BallTorque, ball_torques, group_solutions
+from autobalancer.shaft.equilibria import (
+    balanced_branch,
+    balanced_equilibrium,
+    equilibria,
+    stability_sweep,
+    station_amplitudes,
+)
 from autobalancer.shaft.model import ShaftModel
 
 
@@ -106,3 +113,23 @@ def test_the_explicit_solutions_are_all_solutions_of_the_reduced_problem(p):
             checked += 1
     print(f"{checked} distinct solutions found by brute force, all among the explicit ones")
     assert checked >= 10
+
+
+@pytest.mark.parametrize("seed", [1, 29])
+def test_the_balanced_branch_is_the_stable_group_that_the_search_reports(seed):
+    """With four (seed 1) and three (seed 29, perfect balancing) balls, the stability sweep
+    follows the stable balanced state that ``equilibria`` reports (where runs to rest end,
+    tests/test_shaft_family.py), not the unstable symmetric one."""
+    params = random_rotor(np.random.default_rng(seed))
+    stable = [e for e in equilibria(params) if e.kind == "balanced" and e.stable]
+    assert len(stable) == 1
+    omegas = params.omega * np.array([0.95, 1.0, 1.05])
+    branch = balanced_branch(params, omegas)
+    sweep = stability_sweep(params, omegas)
+    model = ShaftModel(params)
+    got = station_amplitudes(model, branch[1])
+    assert list(got.values()) == pytest.approx(
+        list(stable[0].amplitudes.values()), rel=1e-6, abs=1e-12
+    )
+    assert sweep["stable"][1] is True
+    assert balanced_equilibrium(params).stable

@@ -98,10 +98,14 @@ def _node_coordinates(model: ShaftModel, j: int) -> tuple[int, int]:
 
 
 def ball_torques(
-    model: ShaftModel, states: NDArray, balancers: list[int], data: compiled.ShaftData | None = None
+    model: ShaftModel,
+    states: NDArray,
+    balancers: list[int],
+    omega: NDArray | None = None,
 ) -> list[BallTorque]:
     """:class:`BallTorque` of the first ball of each balancer in ``balancers`` at the
-    matching row of ``states`` (len(balancers), ndof), from one batch of residuals."""
+    matching row of ``states`` (len(balancers), ndof) and speed ``omega`` (len(balancers),
+    rad/s; default the model's), from one batch of residuals."""
     p = model.params
     per = p.balls_per_balancer
     phi = 2 * np.pi * np.arange(_SAMPLES) / _SAMPLES
@@ -118,9 +122,9 @@ def ball_torques(
             rows.append(Q)
     if not rows:
         return []
-    data = compiled.pack(model) if data is None else data
+    w = np.full(len(balancers), p.omega) if omega is None else np.asarray(omega, float)
     R = compiled.static_residuals(
-        np.concatenate(rows), np.full(len(rows) * _SAMPLES, p.omega), data
+        np.concatenate(rows), np.repeat(w, 5 * _SAMPLES), compiled.pack(model)
     )
     out = []
     for k, j in enumerate(balancers):
@@ -270,10 +274,15 @@ def _groupable(model: ShaftModel, q: NDArray) -> list[int]:
     return [j for j in range(p.balancers) if spread[j] and nodes.count(nodes[j]) == 1]
 
 
-def grouped_starts(model: ShaftModel, starts: NDArray) -> NDArray:
-    """Every start (S, ndof) followed by its variants: for each combination of the group
-    solutions of its still balancers with three balls or more (module docstring), the
-    start with those balls' angles and station deflections."""
+def grouped_starts(
+    model: ShaftModel, starts: NDArray, omega: NDArray | None = None
+) -> tuple[NDArray, NDArray]:
+    """Every start (S, ndof) at its speed ``omega`` (S,) rad/s (default the model's)
+    followed by its variants: for each combination of the group solutions of its still
+    balancers with three balls or more (module docstring), the start with those balls'
+    angles and station deflections. Returns the starts and the index of the start each
+    came from."""
+    w = np.full(len(starts), model.params.omega) if omega is None else np.asarray(omega, float)
     per = model.params.balls_per_balancer
     first = model.ball_slice().start
     still = [_groupable(model, q) for q in starts]
@@ -281,13 +290,19 @@ def grouped_starts(model: ShaftModel, starts: NDArray) -> NDArray:
     torques = dict(
         zip(
             pairs,
-            ball_torques(model, starts[[k for k, _ in pairs]], [j for _, j in pairs]),
+            ball_torques(
+                model,
+                starts[[k for k, _ in pairs]],
+                [j for _, j in pairs],
+                w[[k for k, _ in pairs]],
+            ),
             strict=True,
         )
     )
-    out = []
+    out, origin = [], []
     for k, q in enumerate(starts):
         out.append(q)
+        origin.append(k)
         options = []
         for j in still[k]:
             torque = torques[k, j]
@@ -309,4 +324,5 @@ def grouped_starts(model: ShaftModel, starts: NDArray) -> NDArray:
                     v[iy] += c[0][1]
                     v[first + j * per : first + (j + 1) * per] = c[1]
             out.append(v)
-    return np.array(out).reshape(-1, model.ndof)
+            origin.append(k)
+    return np.array(out).reshape(-1, model.ndof), np.array(origin, dtype=int)

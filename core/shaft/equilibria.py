@@ -365,7 +365,7 @@ def find_equilibria(params: ShaftParams, *, balls: bool = True) -> EquilibriumSe
         reason = _no_balance_reason(model, np.zeros(params.balancers, bool), np.zeros(1))
     else:
         lin = linear_balancing(model, np.array([params.omega]))
-        starts = grouped_starts(
+        starts, _ = grouped_starts(
             model, np.concatenate([lin.state, collinear_starts(model, params.omega)])
         )
         reason = _no_balance_reason(model, lin.feasible[0], lin.correction[0])
@@ -491,7 +491,8 @@ def balanced_branch(
     """States (len(ω), ndof) of the balanced equilibrium at the speeds ``omegas`` (rad/s);
     NaN rows where it does not exist or was not found.
 
-    At every speed at once, Newton's method from the linear balancing solution; then, with
+    At every speed at once, Newton's method from the linear balancing solution (with three
+    balls or more per balancer, from its groups: :func:`_grouped_branch`); then, with
     ``search``, at the speeds where that failed but the balls can balance, Newton's method
     from the states found at the neighbouring speeds, and :func:`balanced_equilibrium`'s
     continuation in the unbalance. ``start`` (a state near the balanced one at the speed
@@ -511,9 +512,13 @@ def balanced_branch(
         return out
     check()
     lin = linear_balancing(model, omegas)
-    solved = newton(model, lin.state, omega=omegas)
-    good = solved.converged & (_kinds(model, solved.q) == "balanced")
-    out[good] = solved.q[good]
+    if params.balls_per_balancer >= 3:
+        out = _grouped_branch(model, omegas, lin.state)
+        good = ~np.isnan(out[:, 0])
+    else:
+        solved = newton(model, lin.state, omega=omegas)
+        good = solved.converged & (_kinds(model, solved.q) == "balanced")
+        out[good] = solved.q[good]
     k0 = int(np.argmin(np.abs(omegas - params.omega)))
     if not good[k0] and start is not None and np.shape(start) == (model.ndof,):
         again = newton(model, np.asarray(start, float)[None], omega=omegas[k0 : k0 + 1])
@@ -541,6 +546,27 @@ def balanced_branch(
         found = _by_unbalance_continuation(params.replace(omega=float(omegas[k])))
         if found is not None:
             out[k] = found.q
+    return out
+
+
+def _grouped_branch(model: ShaftModel, omegas: NDArray, linear: NDArray) -> NDArray:
+    """With three balls or more per balancer, states (len(ω), ndof) at the speeds
+    ``omegas`` of the balanced state among the groups of balls (:mod:`.ball_groups`) from
+    the linear balancing solutions ``linear`` (len(ω), ndof): the stable one that whirls
+    least, else the one that whirls least; NaN rows where none converged."""
+    out = np.full(linear.shape, np.nan)
+    starts, origin = grouped_starts(model, linear, omegas)
+    solved = newton(model, starts, omega=omegas[origin])
+    idx = np.flatnonzero(solved.converged & (_kinds(model, solved.q) == "balanced"))
+    if idx.size == 0:
+        return out
+    q, w = solved.q[idx], omegas[origin[idx]]
+    _, stable = growth_and_stability(eigenvalues(*linearise(model, q, w)))
+    whirl = np.stack(list(station_whirl(model, q).values()), -1).max(axis=1)
+    for k in np.unique(origin[idx]):
+        here = np.flatnonzero(origin[idx] == k)
+        best = min(here, key=lambda i: (not stable[i], whirl[i]))
+        out[k] = q[best]
     return out
 
 
