@@ -7,7 +7,9 @@ random starts (docs/shaft-model.md, Sec. 3):
 1. every balancer is either *still* (its station does not whirl and its spread balls
    supply the correction that holds it so) or *collinear* (all its balls on the line of
    its station's whirl); :mod:`.balancing` solves the linear balancing problem for each
-   such assignment and gives one Newton start per solution;
+   such assignment and gives one Newton start per solution; with three balls or more, the
+   still balancers' balls gather in groups (:mod:`.ball_groups`), one start per
+   combination;
 2. Newton's method, scaled so that it does not depend on units or scale
    (:mod:`.newton`), refines every start; solutions equal up to the order of identical
    balls in a balancer are merged;
