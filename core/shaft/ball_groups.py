@@ -31,7 +31,7 @@ r + 2 equations in the r angles and the two components of u. Each composition
 * r = 3: with :math:`\alpha_1 = t` the first equation gives the other two (two branches),
   and the three torque conditions have a solution u where the 3 × 3 determinant of
   :math:`[g_0, \partial_x g, \partial_y g](\alpha_i)` vanishes: a root in t, bracketed on a
-  grid of :data:`GRID` points and refined by bisection;
+  grid of :data:`GRID` points and refined by regula falsi (Illinois);
 * r = 4 (p = 4, one ball in each group): the balls are all four roots of
   :math:`2 z^2 g = C_2 z^4 + C_1 z^3 + 2\,\mathrm{Re}(C_0) z^2 + \bar C_1 z + \bar C_2`
   (:math:`z = e^{i\varphi}`), whose sum is :math:`-C_1/C_2` (Vieta), so
@@ -58,14 +58,20 @@ from numpy.typing import NDArray
 from autobalancer.shaft import compiled
 from autobalancer.shaft.model import ShaftModel
 
-__all__ = ["GRID", "WEAK", "BallTorque", "ball_torques", "group_solutions", "grouped_starts"]
+__all__ = [
+    "GRID",
+    "WEAK",
+    "BallTorque",
+    "ball_torques",
+    "group_solutions",
+    "grouped_starts",
+    "own_station",
+]
 
 #: Points of the grid in t on which the r = 3 roots are bracketed.
 GRID = 1441
 #: Tilt torque |C_2| relative to ρ |∂C_1/∂u| below which a continuum counts as unbroken.
 WEAK = 1e-9
-#: 1 − |mean e^{2iφ}| of a start's balls above which its balancer is meant to be still.
-_SPREAD = 1e-3
 _SAMPLES = 8
 
 
@@ -211,7 +217,7 @@ def group_solutions(
         D, ok = det(t, k), groups(t, k)[1]
         at = np.nonzero(ok[:, :-1] & ok[:, 1:] & (np.sign(D[:, :-1]) * np.sign(D[:, 1:]) < 0))
         k = at[0]
-        roots = _bisect(lambda x: det(x, k), t[at], t[at[0], at[1] + 1], D[at])
+        roots = _regula_falsi(lambda x: det(x, k), t[at], t[at[0], at[1] + 1], D[at])
         for root, case in zip(roots, k, strict=True):
             add(groups(np.array([root]), np.array([case]))[0][0], cases[case][0])
     if p == 4:
@@ -219,7 +225,7 @@ def group_solutions(
     return found
 
 
-def _bisect(f, lo: NDArray, hi: NDArray, f_lo: NDArray) -> NDArray:
+def _regula_falsi(f, lo: NDArray, hi: NDArray, f_lo: NDArray) -> NDArray:
     """Roots of f (vectorised) in the brackets [lo, hi] with f(lo) = ``f_lo`` of opposite
     sign to f(hi), to 1e-12: the Illinois variant of regula falsi."""
     f_hi = f(hi)
@@ -261,31 +267,26 @@ def _four_groups(torque: BallTorque, resultant: complex, add) -> None:
         add(np.angle(roots), (1, 1, 1, 1))
 
 
-def _groupable(model: ShaftModel, q: NDArray) -> list[int]:
-    """The balancers of a start q (ndof,) meant to be still (balls spread) that have three
-    balls or more and a station of their own."""
-    p = model.params
-    per = p.balls_per_balancer
-    if per < 3:
-        return []
+def own_station(model: ShaftModel) -> NDArray:
+    """Whether each balancer has its station to itself (balancers,) bool: only then do all
+    the balls there see the same torque g."""
     nodes = model.layout.balancer_node
-    phi = q[model.ball_slice()].reshape(p.balancers, per)
-    spread = 1.0 - np.abs(np.exp(2j * phi).mean(axis=1)) > _SPREAD
-    return [j for j in range(p.balancers) if spread[j] and nodes.count(nodes[j]) == 1]
+    return np.array([nodes.count(k) == 1 for k in nodes], dtype=bool)
 
 
 def grouped_starts(
-    model: ShaftModel, starts: NDArray, omega: NDArray | None = None
+    model: ShaftModel, starts: NDArray, still: NDArray, omega: NDArray | None = None
 ) -> tuple[NDArray, NDArray]:
     """Every start (S, ndof) at its speed ``omega`` (S,) rad/s (default the model's)
-    followed by its variants: for each combination of the group solutions of its still
-    balancers with three balls or more (module docstring), the start with those balls'
-    angles and station deflections. Returns the starts and the index of the start each
-    came from."""
+    followed by its variants: for each combination of the group solutions of its
+    balancers that are ``still`` (S, balancers) bool, have three balls or more and a
+    station of their own (module docstring), the start with those balls' angles and
+    station deflections. Returns the starts and the index of the start each came from."""
     w = np.full(len(starts), model.params.omega) if omega is None else np.asarray(omega, float)
     per = model.params.balls_per_balancer
     first = model.ball_slice().start
-    still = [_groupable(model, q) for q in starts]
+    groupable = np.asarray(still, bool) & own_station(model) if per >= 3 else np.zeros_like(still)
+    still = [list(np.flatnonzero(row)) for row in groupable]
     pairs = [(k, j) for k, js in enumerate(still) for j in js]
     torques = dict(
         zip(

@@ -36,7 +36,7 @@ from numpy.typing import NDArray
 
 from autobalancer.errors import Cancelled, ConvergenceError
 from autobalancer.shaft.balancing import collinear_starts, linear_balancing
-from autobalancer.shaft.ball_groups import ball_torques, grouped_starts
+from autobalancer.shaft.ball_groups import ball_torques, grouped_starts, own_station
 from autobalancer.shaft.model import ShaftModel
 from autobalancer.shaft.newton import mass_centre_offset, newton
 from autobalancer.shaft.params import ShaftParams
@@ -203,9 +203,8 @@ def _unbroken(model: ShaftModel, q: NDArray) -> NDArray:
     out = np.zeros((q.shape[0], p.balancers), dtype=bool)
     if not model.n_balls or p.balls_per_balancer < 3:
         return out
-    nodes = model.layout.balancer_node
     out[:] = _still(model, q)
-    pairs = [(b, j) for b, j in np.argwhere(out) if nodes.count(nodes[j]) == 1]
+    pairs = [(b, j) for b, j in np.argwhere(out & own_station(model))]
     torques = ball_torques(model, q[[b for b, _ in pairs]], [int(j) for _, j in pairs])
     for (b, j), torque in zip(pairs, torques, strict=True):
         out[b, j] = torque.exact_continuum
@@ -367,9 +366,8 @@ def find_equilibria(params: ShaftParams, *, balls: bool = True) -> EquilibriumSe
         reason = _no_balance_reason(model, np.zeros(params.balancers, bool), np.zeros(1))
     else:
         lin = linear_balancing(model, np.array([params.omega]))
-        starts, _ = grouped_starts(
-            model, np.concatenate([lin.state, collinear_starts(model, params.omega)])
-        )
+        starts = np.concatenate([lin.state, collinear_starts(model, params.omega)])
+        starts, _ = grouped_starts(model, starts, _still(model, starts))
         reason = _no_balance_reason(model, lin.feasible[0], lin.correction[0])
     solved = newton(model, starts)
     found: list[tuple[NDArray, float]] = []
@@ -557,7 +555,7 @@ def _grouped_branch(model: ShaftModel, omegas: NDArray, linear: NDArray) -> NDAr
     the linear balancing solutions ``linear`` (len(ω), ndof): the stable one that whirls
     least, else the one that whirls least; NaN rows where none converged."""
     out = np.full(linear.shape, np.nan)
-    starts, origin = grouped_starts(model, linear, omegas)
+    starts, origin = grouped_starts(model, linear, _still(model, linear), omegas)
     solved = newton(model, starts, omega=omegas[origin])
     idx = np.flatnonzero(solved.converged & (_kinds(model, solved.q) == "balanced"))
     if idx.size == 0:
