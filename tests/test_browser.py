@@ -266,7 +266,9 @@ def _run_responses(page) -> None:
 def test_a_time_response_appears_and_grows(server, browser):
     page, errors = _open(browser, server)
     _shaft_tab(page)
-    _set_t_end(page, 8)  # a run no other test computes (no cache); a second or two of work
+    # A run no other test computes (no cache). 4 s of it stream in a dozen blocks or more
+    # here (8 s, once, took half a minute in the server); the rows are 2001 either way.
+    _set_t_end(page, 4)
     _run_responses(page)
     sizes: list[int] = []
     deadline = time.monotonic() + 90
@@ -279,9 +281,9 @@ def test_a_time_response_appears_and_grows(server, browser):
             break
         time.sleep(0.1)
     else:
-        pytest.fail(f"the response did not reach t_end = 8 s; rows seen: {sizes}")
+        pytest.fail(f"the response did not reach t_end = 4 s; rows seen: {sizes}")
     assert len(sizes) >= 3 and sizes == sorted(sizes)  # it grew in steps
-    _wait_for_title(page, "Whirl radii over time: at t = 8 s")
+    _wait_for_title(page, "Whirl radii over time: at t = 4 s")
     page.wait_for_selector("text=target function with balls", timeout=30000)
     assert errors == []
     page.close()
@@ -312,8 +314,15 @@ def test_a_stick_slip_run_appears_and_a_bad_model_parameter_shows_a_message(
     server, browser, tmp_path
 ):
     page, errors = _open(browser, server)
+    # 0.5 s instead of the default 3 s (~25 s of computation in the server): the typed
+    # t_end must reach the run, whose title says where it ended.
+    field = page.get_by_label("t_end, simulated time (s, at most", exact=False)
+    assert field.input_value() == "3"
+    field.fill("0.5")
+    field.press("Enter")
     page.get_by_text("Simulate stick-slip").first.click()
-    _wait_for_title(page, "Stick-slip run 1 at Ω = 216.4 rad/s", timeout=60)
+    titles = _wait_for_title(page, "Stick-slip run 1 at Ω = 216.4 rad/s", timeout=60)
+    assert any("still slipping at t = 0.5 s" in t for t in titles), titles
     with page.expect_download(timeout=30000) as info:  # enabled once the run is there
         page.get_by_text("Download the run (CSV)").first.click()
     csv_path = tmp_path / "run.csv"

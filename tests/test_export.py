@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
+import functools
 import html
 import json
 import re
 import struct
+import subprocess
+import sys
 import xml.etree.ElementTree as ET
 from pathlib import Path
 
@@ -81,6 +85,48 @@ CASES = {
         ("t", 0.0, 0.05),
     ),
 }
+
+
+@pytest.fixture(scope="module", autouse=True)
+def build_each_figure_once():
+    """Each figure's data (and HoloViews object) once per parameters and options in this
+    module: exporting it as PNG, SVG and HTML, each through the CLI, computed it three
+    times (the start-up runs, stick-slip runs and shaft responses are seconds each). The
+    CLI, the rendering to each format and the CSV still run for every export."""
+    with pytest.MonkeyPatch.context() as mp:
+        for name, spec in FIGURES.items():
+            mp.setitem(FIGURES, name, dataclasses.replace(spec, build=functools.cache(spec.build)))
+        yield
+
+
+FIGURES_TEST = "test_figures_writes_index_with_every_png"
+
+
+@pytest.fixture(scope="module", autouse=True)
+def papers(request, tmp_path_factory):
+    """``autobalancer figures --quick --json`` in a process of its own, started with the
+    module (when its test is selected) and checked by that test: the minute it takes
+    (mostly matplotlib drawing the layouts) runs alongside the module's other tests."""
+    if not any(item.name == FIGURES_TEST for item in request.session.items):
+        yield None
+        return
+    out_dir = tmp_path_factory.mktemp("figures") / "papers"
+    argv = ["figures", "--out", str(out_dir), "--quick", "--json"]
+    log = out_dir.with_name("stderr.txt")  # a file: a full pipe would stall the process
+    with (
+        log.open("w") as err,
+        subprocess.Popen(
+            [sys.executable, "-m", "autobalancer.cli", *argv],
+            stdout=subprocess.PIPE,
+            stderr=err,
+            text=True,
+        ) as proc,
+    ):
+        try:
+            yield out_dir, proc, log
+        finally:
+            if proc.poll() is None:  # its test did not run to the end
+                proc.kill()
 
 
 def run(capsys, *argv: str) -> tuple[int, str, str]:
@@ -220,10 +266,10 @@ def test_unwritable_path_exits_2(tmp_path, capsys):
     assert code == 2 and err.count("\n") == 1
 
 
-def test_figures_writes_index_with_every_png(tmp_path, capsys):
-    out_dir = tmp_path / "papers"
-    code, out, err = run(capsys, "figures", "--out", str(out_dir), "--quick", "--json")
-    assert code == 0, err
+def test_figures_writes_index_with_every_png(papers):
+    out_dir, proc, log = papers
+    out, _ = proc.communicate(timeout=900)
+    assert proc.returncode == 0, log.read_text()[-3000:]
     result = json.loads(out)
     index = (out_dir / "index.html").read_text(encoding="utf-8")
     pngs = sorted(p.name for p in out_dir.glob("*.png"))

@@ -103,6 +103,9 @@ def test_agrees_with_solve_ivp_on_the_planar_balancer():
 
     q0 = np.array([1e-4, -5e-5, 0.5, 2.5])
     v0 = np.array([0.0, 0.01, 20.0, -10.0])
+    # Two unrelated methods must agree for the reference to count: a Runge-Kutta pair and
+    # LSODA (linear multistep, Adams/BDF). Both meet 1e-10 here; Radau, once the second,
+    # took ~40 s for its Newton iterations at rtol 1e-11 on this non-stiff problem.
     refs = [
         solve_ivp(
             lambda t, s: model.viscous_rhs(s[None], params.omega)[0],
@@ -112,7 +115,7 @@ def test_agrees_with_solve_ivp_on_the_planar_balancer():
             rtol=1e-11,
             atol=1e-14,
         ).y[:4, -1]
-        for method in ("DOP853", "Radau")
+        for method in ("DOP853", "LSODA")
     ]
     np.testing.assert_allclose(refs[0], refs[1], rtol=1e-7, atol=1e-12)
     errors = []

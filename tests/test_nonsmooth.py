@@ -1,5 +1,6 @@
 """The Moreau-Jean stepper on stick-slip problems with closed-form solutions."""
 
+import functools
 import itertools
 import math
 
@@ -50,11 +51,27 @@ def _closed_form(m, k, F, x0):
     return np.array(turning), n_stop * math.pi / w
 
 
+#: The oscillator of the two tests below: m, k, F, x0.
+OSCILLATOR = (1.0, 100.0, 2.0, 1.013)
+
+
+@functools.cache
+def _oscillator_run(h: float):
+    """The run of :data:`OSCILLATOR` with step ``h`` to 1 s past the closed-form stop (each
+    step size is run once for both tests; the arrays are read-only)."""
+    m, k, F, x0 = OSCILLATOR
+    _, t_stop = _closed_form(m, k, F, x0)
+    arrays = _run(CoulombOscillator(m, k, F), x0, h, t_stop + 1.0)
+    for a in arrays:
+        a.flags.writeable = False
+    return arrays
+
+
 @pytest.mark.parametrize("h", [2e-3, 1e-3, 5e-4])
 def test_coulomb_oscillator_loses_2F_over_k_per_half_cycle_and_stops_on_time(h):
-    m, k, F, x0 = 1.0, 100.0, 2.0, 1.013
+    m, k, F, x0 = OSCILLATOR
     turning, t_stop = _closed_form(m, k, F, x0)
-    t, x, v, stick = _run(CoulombOscillator(m, k, F), x0, h, t_stop + 1.0)
+    t, x, v, stick = _oscillator_run(h)
     # turning points: where the velocity changes sign or the mass comes to rest
     idx = np.nonzero((v[:-1] * v[1:] < 0) | ((v[:-1] != 0) & (v[1:] == 0)))[0] + 1
     measured = x[idx][: len(turning) - 1]
@@ -69,12 +86,12 @@ def test_coulomb_oscillator_loses_2F_over_k_per_half_cycle_and_stops_on_time(h):
 
 
 def test_errors_shrink_with_the_step():
-    m, k, F, x0 = 1.0, 100.0, 2.0, 1.013
+    m, k, F, x0 = OSCILLATOR
     turning, t_stop = _closed_form(m, k, F, x0)
     errors = []
     for h in (4e-3, 2e-3, 1e-3, 5e-4):
-        _, x, _, _ = _run(CoulombOscillator(m, k, F), x0, h, t_stop + 0.5)
-        errors.append(abs(x[-1] - turning[-1]))
+        t, x, _, _ = _oscillator_run(h)  # the runs of the test above (one more step size)
+        errors.append(abs(x[t <= t_stop + 0.5][-1] - turning[-1]))  # at t_stop + 0.5 s
     errors = np.array(errors)
     assert errors[-1] < errors[0] / 3  # at least first order overall
     assert errors[-1] < 5e-4

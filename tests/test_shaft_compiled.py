@@ -95,7 +95,10 @@ for overrides in LAYOUTS:
         simulate(load("flexible-shaft").params.replace(**overrides), 2e-3, h=1e-4, balls=balls)
 print("ok")
 """
-    env = dict(os.environ, NUMBA_BOUNDSCHECK="1", NUMBA_CACHE_DIR=str(tmp_path))
+    # NUMBA_OPT=0: LLVM does not optimise (the compilation, all of this test's time, takes
+    # 45 s instead of 65 s). The bounds checks are numba's own code, emitted before LLVM
+    # sees the function, so the same accesses are checked either way.
+    env = dict(os.environ, NUMBA_BOUNDSCHECK="1", NUMBA_OPT="0", NUMBA_CACHE_DIR=str(tmp_path))
     run = subprocess.run(
         [sys.executable, "-c", script],
         env=env,

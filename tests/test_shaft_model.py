@@ -59,23 +59,33 @@ def kinetic_energy(model, q, qd):
 
 
 def lagrange_residual(model, q, qd, qdd):
-    """d/dt(dT/dq') - dT/dq + dV/dq by central differences of T and V (no damping)."""
+    """d/dt(dT/dq') - dT/dq + dV/dq by central differences of T and V (no damping).
+
+    Every perturbed state goes through :func:`kinetic_energy` in one batch (the same
+    differences as state by state, ~2600 states, in a fraction of the time)."""
     d = model.ndof
-    eye = np.eye(d)
+    steps = np.concatenate([np.eye(d), -np.eye(d)])  # +e_1 .. +e_d, then -e_1 .. -e_d
     hq, hv = 1e-6, 1e-2
-
-    def T(a, b):
-        return kinetic_energy(model, a[None], b[None])[0]
-
-    def dT_dv(a, b):
-        return np.array([(T(a, b + hv * e) - T(a, b - hv * e)) / (2 * hv) for e in eye])
-
     q0, v0 = q[0], qd[0]
-    M = np.array([(dT_dv(q0, v0 + hv * e) - dT_dv(q0, v0 - hv * e)) / (2 * hv) for e in eye])
-    mixed = np.array([(dT_dv(q0 + hq * e, v0) - dT_dv(q0 - hq * e, v0)) / (2 * hq) for e in eye]).T
-    dT_dq = np.array([(T(q0 + hq * e, v0) - T(q0 - hq * e, v0)) / (2 * hq) for e in eye])
-    V = lambda a: model.potential_energy(a[None])[0]  # noqa: E731
-    dV_dq = np.array([(V(q0 + hq * e) - V(q0 - hq * e)) / (2 * hq) for e in eye])
+
+    def dT_dv(Q, V):
+        """dT/dq' at each row of (Q, V), shape (n, d)."""
+        n = Q.shape[0]
+        Qs = np.repeat(Q, 2 * d, axis=0)
+        Vs = (V[:, None, :] + hv * steps[None]).reshape(-1, d)
+        T = kinetic_energy(model, Qs, Vs).reshape(n, 2, d)
+        return (T[:, 0] - T[:, 1]) / (2 * hv)
+
+    def central(values, h):
+        """Central differences along each e_i of values at q0 ± h e_i (or v0 ± h e_i)."""
+        plus, minus = values.reshape(2, d, *values.shape[1:])
+        return (plus - minus) / (2 * h)
+
+    V0, Q0 = np.tile(v0, (2 * d, 1)), np.tile(q0, (2 * d, 1))
+    M = central(dT_dv(Q0, v0 + hv * steps), hv)
+    mixed = central(dT_dv(q0 + hq * steps, V0), hq).T
+    dT_dq = central(kinetic_energy(model, q0 + hq * steps, V0), hq)
+    dV_dq = central(model.potential_energy(q0 + hq * steps), hq)
     return M @ qdd[0] + mixed @ v0 - dT_dq + dV_dq, M
 
 
@@ -114,19 +124,18 @@ def test_jacobi_integral_is_conserved_without_damping(shaft):
         d = model.ndof
         return np.concatenate([s[d:], model.acceleration(s[None, :d], s[None, d:])[0]])
 
+    # rtol 1e-9 (not 1e-11): 40 % fewer steps, and the drift of h stays at the level of
+    # rounding (7e-12; 3e-12 at 1e-11), four orders below the bound checked.
     sol = solve_ivp(
-        rhs, (0, 0.05), np.concatenate([q[0], qd[0]]), method="DOP853", rtol=1e-11, atol=1e-13
+        rhs, (0, 0.05), np.concatenate([q[0], qd[0]]), method="DOP853", rtol=1e-9, atol=1e-11
     )
     d = model.ndof
-
-    def jacobi(s):
-        qq, vv = s[None, :d], s[None, d:]
-        T = kinetic_energy(model, qq, vv)[0]
-        T_minus = kinetic_energy(model, qq, -vv)[0]
-        T0 = kinetic_energy(model, qq, np.zeros_like(vv))[0]
-        return 0.5 * (T + T_minus) - 2 * T0 + model.potential_energy(qq)[0]
-
-    h = np.array([jacobi(sol.y[:, k]) for k in range(sol.y.shape[1])])
+    qq, vv = sol.y[:d].T, sol.y[d:].T  # every state of the run, as one batch
+    T = kinetic_energy(model, qq, vv)
+    T_minus = kinetic_energy(model, qq, -vv)
+    T0 = kinetic_energy(model, qq, np.zeros_like(vv))
+    h = 0.5 * (T + T_minus) - 2 * T0 + model.potential_energy(qq)
+    assert h.shape == (sol.t.size,) and sol.t.size > 100
     assert np.ptp(h) < 1e-7 * np.abs(h).max()
 
 

@@ -99,19 +99,28 @@ def test_no_stable_equilibrium_just_below_the_critical_speed(cd_drive):
 
 def test_time_response_confirms_linear_stability(cd_drive):
     """Started near the balanced equilibrium, the viscous balancer returns above the
-    critical speed and leaves below it."""
+    critical speed and leaves below it, at the rate of its least stable eigenvalue."""
     for omega, returns in ((216.4, True), (170.0, False)):
         params = cd_drive.replace(omega=omega)
         model = BalancerModel(params)
         e = next(e for e in viscous_equilibria(params) if e.kind == "balanced")
         state = np.concatenate([[0.0, 0.0], np.array(e.beta) + 0.05, np.zeros(4)])
+        # The slow mode's time constant is ~10 s: waiting (20 s) for the offset to fall
+        # below 0.01 took a minute. 6 s suffice to measure its rate: the fast modes have
+        # decayed by t = 2 s and the log of the offset is a straight line from there.
+        times = np.linspace(2.0, 6.0, 17)
         sol = solve_ivp(
             lambda t, s, m=model, w=omega: m.viscous_rhs(s[None], w)[0],
-            (0, 20.0),
+            (0, times[-1]),
             state,
             method="LSODA",
+            t_eval=times,
             rtol=1e-8,
             atol=1e-11,
         )
-        offset = np.abs(np.angle(np.exp(1j * (sol.y[2:4, -1] - np.array(e.beta))))).max()
-        assert (offset < 0.01) == returns
+        offset = np.abs(np.angle(np.exp(1j * (sol.y[2:4] - np.array(e.beta)[:, None])))).max(0)
+        rate = np.polyfit(times, np.log(offset), 1)[0]
+        at_rest = np.concatenate([[e.x, e.y], e.beta, np.zeros(4)])
+        sigma = np.linalg.eigvals(jacobian(model, at_rest, omega)).real.max()
+        assert (rate < 0) == (sigma < 0) == returns
+        assert rate == pytest.approx(sigma, rel=0.15)  # 1/s; off by 5 % and 4 % here
