@@ -1,10 +1,10 @@
-"""Live dashboard of the dry-friction ball balancer (Panel + HoloViews).
+"""Live dashboard of the ball balancers (Panel + HoloViews).
 
-* :mod:`autobalancer.app.figures`: pure functions from result objects to HoloViews elements,
-  shared with headless exporters (no widgets);
+It shows the figures of :mod:`autobalancer.views` (made from the solvers' results):
+
 * :mod:`autobalancer.app.dashboard`: :func:`~autobalancer.app.dashboard.create_app`, the page;
 * :mod:`autobalancer.app.server`: :func:`~autobalancer.app.server.serve`, the blocking server,
-  also run by ``python -m autobalancer.app``.
+  run by ``autobalancer serve`` (a command this package plugs into the command line).
 
 This module imports nothing, so ``import autobalancer.app`` stays cheap.
 """

@@ -13,7 +13,8 @@ callbacks, through ``pn.state.execute``), where Panel objects may be changed saf
 Starting a job again supersedes the running computation: a generation counter makes the
 old one's ``cancelled()`` return True and drops whatever it still emits. Closing the
 browser tab cancels too. Outside a server session (unit tests, notebooks) the callbacks
-run directly on the worker thread; :meth:`Job.wait` waits for them.
+run directly on the worker thread; the :attr:`Job.future` of the latest computation
+completes once they have run.
 
 The job's :attr:`Job.progress` bar shows the fraction of the work done (or an indefinite
 bar when ``work`` gives no fraction) while it runs and is hidden otherwise.
@@ -91,6 +92,11 @@ class Job:
         _JOBS.add(self)
 
     @property
+    def future(self) -> Future | None:
+        """The future of the latest computation (None before the first :meth:`start`)."""
+        return self._future
+
+    @property
     def running(self) -> bool:
         """True while the latest computation has not delivered its result or error."""
         return self.progress.visible
@@ -143,12 +149,6 @@ class Job:
         future.add_done_callback(self._report)
         self._future = future
         return future
-
-    def wait(self, timeout: float = 120.0) -> None:
-        """Block until the latest computation has delivered (for tests; never in callbacks)."""
-        future = self._future
-        if future is not None:
-            future.result(timeout)
 
     # -- delivery ----------------------------------------------------------------------------
 

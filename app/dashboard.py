@@ -39,6 +39,14 @@ from panel.io import hold
 from panel.template.base import BaseTemplate
 
 from autobalancer.errors import AutobalancerError, ConvergenceError, ParameterError
+from autobalancer.export import (
+    RESPONSE_STATIONS,
+    concat_tables,
+    response_blocks,
+    response_columns,
+    stick_slip_run,
+    stick_slip_title,
+)
 from autobalancer.friction.equilibrium_set import EquilibriumSetMap, equilibrium_set_map
 from autobalancer.friction.params import FrictionParams
 from autobalancer.friction.simulation import (
@@ -49,37 +57,21 @@ from autobalancer.friction.simulation import (
 from autobalancer.friction.startup import StartupComparison, compare_startup
 from autobalancer.friction.viscous import ViscousEquilibrium, viscous_equilibria
 from autobalancer.presets import load
+from autobalancer.results import Table, write_csv
 from autobalancer.shaft.equilibria import (
     EquilibriumSet,
     LinearisedBranch,
     ShaftEquilibrium,
+    StabilitySweep,
     balanced_equilibrium,
     branch_stability_map,
     find_equilibria,
     linearised_branch,
 )
-from autobalancer.shaft.frequencies import natural_frequencies
+from autobalancer.shaft.modal import natural_frequencies
 from autobalancer.shaft.model import ShaftModel
 from autobalancer.shaft.params import ShaftParams
-
-from .background import Emit, Job
-from .export import (
-    RESPONSE_STATIONS,
-    Table,
-    concat_tables,
-    map_table,
-    response_blocks,
-    response_columns,
-    rest_table,
-    stability_map_table,
-    startup_table,
-    stick_slip_run,
-    stick_slip_title,
-    sweep_table,
-    table_csv,
-    trajectory_table,
-)
-from .figures import (
+from autobalancer.views.figures import (
     UM_PER_M,
     ball_angle_figure,
     shaft_whirl_figure,
@@ -87,6 +79,8 @@ from .figures import (
     stick_slip_figure,
     target_function_mm2,
 )
+
+from .background import Emit, Job
 from .live_map import LiveMap
 from .live_stability import LiveStability, LiveStabilityMap
 from .widgets import (
@@ -244,7 +238,7 @@ class Dashboard:
             sizing_mode="stretch_width",
         )
         self.download_data = pn.widgets.FileDownload(
-            callback=lambda: io.StringIO(table_csv(map_table(self.result))),
+            callback=lambda: io.StringIO(self.result.to_csv()),
             filename="equilibrium-set.csv",
             label="Download map data (CSV)",
             sizing_mode="stretch_width",
@@ -275,7 +269,7 @@ class Dashboard:
         self.sim_job = Job(self._show_stick_slip, self._invalid)
         self.sim_result = None
         self.download_run = _download(
-            lambda: trajectory_table(self.sim_result.trajectory), "stick-slip-run.csv", "run"
+            lambda: self.sim_result.trajectory.columns(), "stick-slip-run.csv", "run"
         )
 
         self.rest_runs = pn.widgets.IntInput(
@@ -288,7 +282,7 @@ class Dashboard:
         self.rest_job = Job(self._show_rests, self._invalid)
         self.rests: tuple[FrictionParams, StickSlipResult] | None = None
         self.download_rests = _download(
-            lambda: rest_table(self.rests[1]), "resting-positions.csv", "resting positions"
+            lambda: self.rests[1].columns(), "resting-positions.csv", "resting positions"
         )
 
         self.runs = pn.widgets.IntInput(
@@ -304,7 +298,7 @@ class Dashboard:
         self.startup_job = Job(self._show_startup, self._invalid)
         self.startup = None
         self.download_startup = _download(
-            lambda: startup_table(self.startup), "startup-runs.csv", "start-up runs"
+            lambda: self.startup.columns(), "startup-runs.csv", "start-up runs"
         )
 
         pn.bind(
@@ -629,7 +623,7 @@ def cached_startup(
 def _download(table: Callable[[], Table], filename: str, what: str) -> pn.widgets.FileDownload:
     """A CSV download of ``table()``, disabled until the section enables it (its data exist)."""
     return pn.widgets.FileDownload(
-        callback=lambda: io.StringIO(table_csv(table())),
+        callback=lambda: io.StringIO(write_csv(table())),
         filename=filename,
         label=f"Download the {what} (CSV)",
         disabled=True,
@@ -651,7 +645,7 @@ def _checked_time(value: float | None, name: str, high: float) -> float:
 
 def startup_markdown(comparison: StartupComparison) -> str:
     """Settled fractions and resting whirl of both strategies as a Markdown table (µm)."""
-    summary = comparison.summary()
+    summary = comparison.to_dict()
 
     def um(value: float | None) -> str:
         return "–" if value is None else f"{value * UM_PER_M:.3g} µm"
@@ -898,10 +892,10 @@ class ShaftSection:
             label="Download parameters (TOML)",
         )
         self.download_data = _download(
-            lambda: sweep_table(self.sweep), "shaft-stability.csv", "diagram data"
+            lambda: self.sweep.columns(), "shaft-stability.csv", "diagram data"
         )
         self.download_map = _download(
-            lambda: stability_map_table(self.map_plot.result),
+            lambda: self.map_plot.result.columns(),
             "shaft-stability-map.csv",
             "(ω, D) map data",
         )
@@ -1038,7 +1032,7 @@ class ShaftSection:
             return None
         return params, self._sweep(params, branch), first_natural_frequency(key), stability
 
-    def _sweep(self, params: ShaftParams, branch: LinearisedBranch) -> dict:
+    def _sweep(self, params: ShaftParams, branch: LinearisedBranch) -> StabilitySweep:
         """The stability diagram's sweep of ``params`` on its (linearised) ``branch``."""
         key = params.replace(omega=self.base.omega)
         return SWEEPS.compute(key, lambda: branch.sweep(ShaftModel(params).ball_drag()))

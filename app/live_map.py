@@ -1,12 +1,12 @@
 """The dashboard's (β1, β2) map of the equilibrium set as plain Bokeh models, patched in place.
 
-:func:`autobalancer.app.figures.equilibrium_set_figure` is the map for export and the
+:func:`autobalancer.views.figures.equilibrium_set_figure` is the map for export and the
 papers' figures (HoloViews). Redrawing it live costs a HoloViews update per change (its
 ``freeze`` re-indexes the whole Bokeh document, 100–150 ms on the dashboard's page); this
-draws the same layers from the same data helpers of :mod:`autobalancer.app.figures`
-(:func:`~autobalancer.app.figures.amplitude_field`,
-:func:`~autobalancer.app.figures.no_balancer_lines`,
-:func:`~autobalancer.app.figures.equilibria_rows`, the title, labels and styles) with one
+draws the same layers from the same data helpers of :mod:`autobalancer.views.figures`
+(:func:`~autobalancer.views.figures.amplitude_field`,
+:func:`~autobalancer.views.figures.no_balancer_lines`,
+:func:`~autobalancer.views.figures.equilibria_rows`, the title, labels and styles) with one
 Bokeh figure whose data sources, colour range and title are replaced on each update: the
 browser receives only the new data, and the figure keeps its ranges (the user's zoom).
 
@@ -28,8 +28,7 @@ from bokeh.plotting import figure
 
 from autobalancer.friction.equilibrium_set import EquilibriumSetMap
 from autobalancer.friction.viscous import ViscousEquilibrium
-
-from .figures import (
+from autobalancer.views.figures import (
     AMPLITUDE,
     BETA1,
     BETA2,

@@ -1,13 +1,13 @@
 """The dashboard's stability diagram and (ω, D) stability map as plain Bokeh models, patched
 in place.
 
-:func:`autobalancer.app.figures.stability_figure` and
-:func:`~autobalancer.app.figures.stability_map_figure` are these plots for export and the
+:func:`autobalancer.views.figures.stability_figure` and
+:func:`~autobalancer.views.figures.stability_map_figure` are these plots for export and the
 papers' figures (HoloViews). As for the equilibrium-set map (:mod:`.live_map`), the live
-versions draw the same data from the same helpers of :mod:`autobalancer.app.figures`
-(:func:`~autobalancer.app.figures.stability_columns`,
-:func:`~autobalancer.app.figures.stability_title`,
-:func:`~autobalancer.app.figures.stability_map_field`, the styles) into one Bokeh figure
+versions draw the same data from the same helpers of :mod:`autobalancer.views.figures`
+(:func:`~autobalancer.views.figures.stability_columns`,
+:func:`~autobalancer.views.figures.stability_title`,
+:func:`~autobalancer.views.figures.stability_map_field`, the styles) into one Bokeh figure
 each, whose data sources, marked speeds, colour range and title are replaced on each
 update: a new speed sends two numbers and a title, not a plot, and the figures keep the
 user's zoom.
@@ -32,7 +32,8 @@ from bokeh.plotting import figure
 from holoviews.plotting.util import process_cmap
 from numpy.typing import NDArray
 
-from .figures import (
+from autobalancer.shaft.equilibria import StabilityMap, StabilitySweep
+from autobalancer.views.figures import (
     BALL_DAMPING,
     CURRENT_SPEED_LINE,
     MAX_RE,
@@ -101,7 +102,7 @@ class LiveStability:
     """
 
     def __init__(self, width: int = 720, height: int = 420) -> None:
-        self.sweep: dict | None = None
+        self.sweep: StabilitySweep | None = None
         self.natural_frequency: float | None = None
         self.omega: float | None = None
         self._extent: tuple[float, float] | None = None
@@ -152,7 +153,9 @@ class LiveStability:
             return None
         return stability_figure(self.sweep, self.natural_frequency, self.omega)
 
-    def show(self, sweep: dict, natural_frequency: float | None, omega: float | None) -> None:
+    def show(
+        self, sweep: StabilitySweep, natural_frequency: float | None, omega: float | None
+    ) -> None:
         """Show ``sweep`` with the speeds ``natural_frequency`` and ``omega`` (rad/s) marked.
 
         In a server session the models change on the session's event loop (at once in a
@@ -167,7 +170,7 @@ class LiveStability:
                 {"omega": w, "max_real_eigenvalue": growth},
                 {"omega": w[stable], "max_real_eigenvalue": growth[stable]},
             )
-        extent = _padded(sweep["omega"])
+        extent = _padded(sweep.omega)
         new_extent = extent != self._extent  # else the speed axis keeps the user's zoom
         self._extent = extent
 
@@ -209,7 +212,7 @@ class LiveStabilityMap:
     """
 
     def __init__(self, width: int = 720, height: int = 520) -> None:
-        self.result: dict | None = None
+        self.result: StabilityMap | None = None
         self.omega: float | None = None
         self.damping: float | None = None
         self._extent: tuple[float, float, float, float] | None = None
@@ -258,7 +261,7 @@ class LiveStabilityMap:
             return None
         return stability_map_figure(self.result, self.omega, self.damping)
 
-    def show(self, result: dict, omega: float | None, damping: float | None) -> None:
+    def show(self, result: StabilityMap, omega: float | None, damping: float | None) -> None:
         """Show ``result`` with the point (``omega`` rad/s, ``damping`` N m s) starred."""
         new_data = result is not self.result
         self.result, self.omega, self.damping = result, omega, damping

@@ -1,7 +1,7 @@
 """Serve the dashboard with the Bokeh server that Panel runs (blocking).
 
-:func:`serve` is what ``autobalancer serve`` and ``python -m autobalancer.app`` run, and what
-the Docker image's ``CMD`` runs. Every option that a container needs to change can come from
+:func:`serve` is what ``autobalancer serve`` (:data:`SERVE`) runs, and so what the Docker
+image's ``CMD`` runs. Every option that a container needs to change can come from
 an environment variable, so the image is configured with ``docker run -e NAME=VALUE``:
 
 ``AUTOBALANCER_PORT``
@@ -21,19 +21,21 @@ an environment variable, so the image is configured with ``docker run -e NAME=VA
     the server's event loop; 0 uses Python's default pool size).
 
 An explicit argument wins over its environment variable, which wins over the default; an
-empty variable counts as unset (``python -m autobalancer.app`` always passes its own port
-and address). The server always answers ``GET /liveness`` (:data:`LIVENESS_PATH`) with
-``{"/liveness": true}`` and status 200 while it runs, for container health checks.
+empty variable counts as unset. The server always answers ``GET /liveness``
+(:data:`LIVENESS_PATH`) with ``{"/liveness": true}`` and status 200 while it runs, for
+container health checks.
 """
 
 from __future__ import annotations
 
+import argparse
 import os
 import signal
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from urllib.parse import urlsplit
 
+from autobalancer.cli import Command
 from autobalancer.errors import AutobalancerError, ParameterError
 
 __all__ = [
@@ -281,3 +283,53 @@ def serve(
     finally:
         if previous is not None:
             _on_sigterm(previous)
+
+
+def _add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of ``autobalancer serve``."""
+    parser.add_argument(
+        "--port", type=int, default=None, help="TCP port ($AUTOBALANCER_PORT or 5006)"
+    )
+    parser.add_argument(
+        "--address",
+        default=None,
+        help="address to listen on ($AUTOBALANCER_ADDRESS or 127.0.0.1; 0.0.0.0: all)",
+    )
+    parser.add_argument(
+        "--allow-websocket-origin",
+        action="append",
+        default=None,
+        metavar="HOST[:PORT]",
+        help="host the page is opened from; comma-separated, repeatable "
+        "($AUTOBALANCER_ALLOW_WEBSOCKET_ORIGIN or ADDRESS:PORT and localhost:PORT)",
+    )
+    parser.add_argument(
+        "--num-procs",
+        type=int,
+        metavar="N",
+        default=None,
+        help="server processes, 0: one per CPU ($AUTOBALANCER_NUM_PROCS or 1)",
+    )
+    parser.add_argument(
+        "--num-threads",
+        type=int,
+        metavar="N",
+        default=None,
+        help="threads for browser events ($AUTOBALANCER_NUM_THREADS or none)",
+    )
+
+
+def _run(args: argparse.Namespace) -> None:
+    """Serve until stopped; options left unset come from AUTOBALANCER_* variables."""
+    serve(
+        port=args.port,
+        address=args.address,
+        show=False,
+        allow_websocket_origin=args.allow_websocket_origin,
+        num_procs=args.num_procs,
+        num_threads=args.num_threads,
+    )
+
+
+#: ``autobalancer serve``, plugged into the command line (pyproject.toml entry point).
+SERVE = Command("start the dashboard", _add_arguments, _run)

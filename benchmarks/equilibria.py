@@ -23,9 +23,9 @@ import numpy as np
 from autobalancer.errors import AutobalancerError
 from autobalancer.presets import load
 from autobalancer.shaft import equilibria as current
+from autobalancer.shaft.linearisation import eigenvalues, linearise
 from autobalancer.shaft.model import ShaftModel
 from autobalancer.shaft.params import ShaftParams
-from autobalancer.shaft.stability import eigenvalues, linearise
 
 BASELINE = "13bb17c"
 LAB_RIG = [
@@ -138,7 +138,9 @@ def main() -> None:
         w = speeds * params.omega / preset.omega
 
         def found(sweep) -> str:
-            return f"found at {sum(g is not None for g in sweep['max_real_eigenvalue'])}"
+            if isinstance(sweep, dict):  # the baseline's sweep: lists, None where not found
+                return f"found at {sum(g is not None for g in sweep['max_real_eigenvalue'])}"
+            return f"found at {int(np.isfinite(sweep.max_real_eigenvalue).sum())}"
 
         new, got = best(lambda p=params, w=w: found(current.stability_sweep(p, w)))
         base, was = best(lambda p=params, w=w: found(old.stability_sweep(p, w)), repeat=1)

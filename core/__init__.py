@@ -1,16 +1,32 @@
 """autobalancer: automatic ball balancers on rotors.
 
-The solver package. It imports numpy and scipy only; the dashboard lives in
-:mod:`autobalancer.app` and is never imported from here.
+The solver package. The solvers import numpy, scipy and numba only; figures
+(:mod:`autobalancer.views`, HoloViews) are imported when a result is plotted, and the
+dashboard (:mod:`autobalancer.app`) is never imported from here.
 
-Subpackages
------------
+Subpackages (imported on first use, so ``import autobalancer`` is cheap)
+------------------------------------------------------------------------
 friction
     Planar ball balancer on an isotropic table with dry (Coulomb) friction
     between balls and race (Rodrigues et al. 2005, "paper 001").
 shaft
     Stodola-Green flexible shaft with n ball balancers ("paper 000").
+views
+    The figures of the results.
+
+Every analysis returns a :class:`~autobalancer.results.Result`::
+
+    import autobalancer as ab
+
+    params = ab.load("flexible-shaft").params.replace(omega=250.0)
+    r = ab.shaft.stability(params, [100.0, 200.0, 300.0])
+    r.to_dict(); r.to_frame(); r.save("stability.csv"); r.plot()
 """
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
 
 from autobalancer.errors import (
     AutobalancerError,
@@ -18,6 +34,7 @@ from autobalancer.errors import (
     ParameterError,
     PresetError,
 )
+from autobalancer.presets import available, load
 
 __version__ = "0.1.0"
 
@@ -27,4 +44,18 @@ __all__ = [
     "ParameterError",
     "PresetError",
     "__version__",
+    "available",
+    "friction",
+    "load",
+    "shaft",
+    "views",
 ]
+
+_SUBPACKAGES = ("friction", "shaft", "views")
+
+
+def __getattr__(name: str) -> Any:
+    """Import a subpackage on first access (``autobalancer.shaft`` and the others)."""
+    if name in _SUBPACKAGES:
+        return importlib.import_module(f"autobalancer.{name}")
+    raise AttributeError(f"module 'autobalancer' has no attribute {name!r}")

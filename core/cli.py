@@ -15,10 +15,14 @@ import math
 import os
 import sys
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, NoReturn
+from typing import TYPE_CHECKING, Any, NoReturn
 
 from autobalancer.errors import AutobalancerError, ParameterError
+
+if TYPE_CHECKING:
+    from autobalancer.results import Result
 
 __all__ = ["main"]
 
@@ -55,15 +59,26 @@ def _shaft_params(args: argparse.Namespace):
     return _preset_params(args, "flexible-shaft", SHAFT_PRESET)
 
 
-def _write_csv(path: str, header: Sequence[str], columns: Sequence[Any]) -> None:
-    import numpy as np
+@dataclass(frozen=True)
+class Command:
+    """A command that another package plugs into ``autobalancer`` (the dashboard's
+    ``serve``): an entry point of the group :data:`PLUGINS` names one. ``run(args)``
+    returns what a command returns (a Result, a dict to print, or None)."""
 
-    data = np.column_stack([np.asarray(c, dtype=float).ravel() for c in columns])
-    target = Path(path)
-    try:
-        np.savetxt(target, data, delimiter=",", header=",".join(header), comments="", fmt="%.10g")
-    except OSError as exc:
-        raise AutobalancerError(f"cannot write {target}: {exc.strerror or exc}") from None
+    help: str
+    add_arguments: Callable[[argparse.ArgumentParser], None]
+    run: Callable[[argparse.Namespace], Any]
+
+
+#: Entry-point group of the plugged-in commands (pyproject.toml).
+PLUGINS = "autobalancer.commands"
+
+
+def _plugins() -> dict[str, Command]:
+    """The plugged-in commands by name (loading each names only a light module)."""
+    from importlib.metadata import entry_points
+
+    return {ep.name: ep.load() for ep in entry_points(group=PLUGINS)}
 
 
 def cmd_presets(args: argparse.Namespace) -> dict:
@@ -76,58 +91,30 @@ def cmd_presets(args: argparse.Namespace) -> dict:
     }
 
 
-def cmd_frequencies(args: argparse.Namespace) -> dict:
-    from autobalancer.shaft.frequencies import natural_frequencies
+def cmd_frequencies(args: argparse.Namespace) -> Result:
+    from autobalancer.shaft.modal import frequencies
 
-    params = _shaft_params(args)
-    return {
-        "omega": params.omega,
-        "natural_frequencies": natural_frequencies(params),
-        "natural_frequencies_with_balls": natural_frequencies(params, balls=True),
-    }
+    return frequencies(_shaft_params(args))
 
 
-def cmd_equilibria(args: argparse.Namespace) -> dict:
-    from autobalancer.shaft.equilibria import capacity_exceeded, find_equilibria
+def cmd_equilibria(args: argparse.Namespace) -> Result:
+    from autobalancer.shaft.equilibria import find_equilibria
 
-    params = _shaft_params(args)
-    found = find_equilibria(params, balls=not args.no_balls)
-    return {
-        "omega": params.omega,
-        "balls": not args.no_balls,
-        "capacity_exceeded": (not args.no_balls) and capacity_exceeded(params),
-        "no_balance_reason": None if args.no_balls else found.no_balance_reason,
-        "warning": found.warning,
-        "equilibria": [e.to_dict() for e in found.equilibria],
-    }
+    return find_equilibria(_shaft_params(args), balls=not args.no_balls)
 
 
-def cmd_stability(args: argparse.Namespace) -> dict:
+def cmd_stability(args: argparse.Namespace) -> Result:
     import numpy as np
 
     from autobalancer.shaft.equilibria import stability_sweep
 
-    params = _shaft_params(args)
     start, stop, count = args.omega
     if start <= 0 or stop <= 0:
         raise ParameterError(f"--omega speeds must be > 0 rad/s (got {start:g}:{stop:g})")
-    out = stability_sweep(params, np.linspace(start, stop, count))
-    if args.out:
-        _write_csv(
-            args.out,
-            ["omega", "max_real_eigenvalue", "stable"],
-            [
-                out["omega"],
-                [np.nan if v is None else v for v in out["max_real_eigenvalue"]],
-                np.asarray(out["stable"], dtype=int),
-            ],
-        )
-        out["csv"] = args.out
-    return out
+    return stability_sweep(_shaft_params(args), np.linspace(start, stop, count))
 
 
-def cmd_simulate(args: argparse.Namespace) -> dict:
-
+def cmd_simulate(args: argparse.Namespace) -> Result:
     from autobalancer.profiles import SpeedProfile
     from autobalancer.shaft.response import simulate
 
@@ -136,7 +123,7 @@ def cmd_simulate(args: argparse.Namespace) -> dict:
     if args.ramp is not None:
         start, duration = args.ramp
         profile = SpeedProfile.ramp(start, params.omega, duration)
-    response = simulate(
+    return simulate(
         params,
         args.t_end,
         h=args.h,
@@ -145,53 +132,15 @@ def cmd_simulate(args: argparse.Namespace) -> dict:
         profile=profile,
         sample=args.sample,
     )
-    out = {
-        "omega": params.omega,
-        "profile": None if profile is None else {"times": profile.times, "speeds": profile.speeds},
-        "t_end": float(response.t[-1]),
-        "h": args.h,
-        "rho_inf": args.rho_inf,
-        "balls": not args.no_balls,
-        "converged": response.converged,
-        "target_function_mm2": response.target_function_mm2,
-        "settled": response.settled,
-    }
-    if args.out:
-        names = list(response.amplitudes)
-        angles = response.ball_angles.reshape(response.t.size, -1)
-        per = params.balls_per_balancer
-        angle_names = [f"phi{j // per + 1}{j % per + 1}" for j in range(angles.shape[1])]
-        extremes = [response.extremes[k][:, j] for k in names for j in (0, 1)]
-        _write_csv(
-            args.out,
-            ["t", *names, *angle_names, *(f"{k}_{e}" for k in names for e in ("min", "max"))],
-            [response.t, *(response.amplitudes[k] for k in names), *angles.T, *extremes],
-        )
-        out["csv"] = args.out
-    return out
 
 
-def cmd_friction_set(args: argparse.Namespace) -> dict:
-    import numpy as np
+def cmd_friction_set(args: argparse.Namespace) -> Result:
+    from autobalancer.friction.equilibrium_set import equilibrium_set_map
 
-    from autobalancer.friction.equilibrium_set import covering_friction, equilibrium_set_map
-
-    params = _friction_params(args)
-    result = equilibrium_set_map(params, args.grid)
-    out = result.summary()
-    out["covering_mu"] = covering_friction(params, min(args.grid, 512))
-    if args.out:
-        b1, b2 = np.meshgrid(result.beta1, result.beta2, indexing="ij")
-        _write_csv(
-            args.out,
-            ["beta1", "beta2", "in_set", "amplitude"],
-            [b1, b2, result.in_set.astype(int), result.amplitude],
-        )
-        out["csv"] = args.out
-    return out
+    return equilibrium_set_map(_friction_params(args), args.grid, covering=True)
 
 
-def cmd_friction_sweep(args: argparse.Namespace) -> dict:
+def cmd_friction_sweep(args: argparse.Namespace) -> Result:
     import numpy as np
 
     from autobalancer.friction.equilibrium_set import set_fraction_sweep
@@ -202,128 +151,55 @@ def cmd_friction_sweep(args: argparse.Namespace) -> dict:
             "give exactly one of --omega START:STOP:COUNT or --mu START:STOP:COUNT"
         )
     name = "omega" if args.omega is not None else "mu"
-    start, stop, count = getattr(args, name)
-    values = np.linspace(start, stop, count)
-    sweep = set_fraction_sweep(params, grid=args.grid, **{name: values})
-    out = {
-        name: sweep["value"],
-        "fraction_in_set": sweep["fraction_in_set"],
-        "fraction_worse_than_without": sweep["fraction_worse_than_without"],
-    }
-    if args.out:
-        _write_csv(
-            args.out,
-            [name, "fraction_in_set", "fraction_worse_than_without"],
-            [sweep["value"], sweep["fraction_in_set"], sweep["fraction_worse_than_without"]],
-        )
-        out["csv"] = args.out
-    return out
+    values = np.linspace(*getattr(args, name))
+    return set_fraction_sweep(params, grid=args.grid, **{name: values})
 
 
-def cmd_friction_equilibria(args: argparse.Namespace) -> dict:
-    from autobalancer.errors import ConvergenceError
-    from autobalancer.friction.equilibrium_set import damped_eigenfrequency
-    from autobalancer.friction.viscous import critical_speed, viscous_equilibria
+def cmd_friction_equilibria(args: argparse.Namespace) -> Result:
+    from autobalancer.friction.viscous import analyse_viscous
 
-    params = _friction_params(args)
-    equilibria = viscous_equilibria(params)
-    try:
-        w_crit: float | None = critical_speed(params)
-    except ConvergenceError:
-        w_crit = None
-    return {
-        "omega": params.omega,
-        "omega_d": damped_eigenfrequency(params),
-        "critical_speed": w_crit,
-        "equilibria": [e.to_dict() for e in equilibria],
-    }
+    return analyse_viscous(_friction_params(args))
 
 
-def cmd_friction_sim(args: argparse.Namespace) -> dict:
-    import numpy as np
+def _workers(args: argparse.Namespace) -> int:
+    return args.workers if args.workers else min(2, os.cpu_count() or 1)
 
-    from autobalancer.friction.equilibrium_set import in_equilibrium_set
-    from autobalancer.friction.simulation import random_initial_conditions, simulate
 
-    params = _friction_params(args)
-    if args.runs < 1:
-        raise ParameterError(f"--runs must be >= 1 (got {args.runs})")
-    q0, v0 = random_initial_conditions(params, args.runs, args.seed)
-    workers = args.workers if args.workers else min(2, os.cpu_count() or 1)
+def cmd_friction_sim(args: argparse.Namespace) -> Result:
+    from autobalancer.friction.simulation import random_runs
+
     options = {"dt": args.dt} if args.dt is not None else {}
-    result = simulate(params, q0, v0, t_end=args.t_end, workers=workers, **options)
-    settled = result.settled
-    inside = in_equilibrium_set(params, result.beta[settled])
-    out = {
-        "omega": params.omega,
-        "mu": list(params.mu),
-        "t_end": args.t_end,
-        "dt": result.dt,
-        "seed": args.seed,
-        "amplitude_without_abb": result.amplitude_without_abb,
-        "fraction_settled": float(np.mean(settled)),
-        "fraction_settled_in_set": float(np.mean(inside)) if inside.size else None,
-        "fraction_settled_worse_than_without": (
-            float(np.mean(result.amplitude[settled] > result.amplitude_without_abb))
-            if settled.any()
-            else None
-        ),
-        "runs": result.runs(),
-    }
-    if args.out:
-        _write_csv(
-            args.out,
-            [*(f"beta{i + 1}" for i in range(params.balls)), "amplitude", "settled"],
-            [*result.beta.T, result.amplitude, settled.astype(int)],
-        )
-        out["csv"] = args.out
-    return out
+    return random_runs(
+        _friction_params(args),
+        args.runs,
+        args.seed,
+        t_end=args.t_end,
+        workers=_workers(args),
+        **options,
+    )
 
 
-def cmd_friction_startup(args: argparse.Namespace) -> dict:
+def cmd_friction_startup(args: argparse.Namespace) -> Result:
     from autobalancer.friction.startup import compare_startup
 
-    params = _friction_params(args)
-    workers = args.workers if args.workers else min(2, os.cpu_count() or 1)
-    result = compare_startup(
-        params, runs=args.runs, seed=args.seed, omega_final=args.omega_final, workers=workers
+    return compare_startup(
+        _friction_params(args),
+        runs=args.runs,
+        seed=args.seed,
+        omega_final=args.omega_final,
+        workers=_workers(args),
     )
-    return result.summary()
 
 
-def cmd_friction_identify(args: argparse.Namespace) -> dict:
-    from autobalancer.friction.identification import friction_from_slip
+def cmd_friction_identify(args: argparse.Namespace) -> Result:
+    from autobalancer.friction.identification import identify_friction
 
-    params = _friction_params(args)
-    mu = friction_from_slip(
-        args.omega_dot_slip,
-        args.omega_slip,
-        mass=params.ball_mass[0],
-        race_radius=params.race_radius,
-        diameter=params.ball_diameter[0],
-        inertia=params.ball_inertia[0],
-    )
-    return {"mu": mu, "omega_dot_slip": args.omega_dot_slip, "omega_slip": args.omega_slip}
-
-
-def cmd_serve(args: argparse.Namespace) -> dict | None:
-    """Serve the dashboard until stopped; options left unset come from AUTOBALANCER_* variables."""
-    from autobalancer.app.server import serve
-
-    serve(
-        port=args.port,
-        address=args.address,
-        show=False,
-        allow_websocket_origin=args.allow_websocket_origin,
-        num_procs=args.num_procs,
-        num_threads=args.num_threads,
-    )
-    return None
+    return identify_friction(_friction_params(args), args.omega_dot_slip, args.omega_slip)
 
 
 def cmd_export(args: argparse.Namespace) -> dict | None:
     """One figure as PNG, SVG or HTML with its data as CSV next to it; or --list the names."""
-    from autobalancer.app.export import FIGURES, export, split_assignments
+    from autobalancer.export import FIGURES, export, split_assignments
 
     if args.list:
         if not args.json:
@@ -353,7 +229,7 @@ def cmd_export(args: argparse.Namespace) -> dict | None:
 
 def cmd_figures(args: argparse.Namespace) -> dict:
     """The papers' figures that exist so far, as PNG, SVG and CSV, with an index.html."""
-    from autobalancer.app.export import export_papers
+    from autobalancer.export import export_papers
 
     return export_papers(args.out, quick=args.quick)
 
@@ -449,7 +325,6 @@ def build_parser() -> argparse.ArgumentParser:
         "friction-sim": (cmd_friction_sim, "stick-slip runs from random initial conditions"),
         "friction-startup": (cmd_friction_startup, "direct against staged start-up"),
         "friction-identify": (cmd_friction_identify, "friction coefficient from a slip test"),
-        "serve": (cmd_serve, "start the dashboard"),
         "export": (cmd_export, "write one figure as PNG, SVG or HTML, with its data as CSV"),
         "figures": (cmd_figures, "regenerate the papers' figures with an index.html"),
     }
@@ -457,9 +332,13 @@ def build_parser() -> argparse.ArgumentParser:
     for name, (func, help_text) in commands.items():
         p = sub.add_parser(name, help=help_text, description=help_text)
         p.set_defaults(func=func)
-        if name not in ("serve", "export", "figures"):
+        if name not in ("export", "figures"):
             _common(p)
         parsers[name] = p
+    for name, command in _plugins().items():
+        p = sub.add_parser(name, help=command.help, description=command.help)
+        p.set_defaults(func=command.run)
+        command.add_arguments(p)
     parsers["equilibria"].add_argument("--no-balls", action="store_true", help="without balls")
     simulate = parsers["simulate"]
     simulate.add_argument("--t-end", type=_positive_float, required=True, help="simulated time, s")
@@ -529,55 +408,7 @@ def build_parser() -> argparse.ArgumentParser:
     papers.add_argument("--out", metavar="DIR", required=True, help="output folder")
     papers.add_argument("--quick", action="store_true", help="coarse grids, few runs (preview)")
     papers.add_argument("--json", action="store_true", help="print one JSON object")
-    serve = parsers["serve"]
-    serve.add_argument(
-        "--port", type=_positive_int, default=None, help="TCP port ($AUTOBALANCER_PORT or 5006)"
-    )
-    serve.add_argument(
-        "--address",
-        default=None,
-        help="address to listen on ($AUTOBALANCER_ADDRESS or 127.0.0.1; 0.0.0.0: all)",
-    )
-    serve.add_argument(
-        "--allow-websocket-origin",
-        action="append",
-        default=None,
-        metavar="HOST[:PORT]",
-        help="host the page is opened from; comma-separated, repeatable "
-        "($AUTOBALANCER_ALLOW_WEBSOCKET_ORIGIN or ADDRESS:PORT and localhost:PORT)",
-    )
-    serve.add_argument(
-        "--num-procs",
-        type=int,
-        metavar="N",
-        default=None,
-        help="server processes, 0: one per CPU ($AUTOBALANCER_NUM_PROCS or 1)",
-    )
-    serve.add_argument(
-        "--num-threads",
-        type=int,
-        metavar="N",
-        default=None,
-        help="threads for browser events ($AUTOBALANCER_NUM_THREADS or none)",
-    )
     return parser
-
-
-def _jsonable(value: Any) -> Any:
-    """Plain Python values for json.dumps; non-finite floats become null."""
-    import numpy as np
-
-    if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [_jsonable(v) for v in value]
-    if isinstance(value, np.ndarray):
-        return _jsonable(value.tolist())
-    if isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, float) and not math.isfinite(value):
-        return None
-    return value
 
 
 def _print_text(result: dict, indent: str = "") -> None:
@@ -607,19 +438,26 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run the command line; returns the exit status."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    from autobalancer.results import Result, jsonable  # after --help (numpy)
+
     try:
         result = args.func(args)
+        if result is None:
+            return 0
+        if isinstance(result, Result):
+            out = getattr(args, "out", None)
+            if out:
+                result.to_csv(out)
+            result = {**result.to_dict(), **({"csv": out} if out else {})}
     except AutobalancerError as exc:
         print(f"autobalancer: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130
-    if result is None:
-        return 0
     if args.json:
-        print(json.dumps(_jsonable(result), allow_nan=False))
+        print(json.dumps(jsonable(result), allow_nan=False))
     else:
-        _print_text(_jsonable(result))
+        _print_text(jsonable(result))
     return 0
 
 

@@ -55,7 +55,7 @@ from numpy.typing import NDArray
 
 from autobalancer.errors import ConvergenceError, ParameterError
 
-__all__ = ["Chunk", "Compiled", "GeneralizedAlpha", "compiled_steps", "integrate", "stream"]
+__all__ = ["Chunk", "Compiled", "GeneralizedAlpha", "compiled_steps", "stream"]
 
 _STEP = 1e-30
 _PROBE = 16  # every so many steps Newton's contraction rate is measured again
@@ -291,13 +291,3 @@ def stream(
         yield Chunk(t, X, V)
         if cancelled is not None and cancelled():
             return
-
-
-def integrate(residual: Callable, x0: NDArray, v0: NDArray, t_end: float, h: float, **kw) -> Chunk:
-    """The whole response of :func:`stream` as one :class:`Chunk`."""
-    parts = list(stream(residual, x0, v0, t_end, h, **kw))
-    return Chunk(
-        np.concatenate([p.t for p in parts]),
-        np.concatenate([p.x for p in parts]),
-        np.concatenate([p.v for p in parts]),
-    )

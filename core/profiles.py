@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -70,10 +69,6 @@ class SpeedProfile:
         return cls(
             (0.0, t1, t2, t3), (0.0, float(omega_settle), float(omega_settle), float(omega_final))
         )
-
-    @classmethod
-    def from_knots(cls, times: Sequence[float], speeds: Sequence[float]) -> SpeedProfile:
-        return cls(tuple(float(t) for t in times), tuple(float(w) for w in speeds))
 
     def omega(self, t: float) -> float:
         """Ω(t), rad/s."""

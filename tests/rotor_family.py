@@ -59,7 +59,7 @@ import math
 import numpy as np
 
 from autobalancer.presets import load
-from autobalancer.shaft.frequencies import natural_frequencies
+from autobalancer.shaft.modal import natural_frequencies
 from autobalancer.shaft.params import ShaftParams
 from autobalancer.shaft.response import rest_scales
 

@@ -21,7 +21,6 @@ from bokeh.document import Document
 from bokeh.models import ColorBar, Image, ImageRGBA, MultiLine, Scatter, Span, Tabs
 from bokeh.plotting import figure
 
-from autobalancer.app import figures
 from autobalancer.app.dashboard import (
     HOW_TO_READ,
     Dashboard,
@@ -32,6 +31,7 @@ from autobalancer.app.dashboard import (
 from autobalancer.friction.equilibrium_set import equilibrium_set_map
 from autobalancer.friction.viscous import viscous_equilibria
 from autobalancer.presets import load
+from autobalancer.views import figures
 
 GRID = 64  # small maps keep the unit tests fast
 
@@ -48,12 +48,19 @@ def dash() -> Dashboard:
     return Dashboard(grid=GRID)
 
 
+def wait_for(job, timeout: float = 120.0) -> None:
+    """Block until the latest computation of ``job`` has delivered (re-raising its error)."""
+    future = job.future
+    if future is not None:
+        future.result(timeout)
+
+
 def release(section, widget, value) -> None:
     """What the browser does when a slider is released or a typed value is entered; then
     wait until ``section`` has shown the result (its computation runs on a worker thread)."""
     with param.edit_constant(widget):
         widget.param.update(value=value, value_throttled=value)
-    section.job.wait()
+    wait_for(section.job)
 
 
 def image_of(overlay: hv.Overlay) -> hv.Image:
@@ -79,11 +86,11 @@ def test_package_import_is_light():
     assert out.stdout.strip() == "[]"
 
 
-def test_main_help(capsys):
-    from autobalancer.app.__main__ import main
+def test_serve_help(capsys):
+    from autobalancer.cli import main
 
     with pytest.raises(SystemExit) as exc:
-        main(["--help"])
+        main(["serve", "--help"])
     assert exc.value.code == 0
     out = capsys.readouterr().out
     assert "--port" in out and "--address" in out
@@ -357,7 +364,7 @@ def test_reset_restores_the_preset(dash, params):
     release(dash, dash.omega, 650.0)
     release(dash, dash.mu, -1.0)
     dash.reset_inputs()
-    dash.job.wait()
+    wait_for(dash.job)
     assert dash.params == params and not dash.alert.visible
     assert dash.omega.value == params.omega
 
@@ -383,7 +390,7 @@ def test_server_serves_the_page(tmp_path: Path):
     log = tmp_path / "server.log"
     with log.open("w") as out:
         proc = subprocess.Popen(
-            [sys.executable, "-m", "autobalancer.app", "--port", str(port)],
+            [sys.executable, "-m", "autobalancer.cli", "serve", "--port", str(port)],
             stdout=out,
             stderr=subprocess.STDOUT,
         )
@@ -430,7 +437,7 @@ def test_stick_slip_run_off_the_event_loop(dash):
     dash.sim_t_end.value = 0.3
     dash.seed.value = 4
     assert dash.run_stick_slip()
-    dash.sim_job.wait()
+    wait_for(dash.sim_job)
     layout = dash.sim_plot.object
     assert isinstance(layout, hv.Layout)
     top, bottom = (hv.render(p, backend="bokeh") for p in layout)
@@ -454,7 +461,7 @@ def test_random_starts_rest_on_the_map_and_leave_it_with_other_parameters(dash, 
     assert dash.download_rests.disabled and dash.download_run.disabled
     dash.rest_runs.value = 3
     assert dash.run_rests()
-    dash.rest_job.wait()
+    wait_for(dash.rest_job)
     rests = RESTS.get((params, 3))
     assert rests is not None and rests.beta.shape == (3, 2)
     shown = dash.plot.rest_source.data
@@ -493,7 +500,7 @@ def test_startup_comparison_shows_both_strategies(dash, monkeypatch):
     dash.runs.value = 2
     assert dash.run_startup()
     assert dash.startup_job.running and "Simulating 4 start-ups" in dash.startup_summary.object
-    dash.startup_job.wait()
+    wait_for(dash.startup_job)
     assert "| direct |" in dash.startup_summary.object
     assert "| staged |" in dash.startup_summary.object
     top = hv.render(dash.startup_plot.object.values()[0], backend="bokeh")
@@ -508,11 +515,11 @@ def shaft():
     from autobalancer.app.dashboard import ShaftSection
 
     section = ShaftSection(t_end=0.1)
-    section.job.wait()  # the diagrams of a new branch come from a worker thread
+    wait_for(section.job)  # the diagrams of a new branch come from a worker thread
     assert section.plot.sweep is not None and section.map_plot.result is not None
     assert section.response == {} and "Press **Run" in section.response_summary.object
     assert section.run_responses()
-    section.response_job.wait()
+    wait_for(section.response_job)
     return section
 
 
@@ -521,15 +528,15 @@ def test_shaft_section_updates_and_reports_bad_positions(shaft):
     first = section.plot.figure
     assert "stable" in section.summary.object
     assert section.update(300.0, 0.0, 0.5, 1.5)  # no fluid drag: never stable
-    section.job.wait()
+    wait_for(section.job)
     assert section.plot.figure is not first
     assert "unstable" in section.summary.object or "No balanced" in section.summary.object
     assert not section.update(300.0, 3.6, 0.5, 2.5)
     assert section.alert.visible and "must lie on the shaft" in section.alert.object
     assert section.update(300.0, 3.6, 0.7, 1.3)
-    section.job.wait()
+    wait_for(section.job)
     assert not section.alert.visible
-    section.response_job.wait()
+    wait_for(section.response_job)
 
 
 def test_shaft_diagrams_follow_speed_and_drag_in_the_callback_and_in_place(shaft):
@@ -539,7 +546,7 @@ def test_shaft_diagrams_follow_speed_and_drag_in_the_callback_and_in_place(shaft
     speeds = np.linspace(*SHAFT_SPEEDS)
 
     shaft.refresh()  # the sliders' values (the test above called update directly)
-    shaft.job.wait()
+    wait_for(shaft.job)
     plot, stability = shaft.plot, shaft.map_plot
     curve, image = plot.curve_source.data, stability.image_source.data
     plot.bokeh.x_range.update(start=100.0, end=200.0)  # the user zooms in
@@ -564,27 +571,29 @@ def test_shaft_diagrams_follow_speed_and_drag_in_the_callback_and_in_place(shaft
     direct = stability_sweep(
         shaft.params.replace(omega=shaft.base.omega), np.linspace(*SHAFT_SPEEDS)
     )
-    expected = np.array([np.nan if g is None else g for g in direct["max_real_eigenvalue"]])
     np.testing.assert_allclose(
-        plot.curve_source.data["max_real_eigenvalue"], expected, rtol=1e-7, atol=1e-9
+        plot.curve_source.data["max_real_eigenvalue"],
+        direct.max_real_eigenvalue,
+        rtol=1e-7,
+        atol=1e-9,
     )
-    shaft.job.wait()
+    wait_for(shaft.job)
     # New balancer positions: a new branch, on a worker thread; then both plots are new.
     with param.edit_constant(shaft.z1):
         shaft.z1.param.update(value=0.6, value_throttled=0.6)
     assert shaft.job.running and plot.curve_source.data is not curve
-    shaft.job.wait()
+    wait_for(shaft.job)
     assert stability.image_source.data is not image
     assert shaft.params.balancer_z == (0.6, shaft.z2.value)
     assert (plot.bokeh.x_range.start, plot.bokeh.x_range.end) == (100.0, 200.0)  # still zoomed
     release(shaft, shaft.z1, shaft.base.balancer_z[0])
     release(shaft, shaft.damping, 3.6)
-    shaft.response_job.wait()
+    wait_for(shaft.response_job)
     # The plots' data as CSV: the diagram's sweep and every (ω, D) cell of the map.
     assert not shaft.download_data.disabled and not shaft.download_map.disabled
     lines = shaft.download_map.callback().getvalue().splitlines()
     assert lines[0] == "omega,ball_damping,max_real_eigenvalue,stable"
-    assert len(lines) == 1 + stability.result["max_real_eigenvalue"].size
+    assert len(lines) == 1 + stability.result.max_real_eigenvalue.size
     lines = shaft.download_data.callback().getvalue().splitlines()
     assert len(lines) == 1 + len(speeds)
 
@@ -699,13 +708,13 @@ def test_shaft_time_responses_stream_and_end_with_the_target_function(shaft):
     )
     try:
         shaft.t_end.value = 10.0  # 2000 samples, 5 ms apart; about a second of work
-        shaft.response_job.wait()
+        wait_for(shaft.response_job)
     finally:
         shaft.response_job.on_partial = shaft._response_partial
     assert len(sizes) >= 2 and sizes == sorted(sizes) and sizes[-1] == 2001
     assert len(shaft.response["t"]) == 2001
     shaft.t_end.value = 0.1  # from the cache: shown at once
-    shaft.response_job.wait()
+    wait_for(shaft.response_job)
     assert len(shaft.buffer.data) == 501
 
 
@@ -714,8 +723,8 @@ def test_a_bad_simulated_time_shows_the_alert(shaft):
     assert shaft.alert.visible and "t_end" in shaft.alert.object and "<= 20" in shaft.alert.object
     shaft.t_end.value = 0.1
     assert not shaft.alert.visible
-    shaft.job.wait()
-    shaft.response_job.wait()
+    wait_for(shaft.job)
+    wait_for(shaft.response_job)
 
 
 def test_new_inputs_supersede_a_running_time_response(shaft):
@@ -723,11 +732,11 @@ def test_new_inputs_supersede_a_running_time_response(shaft):
     first = shaft.response_job.generation
     old = shaft.response_job._future
     shaft.t_end.value = 0.1
-    shaft.response_job.wait()
+    wait_for(shaft.response_job)
     old.result(timeout=5)  # the old run stopped at its next block
     assert shaft.response_job.generation == first + 1
     assert len(shaft.buffer.data) == 501 and shaft.response["t"][-1] == pytest.approx(0.1)
-    shaft.job.wait()
+    wait_for(shaft.job)
 
 
 # -- background jobs -------------------------------------------------------------------------
@@ -753,7 +762,7 @@ def test_a_new_start_supersedes_the_running_job_and_drops_its_results():
     first = job.start(slow)
     assert started.wait(10) and job.running
     job.start(lambda emit, cancelled: emit("new", 0.25) or "new result")
-    job.wait()
+    wait_for(job)
     first.result(10)
     assert stopped.is_set()  # the old work saw cancelled() and returned
     assert done == ["new result"] and errors == []
@@ -775,7 +784,7 @@ def test_a_job_reports_progress_and_errors():
         raise ParameterError("bad value")
 
     job.start(work)
-    job.wait()
+    wait_for(job)
     assert seen == [(True, 40)]
     assert done == [] and [str(e) for e in errors] == ["bad value"]
     assert not job.running and not job.progress.visible
@@ -822,7 +831,7 @@ def test_parameter_panel_lists_the_other_parameters_with_units(dash, params):
 def test_typed_parameters_recompute_and_bad_ones_show_the_alert(dash, params):
     omega_d = dash.result.omega_d
     dash.parameters.inputs["support_stiffness"].value = f"{2 * params.support_stiffness:g}"
-    dash.job.wait()
+    wait_for(dash.job)
     assert dash.params.support_stiffness == 2 * params.support_stiffness
     assert dash.result.omega_d > 1.3 * omega_d and not dash.alert.visible
     result = dash.result
@@ -832,7 +841,7 @@ def test_typed_parameters_recompute_and_bad_ones_show_the_alert(dash, params):
     release(dash, dash.omega, 230.0)  # still invalid: the alert stays, nothing recomputed
     assert dash.alert.visible and dash.result is result
     dash.reset_inputs()
-    dash.job.wait()
+    wait_for(dash.job)
     assert dash.params == params and not dash.alert.visible
     assert dash.parameters.inputs["table_mass"].value == f"{params.table_mass:.10g}"
 
@@ -840,15 +849,15 @@ def test_typed_parameters_recompute_and_bad_ones_show_the_alert(dash, params):
 def test_shaft_parameters_and_reset(shaft):
     base = shaft.base
     shaft.parameters.inputs["unbalance_mass"].value = "1.5"  # within the balls' capacity
-    shaft.job.wait()
+    wait_for(shaft.job)
     assert shaft.params.unbalance_mass == (1.5,)
     shaft.parameters.inputs["support_mass"].value = "1, -2"
     assert shaft.alert.visible and "support_mass" in shaft.alert.object
     release(shaft, shaft.z1, 0.6)
     assert shaft.alert.visible  # the bad support mass still blocks
     shaft.reset_inputs()
-    shaft.job.wait()
-    shaft.response_job.wait()
+    wait_for(shaft.job)
+    wait_for(shaft.response_job)
     assert shaft.params == base and not shaft.alert.visible
     assert shaft.parameters.inputs["balls_per_balancer"].disabled
 
@@ -878,19 +887,24 @@ def test_a_new_balancer_position_shows_a_quick_diagram_then_the_full_one(shaft):
     shaft.job.on_partial = lambda computed: (shown.append(computed), show(computed))
     try:
         assert shaft.update(300.0, 3.6, 0.45, 1.5)
-        shaft.job.wait()
+        wait_for(shaft.job)
     finally:
         shaft.job.on_partial = show
     sweeps = [computed[1] for computed in shown]
     speeds = np.linspace(*SHAFT_SPEEDS)
-    assert len(sweeps[0]["omega"]) == len(speeds[::QUICK_STEP])
-    assert all(len(s["omega"]) == speeds.size for s in sweeps[1:]) and len(sweeps) >= 2
+    assert len(sweeps[0].omega) == len(speeds[::QUICK_STEP])
+    assert all(len(s.omega) == speeds.size for s in sweeps[1:]) and len(sweeps) >= 2
     params = shaft.params
     full = stability_sweep(params, speeds)
-    assert sweeps[-1] == full and shown[-1][3] is not None  # and the (ω, D) map
-    quick = np.array([np.nan if g is None else g for g in sweeps[0]["max_real_eigenvalue"]])
-    coarse = np.array([np.nan if g is None else g for g in full["max_real_eigenvalue"]])
-    np.testing.assert_allclose(quick, coarse[::QUICK_STEP], rtol=1e-6, atol=1e-8)
+    for name in ("omega", "max_real_eigenvalue", "stable"):
+        np.testing.assert_array_equal(getattr(sweeps[-1], name), getattr(full, name))
+    assert shown[-1][3] is not None  # and the (ω, D) map
+    np.testing.assert_allclose(
+        sweeps[0].max_real_eigenvalue,
+        full.max_real_eigenvalue[::QUICK_STEP],
+        rtol=1e-6,
+        atol=1e-8,
+    )
 
 
 def test_shaft_summary_without_a_balanced_state_says_why_and_where_the_balls_rest():

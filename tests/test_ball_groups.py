@@ -131,5 +131,5 @@ def test_the_balanced_branch_is_the_stable_group_that_the_search_reports(seed):
     assert list(got.values()) == pytest.approx(
         list(stable[0].amplitudes.values()), rel=1e-6, abs=1e-12
     )
-    assert sweep["stable"][1] is True
+    assert sweep.stable[1]
     assert balanced_equilibrium(params).stable

@@ -85,16 +85,16 @@ def test_fig16_identified_friction_covers_the_plane(cd_drive):
 
 def test_fig11_set_grows_with_friction_and_shrinks_to_viscous_equilibria(cd_drive):
     sweep = set_fraction_sweep(cd_drive, mu=np.array([1e-4, 5e-4, 1e-3, 2e-3, 2.75e-3, 3.5e-3]))
-    assert np.all(np.diff(sweep["fraction_in_set"]) > 0)
+    assert np.all(np.diff(sweep.fraction_in_set) > 0)
     small = cd_drive.replace(mu=1e-4)
-    assert sweep["fraction_in_set"][0] < 0.05
+    assert sweep.fraction_in_set[0] < 0.05
     beta = np.array([e.beta for e in viscous_equilibria(small)])
     assert in_equilibrium_set(small, beta).all()  # the isolated points lie in the set
 
 
 def test_fig12_set_shrinks_near_resonance(cd_drive):
     omegas = np.array([150.0, 170.0, 179.0, 185.0, 200.0, 216.4])
-    frac = set_fraction_sweep(cd_drive, omega=omegas)["fraction_in_set"]
+    frac = set_fraction_sweep(cd_drive, omega=omegas).fraction_in_set
     near = frac[[2, 3]]
     assert near.max() < 0.1
     assert near.max() < frac[[0, 1, 4, 5]].min()

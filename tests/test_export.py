@@ -1,4 +1,4 @@
-"""Headless export (autobalancer.app.export, `autobalancer export` and `autobalancer figures`)."""
+"""Headless export (autobalancer.export, `autobalancer export` and `autobalancer figures`)."""
 
 from __future__ import annotations
 
@@ -16,8 +16,8 @@ from pathlib import Path
 
 import pytest
 
-from autobalancer.app.export import FIGURES
 from autobalancer.cli import main
+from autobalancer.export import FIGURES
 
 PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
 

@@ -5,10 +5,11 @@ from itertools import pairwise
 import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
+from whole_response import integrate
 
 from autobalancer.errors import ParameterError
 from autobalancer.friction.model import BalancerModel
-from autobalancer.generalized_alpha import GeneralizedAlpha, integrate, stream
+from autobalancer.generalized_alpha import GeneralizedAlpha, stream
 from autobalancer.presets import load
 from autobalancer.shaft.model import ShaftModel
 

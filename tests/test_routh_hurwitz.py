@@ -10,8 +10,8 @@ import pytest
 
 from autobalancer.presets import load
 from autobalancer.shaft.equilibria import equilibria
+from autobalancer.shaft.linearisation import linearise
 from autobalancer.shaft.model import ShaftModel
-from autobalancer.shaft.stability import linearise
 
 
 def characteristic_polynomial(A: np.ndarray) -> list[Fraction]:

@@ -7,8 +7,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from whole_response import integrate
 
-from autobalancer.generalized_alpha import GeneralizedAlpha, integrate
+from autobalancer.generalized_alpha import GeneralizedAlpha
 from autobalancer.presets import load
 from autobalancer.shaft import compiled
 from autobalancer.shaft.model import ShaftModel
@@ -86,6 +87,8 @@ def test_compiled_code_stays_inside_its_arrays(tmp_path):
     """numba does not check indices: run every layout, with and without balls, once with
     bounds checking on (in a fresh process with its own cache)."""
     script = """
+import sys
+sys.path.insert(0, "tests")  # the helper modules of the tests, as pytest puts them there
 import numpy as np
 from autobalancer.presets import load
 from autobalancer.shaft.response import simulate

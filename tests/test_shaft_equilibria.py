@@ -14,9 +14,9 @@ from autobalancer.shaft.equilibria import (
     stability_map,
     stability_sweep,
 )
-from autobalancer.shaft.frequencies import natural_frequencies
+from autobalancer.shaft.linearisation import linearise
+from autobalancer.shaft.modal import natural_frequencies
 from autobalancer.shaft.model import ShaftModel
-from autobalancer.shaft.stability import linearise
 
 
 @pytest.fixture(scope="module")
@@ -162,14 +162,14 @@ def _planar_jacobian(planar):
 def test_fig5a_stable_well_above_the_first_critical_speed(shaft):
     w1, w2 = natural_frequencies(shaft, balls=True)[[0, 2]]
     sweep = stability_sweep(shaft, np.array([0.8 * w1, 1.5 * w1, 2.2 * w2, 300.0, 500.0]))
-    assert sweep["stable"] == [False, False, True, True, True]
-    assert all(v is not None for v in sweep["max_real_eigenvalue"])
+    assert sweep.stable.tolist() == [False, False, True, True, True]
+    assert np.all(np.isfinite(sweep.max_real_eigenvalue))
 
 
 def test_fig5b_no_balancing_without_fluid_damping(shaft):
     """D = 0: the balanced state is not asymptotically stable at any of these speeds."""
     sweep = stability_sweep(shaft.replace(ball_damping=0.0), np.array([150.0, 300.0, 500.0]))
-    assert not any(sweep["stable"])
+    assert not sweep.stable.any()
 
 
 def test_paper_support_damping_as_printed_is_unstable(shaft):
@@ -185,7 +185,8 @@ def test_no_balanced_state_when_the_balls_cannot_cancel_the_unbalance():
     assert capacity_exceeded(params)
     assert balanced_equilibrium(params) is None
     sweep = stability_sweep(params, np.linspace(100.0, 300.0, 5))
-    assert sweep["max_real_eigenvalue"] == [None] * 5 and not any(sweep["stable"])
+    assert np.isnan(sweep.max_real_eigenvalue).all() and not sweep.stable.any()
+    assert sweep.to_dict()["max_real_eigenvalue"] == [None] * 5  # JSON: null where none
 
 
 def test_a_linearised_branch_gives_the_stability_at_another_drag(shaft):
@@ -198,11 +199,11 @@ def test_a_linearised_branch_gives_the_stability_at_another_drag(shaft):
     for drag in (0.0, 1.0, 7.5):
         direct = stability_sweep(shaft.replace(ball_damping=drag), speeds)
         redragged = branch.sweep(drag)
-        assert redragged["stable"] == direct["stable"]
-        expected = np.array([np.nan if g is None else g for g in direct["max_real_eigenvalue"]])
-        got = np.array([np.nan if g is None else g for g in redragged["max_real_eigenvalue"]])
-        np.testing.assert_allclose(got, expected, rtol=1e-7, atol=1e-9)
-    assert branch.sweep() == stability_sweep(shaft, speeds)
+        np.testing.assert_array_equal(redragged.stable, direct.stable)
+        np.testing.assert_allclose(
+            redragged.max_real_eigenvalue, direct.max_real_eigenvalue, rtol=1e-7, atol=1e-9
+        )
+    assert branch.sweep(speed=shaft.omega).to_dict() == stability_sweep(shaft, speeds).to_dict()
     np.testing.assert_allclose(
         branch.growth(np.repeat(shaft.ball_damping, shaft.balls_per_balancer))[0],
         branch.growth()[0],
@@ -213,7 +214,7 @@ def test_a_linearised_branch_gives_the_stability_at_another_drag(shaft):
     mapped = stability_map(shaft, speeds[::3], np.array([0.5, 3.6]))
     for row, drag in enumerate((0.5, 3.6)):
         np.testing.assert_allclose(
-            thinned.growth(drag)[0], mapped["max_real_eigenvalue"][row], rtol=1e-6, atol=1e-9
+            thinned.growth(drag)[0], mapped.max_real_eigenvalue[row], rtol=1e-6, atol=1e-9
         )
 
 
@@ -257,10 +258,7 @@ def test_a_branch_followed_without_searches_equals_the_full_one_where_found(shaf
     assert not (quick.found & ~full.found).any()
     np.testing.assert_array_equal(quick.states[quick.found], full.states[quick.found])
     both = quick.found
-    assert (
-        np.array(quick.sweep()["stable"])[both].tolist()
-        == np.array(full.sweep()["stable"])[both].tolist()
-    )
+    assert quick.sweep().stable[both].tolist() == full.sweep().stable[both].tolist()
 
 
 def test_following_a_branch_can_be_cancelled(shaft):
@@ -278,7 +276,7 @@ def test_following_a_branch_can_be_cancelled(shaft):
         linearised_branch(params, speeds, cancelled=cancelled)
     assert len(polls) == 2  # it stopped at the first poll that said so
     branch = linearised_branch(params, speeds, cancelled=lambda: False)
-    assert branch.sweep() == linearised_branch(params, speeds).sweep()
+    assert branch.sweep().to_dict() == linearised_branch(params, speeds).sweep().to_dict()
 
 
 def test_a_branch_started_from_a_nearby_one_is_the_same_branch(shaft):

@@ -41,7 +41,7 @@ from autobalancer.shaft.equilibria import (
     equilibria,
     equilibrium_kind,
 )
-from autobalancer.shaft.frequencies import natural_frequencies
+from autobalancer.shaft.modal import natural_frequencies
 from autobalancer.shaft.model import ShaftModel
 from autobalancer.shaft.params import ShaftParams
 from autobalancer.shaft.response import (

@@ -7,16 +7,16 @@ import pytest
 from scipy.linalg import eigh
 
 from autobalancer.presets import load
-from autobalancer.shaft import frequencies
+from autobalancer.shaft import modal
 from autobalancer.shaft.beam import condensed_beam
-from autobalancer.shaft.frequencies import (
+from autobalancer.shaft.layout import bending_stiffness, layout
+from autobalancer.shaft.modal import (
     natural_frequencies,
     rest_mass_matrix,
     rigid_flexible_basis,
     split_stiffness_matrix,
     stiffness_matrix,
 )
-from autobalancer.shaft.layout import bending_stiffness, layout
 from autobalancer.shaft.params import ShaftParams
 
 
@@ -335,7 +335,7 @@ def test_two_formulation_fallback_agrees(monkeypatch):
         for E in (1e11, 1e16):
             q = p.replace(youngs_modulus=E)
             cases.append((q, natural_frequencies(q)))
-    monkeypatch.setattr(frequencies, "_jacobi_singular_values", lambda G: None)
+    monkeypatch.setattr(modal, "_jacobi_singular_values", lambda G: None)
     for q, jacobi in cases:
         np.testing.assert_allclose(natural_frequencies(q), jacobi, rtol=1e-8)
     q = cases[0][0].replace(youngs_modulus=1e18)

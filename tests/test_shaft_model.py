@@ -6,7 +6,7 @@ from scipy.integrate import solve_ivp
 from scipy.linalg import eigh
 
 from autobalancer.presets import load
-from autobalancer.shaft.frequencies import natural_frequencies
+from autobalancer.shaft.modal import natural_frequencies
 from autobalancer.shaft.model import ShaftModel
 
 

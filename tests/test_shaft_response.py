@@ -9,7 +9,7 @@ from autobalancer.presets import load
 from autobalancer.profiles import SpeedProfile
 from autobalancer.shaft import response
 from autobalancer.shaft.equilibria import balanced_equilibrium, equilibria
-from autobalancer.shaft.frequencies import natural_frequencies
+from autobalancer.shaft.modal import natural_frequencies
 from autobalancer.shaft.model import ShaftModel
 from autobalancer.shaft.response import (
     REST_TOL,

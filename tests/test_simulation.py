@@ -2,10 +2,11 @@
 
 import numpy as np
 import pytest
+from slip_experiment import SlipExperiment
 
 from autobalancer.errors import Cancelled, ParameterError
 from autobalancer.friction.equilibrium_set import in_equilibrium_set, whirl
-from autobalancer.friction.identification import SlipExperiment, friction_from_slip
+from autobalancer.friction.identification import friction_from_slip
 from autobalancer.friction.model import BalancerModel
 from autobalancer.friction.simulation import random_initial_conditions, simulate
 from autobalancer.friction.startup import compare_startup
@@ -102,7 +103,7 @@ def test_ramp_is_followed_and_startup_strategies_compare(cd_drive):
         final_ramp=1.0,
         settle_after=0.5,
     )
-    summary = comparison.summary()
+    summary = comparison.to_dict()
     assert summary["omega_final"] == 300.0
     for name in ("direct", "staged"):
         assert 0 <= summary[name]["fraction_settled"] <= 1

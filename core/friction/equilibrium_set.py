@@ -22,15 +22,18 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 
 from autobalancer.errors import ParameterError
 from autobalancer.friction.params import FrictionParams
+from autobalancer.results import Result, Table
 
 __all__ = [
     "EquilibriumSetMap",
+    "SetFractionSweep",
     "amplitude_without_balancer",
     "covering_friction",
     "damped_eigenfrequency",
@@ -88,7 +91,7 @@ def damped_eigenfrequency(params: FrictionParams) -> float:
 
 
 @dataclass(frozen=True)
-class EquilibriumSetMap:
+class EquilibriumSetMap(Result):
     """The equilibrium set on a regular (β1, β2) grid and the whirl amplitude on it.
 
     Attributes
@@ -103,6 +106,9 @@ class EquilibriumSetMap:
         Whirl amplitude with the balls removed.
     omega_d : float, rad/s
         Damped eigenfrequency of the table, balls included.
+    covering_mu : float or None
+        The smallest common μ for which the set covers the plane
+        (:func:`covering_friction`), where asked for.
     """
 
     omega: float
@@ -113,6 +119,24 @@ class EquilibriumSetMap:
     amplitude: NDArray
     amplitude_without_abb: float
     omega_d: float
+    covering_mu: float | None = None
+
+    FIELDS: ClassVar[dict[str, str]] = {
+        "omega": "drive speed, rad/s",
+        "mu": "friction coefficient of each ball",
+        "grid": "grid points per angle",
+        "omega_d": "damped eigenfrequency of the table with the balls, rad/s",
+        "amplitude_without_abb": "whirl amplitude with the balls removed, m",
+        "fraction_in_set": "fraction of the (β1, β2) plane where both balls can rest",
+        "fraction_worse_than_without": (
+            "fraction of the plane in the set with a whirl larger than without balancer"
+        ),
+        "amplitude_min_in_set": "smallest whirl amplitude in the set, m (null: empty set)",
+        "amplitude_max_in_set": "largest whirl amplitude in the set, m (null: empty set)",
+        "covering_mu": (
+            "smallest common μ for which the set covers the whole plane (null: not computed)"
+        ),
+    }
 
     @property
     def worse(self) -> NDArray:
@@ -129,8 +153,7 @@ class EquilibriumSetMap:
         """Fraction of the (β1, β2) plane that is in the set with a > a_without."""
         return float(np.mean(self.worse))
 
-    def summary(self) -> dict:
-        """The scalar results, SI units, JSON-ready."""
+    def _dict(self) -> dict:
         in_set = self.amplitude[self.in_set]
         return {
             "omega": self.omega,
@@ -140,15 +163,28 @@ class EquilibriumSetMap:
             "amplitude_without_abb": self.amplitude_without_abb,
             "fraction_in_set": self.fraction_in_set,
             "fraction_worse_than_without": self.fraction_worse_than_without,
-            "amplitude_min_in_set": float(in_set.min()) if in_set.size else None,
-            "amplitude_max_in_set": float(in_set.max()) if in_set.size else None,
+            "amplitude_min_in_set": in_set.min() if in_set.size else None,
+            "amplitude_max_in_set": in_set.max() if in_set.size else None,
+            "covering_mu": self.covering_mu,
+        }
+
+    def columns(self) -> Table:
+        """One row per grid point: beta1, beta2 (rad), in_set (0/1), amplitude (m)."""
+        b1, b2 = np.meshgrid(self.beta1, self.beta2, indexing="ij")
+        return {
+            "beta1": b1.ravel(),
+            "beta2": b2.ravel(),
+            "in_set": self.in_set.ravel().astype(int),
+            "amplitude": self.amplitude.ravel(),
         }
 
 
 def equilibrium_set_map(
-    params: FrictionParams, grid: int = 256, omega: float | None = None
+    params: FrictionParams, grid: int = 256, omega: float | None = None, *, covering: bool = False
 ) -> EquilibriumSetMap:
-    """Evaluate Eq. 7 on an N x N grid of ball angles (two balls), vectorised."""
+    """Evaluate Eq. 7 on an N x N grid of ball angles (two balls), vectorised; at the
+    speed ``omega`` (rad/s) instead of the parameters' if given; with ``covering`` also
+    :func:`covering_friction` (on at most 512 points)."""
     if params.balls != 2:
         raise ParameterError(
             f"the (beta1, beta2) map needs exactly 2 balls (got balls = {params.balls})"
@@ -167,6 +203,7 @@ def equilibrium_set_map(
         amplitude=amplitude,
         amplitude_without_abb=amplitude_without_balancer(p),
         omega_d=damped_eigenfrequency(p),
+        covering_mu=covering_friction(p, min(grid, 512)) if covering else None,
     )
 
 
@@ -226,33 +263,58 @@ def covering_friction(params: FrictionParams, grid: int = 512) -> float:
     return float(np.max(np.abs(w.imag) / (w.real + params.race_radius)))
 
 
+@dataclass(frozen=True)
+class SetFractionSweep(Result):
+    """The fractions of the (β1, β2) plane in the equilibrium set, and in it with a whirl
+    larger than without balancer, over the swept quantity ``name`` ("omega", rad/s, or
+    "mu", a common friction coefficient) at the values ``value``."""
+
+    name: str
+    value: NDArray
+    fraction_in_set: NDArray
+    fraction_worse_than_without: NDArray
+
+    FIELDS: ClassVar[dict[str, str]] = {
+        "omega": "the swept drive speeds, rad/s (when the speed is swept)",
+        "mu": "the swept common friction coefficients (when μ is swept)",
+        "fraction_in_set": "fraction of the plane where both balls can rest, per value",
+        "fraction_worse_than_without": (
+            "fraction of the plane in the set with a whirl larger than without, per value"
+        ),
+    }
+
+    OPTIONAL: ClassVar[frozenset[str]] = frozenset({"omega", "mu"})
+
+    def _dict(self) -> dict:
+        return self.columns()
+
+    def columns(self) -> Table:
+        """The swept quantity (``omega`` or ``mu``) and both fractions, one row per value."""
+        return {
+            self.name: self.value,
+            "fraction_in_set": self.fraction_in_set,
+            "fraction_worse_than_without": self.fraction_worse_than_without,
+        }
+
+
 def set_fraction_sweep(
     params: FrictionParams,
     *,
     mu: NDArray | None = None,
     omega: NDArray | None = None,
     grid: int = 256,
-) -> dict[str, NDArray]:
+) -> SetFractionSweep:
     """Fractions of the plane in the set, and worse than without balancer, over μ or Ω.
 
     Give exactly one of ``mu`` (a common friction coefficient) or ``omega`` (rad/s).
-    Returns arrays ``value``, ``fraction_in_set``, ``fraction_worse_than_without``.
     """
     if (mu is None) == (omega is None):
         raise ParameterError("give exactly one of mu or omega to sweep")
+    name = "mu" if mu is not None else "omega"
     values = np.asarray(mu if mu is not None else omega, dtype=float)
     fin, fworse = [], []
     for value in values:
-        p = (
-            params.replace(mu=float(value))
-            if mu is not None
-            else params.replace(omega=float(value))
-        )
-        result = equilibrium_set_map(p, grid)
+        result = equilibrium_set_map(params.replace(**{name: float(value)}), grid)
         fin.append(result.fraction_in_set)
         fworse.append(result.fraction_worse_than_without)
-    return {
-        "value": values,
-        "fraction_in_set": np.asarray(fin),
-        "fraction_worse_than_without": np.asarray(fworse),
-    }
+    return SetFractionSweep(name, values, np.asarray(fin), np.asarray(fworse))

@@ -11,21 +11,19 @@ friction force it needs and the normal force it feels:
 
 so at the moment of slip :math:`\mu = |F_T| / N`. (Paper 001 prints
 :math:`F_T = -(mL - 2J/d)\dot\Omega_{slip}`; the sign depends only on the direction in which
-F_T is counted and drops out of μ.) :class:`SlipExperiment` simulates that experiment with
-the stick-slip integrator, so the formula can be checked against a known μ.
+F_T is counted and drops out of μ.)
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import ClassVar
 
-import numpy as np
-from numpy.typing import NDArray
+from autobalancer.errors import ParameterError
+from autobalancer.friction.params import FrictionParams
+from autobalancer.results import Result, Table
 
-from autobalancer.errors import ConvergenceError, ParameterError
-from autobalancer.nonsmooth import dense_implicit_update, moreau_jean_step
-
-__all__ = ["SlipExperiment", "friction_from_slip"]
+__all__ = ["FrictionEstimate", "friction_from_slip", "identify_friction"]
 
 
 def friction_from_slip(
@@ -48,55 +46,40 @@ def friction_from_slip(
     return abs(friction) / normal
 
 
-@dataclass
-class SlipExperiment:
-    """One ball in a clamped race, driven by Ω(t) = Ω0 + ½ j t² (jerk j, rad/s^3).
+@dataclass(frozen=True)
+class FrictionEstimate(Result):
+    """The friction coefficient ``mu`` of Eq. 8 from the drive acceleration
+    ``omega_dot_slip`` (rad/s²) and speed ``omega_slip`` (rad/s) at which the ball slipped."""
 
-    Coordinate β (rad), with :math:`I\\beta'' + (mL^2 - 2JL/d)\\dot\\Omega = L F_T`,
-    :math:`I = mL^2 + J(2L/d)^2`, :math:`|F_T| \\le \\mu N`, :math:`N = mL(\\beta' + \\Omega)^2`.
-    """
+    FIELDS: ClassVar[dict[str, str]] = {
+        "mu": "friction coefficient between ball and race",
+        "omega_dot_slip": "drive acceleration at slip, rad/s²",
+        "omega_slip": "drive speed at slip, rad/s",
+    }
 
-    mass: float
-    race_radius: float
-    diameter: float
-    inertia: float
     mu: float
-    omega0: float
-    jerk: float
-    ndof: int = 1
+    omega_dot_slip: float
+    omega_slip: float
 
-    def __post_init__(self) -> None:
-        self.frictional = np.array([0])
+    def _dict(self) -> dict:
+        return {"mu": self.mu, "omega_dot_slip": self.omega_dot_slip, "omega_slip": self.omega_slip}
 
-    def omega(self, t: float) -> float:
-        return self.omega0 + 0.5 * self.jerk * t**2
+    def columns(self) -> Table:
+        """One row: the three values of :meth:`to_dict`."""
+        return {key: [value] for key, value in self._dict().items()}
 
-    def domega(self, t: float) -> float:
-        return self.jerk * t
 
-    def implicit_update(self, q, v, t, h, theta):
-        L, m, J, d = self.race_radius, self.mass, self.inertia, self.diameter
-        inertia = m * L**2 + J * (2 * L / d) ** 2
-        f = np.full_like(q, -(m * L**2 - 2 * J * L / d) * self.domega(t))
-        mass = np.full((q.shape[0], 1, 1), inertia)
-        return dense_implicit_update(mass, f, np.zeros_like(mass), self.frictional, h, theta)
-
-    def friction_bound(self, q, v, a, t):
-        L = self.race_radius
-        return L * self.mu * self.mass * L * (v + self.omega(t)) ** 2
-
-    def run(self, dt: float, t_max: float) -> tuple[float, float, NDArray]:
-        """Integrate from stick until the ball slips; returns (Ω', Ω) at slip and β'(t)."""
-        q = np.zeros((1, 1))
-        v = np.zeros((1, 1))
-        a = np.zeros((1, 1))
-        t = 0.0
-        history = []
-        while t < t_max:
-            step = moreau_jean_step(self, q, v, a, t, dt)
-            if not step.stick[0, 0]:
-                return self.domega(t + 0.5 * dt), self.omega(t + 0.5 * dt), np.asarray(history)
-            q, v, a = step.q, step.v, step.a
-            history.append(v[0, 0])
-            t += dt
-        raise ConvergenceError(f"the ball did not slip within t_max = {t_max:g} s")
+def identify_friction(
+    params: FrictionParams, omega_dot_slip: float, omega_slip: float
+) -> FrictionEstimate:
+    """:func:`friction_from_slip` with the first ball of ``params`` (mass, diameter,
+    inertia) in the race of radius ``params.race_radius``."""
+    mu = friction_from_slip(
+        omega_dot_slip,
+        omega_slip,
+        mass=params.ball_mass[0],
+        race_radius=params.race_radius,
+        diameter=params.ball_diameter[0],
+        inertia=params.ball_inertia[0],
+    )
+    return FrictionEstimate(mu, omega_dot_slip, omega_slip)

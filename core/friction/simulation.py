@@ -16,26 +16,34 @@ produce). Runs are split over worker processes when asked to.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections.abc import Callable
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 
 from autobalancer.errors import Cancelled, ParameterError
-from autobalancer.friction.equilibrium_set import amplitude_without_balancer, whirl
+from autobalancer.friction.equilibrium_set import (
+    amplitude_without_balancer,
+    in_equilibrium_set,
+    whirl,
+)
 from autobalancer.friction.model import BalancerModel
 from autobalancer.friction.params import FrictionParams
 from autobalancer.nonsmooth import moreau_jean_step
 from autobalancer.profiles import SpeedProfile
+from autobalancer.results import Result, Table
 
 __all__ = [
     "SECTION5_RANGES",
     "StickSlipResult",
     "Trajectory",
     "random_initial_conditions",
+    "random_runs",
     "simulate",
 ]
 
@@ -65,9 +73,18 @@ class _FrictionSystem:
 
 
 @dataclass(frozen=True)
-class Trajectory:
+class Trajectory(Result):
     """Recorded time response of one run: ``t`` (s), ``q``, ``v`` (SI), ``omega`` (rad/s),
     ``stick`` (bool per ball)."""
+
+    FIELDS: ClassVar[dict[str, str]] = {
+        "t": "times, s",
+        "x": "table centre x, m",
+        "y": "table centre y, m",
+        "beta": "ball angles per time, rad (continuous)",
+        "stick": "whether each ball sticks, per time",
+        "omega": "drive speed, rad/s",
+    }
 
     t: NDArray
     q: NDArray
@@ -80,15 +97,55 @@ class Trajectory:
         """Whirl radius |ρ| of the balancer centre, m."""
         return np.hypot(self.q[:, 0], self.q[:, 1])
 
+    def _dict(self) -> dict:
+        return {
+            "t": self.t,
+            "x": self.q[:, 0],
+            "y": self.q[:, 1],
+            "beta": self.q[:, 2:],
+            "stick": self.stick,
+            "omega": self.omega,
+        }
+
+    def columns(self) -> Table:
+        """t (s), x, y (m), ball angles beta1.. (rad, continuous), stick1.. (0/1), omega
+        (rad/s)."""
+        table: Table = {"t": self.t, "x": self.q[:, 0], "y": self.q[:, 1]}
+        balls = self.q.shape[1] - 2
+        table.update({f"beta{i + 1}": self.q[:, 2 + i] for i in range(balls)})
+        table.update({f"stick{i + 1}": self.stick[:, i].astype(int) for i in range(balls)})
+        table["omega"] = self.omega
+        return table
+
 
 @dataclass(frozen=True)
-class StickSlipResult:
+class StickSlipResult(Result):
     """Where the balls of every run came to rest.
 
     ``beta`` (runs, n) final ball angles wrapped to [0, 2π); ``amplitude`` (runs,) the whirl
     amplitude of the equilibrium at those angles (m); ``settled`` (runs,) bool;
-    ``settle_time`` (runs,) s (NaN when not settled); ``q``, ``v`` final states.
+    ``settle_time`` (runs,) s (NaN when not settled); ``in_set`` (runs,) whether the final
+    angles lie in the equilibrium set (Eq. 7) at the final speed; ``q``, ``v`` final
+    states; ``omega`` (rad/s) the final drive speed, ``mu`` the friction coefficients,
+    ``seed`` of the random initial states (None when they were given).
     """
+
+    FIELDS: ClassVar[dict[str, str]] = {
+        "omega": "drive speed at the end, rad/s",
+        "mu": "friction coefficient of each ball",
+        "t_end": "longest simulated time, s",
+        "dt": "time step, s",
+        "seed": "seed of the random initial states (null: given initial states)",
+        "amplitude_without_abb": "whirl amplitude with the balls removed, m",
+        "fraction_settled": "fraction of the runs whose balls came to rest",
+        "fraction_settled_in_set": (
+            "of the settled runs, the fraction resting inside the equilibrium set (or null)"
+        ),
+        "fraction_settled_worse_than_without": (
+            "of the settled runs, the fraction whirling more than without balancer (or null)"
+        ),
+        "runs": "each: beta1.. (rad, in [0, 2π)), amplitude (m), settled, settle_time (s)",
+    }
 
     beta: NDArray
     amplitude: NDArray
@@ -100,19 +157,47 @@ class StickSlipResult:
     t_end: float
     dt: float
     trajectory: Trajectory | None = field(default=None)
+    in_set: NDArray | None = None
+    omega: float = math.nan
+    mu: tuple[float, ...] = ()
+    seed: int | None = None
+
+    def _dict(self) -> dict:
+        settled = self.settled
+        inside = self.in_set[settled] if self.in_set is not None else np.zeros(0, bool)
+        return {
+            "omega": self.omega,
+            "mu": list(self.mu),
+            "t_end": self.t_end,
+            "dt": self.dt,
+            "seed": self.seed,
+            "amplitude_without_abb": self.amplitude_without_abb,
+            "fraction_settled": np.mean(settled),
+            "fraction_settled_in_set": np.mean(inside) if inside.size else None,
+            "fraction_settled_worse_than_without": (
+                np.mean(self.amplitude[settled] > self.amplitude_without_abb)
+                if settled.any()
+                else None
+            ),
+            "runs": self.runs(),
+        }
 
     def runs(self) -> list[dict]:
-        """One JSON-ready object per run."""
-        out = []
-        for k in range(self.beta.shape[0]):
-            row = {f"beta{i + 1}": float(b) for i, b in enumerate(self.beta[k])}
-            row["amplitude"] = float(self.amplitude[k])
-            row["settled"] = bool(self.settled[k])
-            row["settle_time"] = (
-                None if math.isnan(self.settle_time[k]) else float(self.settle_time[k])
-            )
-            out.append(row)
-        return out
+        """One object per run: the columns of :meth:`columns` (settled as a bool)."""
+        table = self.columns()
+        return [
+            {k: bool(v[i]) if k == "settled" else v[i] for k, v in table.items()}
+            for i in range(self.beta.shape[0])
+        ]
+
+    def columns(self) -> Table:
+        """One row per run: beta1.. (rad, in [0, 2π)), amplitude (m), settled (0/1),
+        settle_time (s, NaN if not settled)."""
+        table: Table = {f"beta{i + 1}": self.beta[:, i] for i in range(self.beta.shape[1])}
+        table["amplitude"] = self.amplitude
+        table["settled"] = self.settled.astype(int)
+        table["settle_time"] = self.settle_time
+        return table
 
 
 def random_initial_conditions(
@@ -204,7 +289,27 @@ def simulate(
         t_end=t_end,
         dt=dt,
         trajectory=trajectory,
+        in_set=in_equilibrium_set(final, beta),
+        omega=final.omega,
+        mu=params.mu,
     )
+
+
+def random_runs(
+    params: FrictionParams,
+    runs: int,
+    seed: int,
+    *,
+    t_end: float = 10.0,
+    workers: int = 1,
+    **options,
+) -> StickSlipResult:
+    """:func:`simulate` from ``runs`` random initial states of paper 001, Sec. 5
+    (:func:`random_initial_conditions` with ``seed``); ``options`` as :func:`simulate`
+    takes them."""
+    q0, v0 = random_initial_conditions(params, runs, seed)
+    result = simulate(params, q0, v0, t_end=t_end, workers=workers, **options)
+    return dataclasses.replace(result, seed=seed)
 
 
 def _integrate(

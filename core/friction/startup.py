@@ -11,6 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 
@@ -19,38 +20,65 @@ from autobalancer.friction.equilibrium_set import damped_eigenfrequency
 from autobalancer.friction.params import FrictionParams
 from autobalancer.friction.simulation import StickSlipResult, simulate
 from autobalancer.profiles import SpeedProfile
+from autobalancer.results import Result, Table
 
 __all__ = ["StartupComparison", "compare_startup"]
 
 
 @dataclass(frozen=True)
-class StartupComparison:
+class StartupComparison(Result):
     """Outcome of both strategies; ``direct`` and ``staged`` hold every run.
 
     The summary's amplitude statistics cover the settled runs only: a run whose balls still
     roll has no resting whirl.
     """
 
+    FIELDS: ClassVar[dict[str, str]] = {
+        "direct": (
+            "the direct start-up: fraction_settled, median_amplitude and max_amplitude of "
+            "the settled runs (m, or null), fraction_settled_worse_than_without (or null)"
+        ),
+        "staged": "the staged start-up, the same statistics",
+        "amplitude_without_abb": "whirl amplitude at the final speed with the balls removed, m",
+        "omega_final": "final drive speed, rad/s",
+        "omega_settle": "speed at which the staged start-up dwells, rad/s",
+    }
+
     direct_profile: SpeedProfile
     staged_profile: SpeedProfile
     direct: StickSlipResult
     staged: StickSlipResult
 
-    def summary(self) -> dict:
+    def _dict(self) -> dict:
         out = {}
         for name, result in (("direct", self.direct), ("staged", self.staged)):
             a = result.amplitude[result.settled]  # a ball still rolling has no resting whirl
             worse = a > result.amplitude_without_abb
             out[name] = {
-                "fraction_settled": float(np.mean(result.settled)),
-                "median_amplitude": float(np.median(a)) if a.size else None,
-                "max_amplitude": float(np.max(a)) if a.size else None,
-                "fraction_settled_worse_than_without": float(np.mean(worse)) if a.size else None,
+                "fraction_settled": np.mean(result.settled),
+                "median_amplitude": np.median(a) if a.size else None,
+                "max_amplitude": np.max(a) if a.size else None,
+                "fraction_settled_worse_than_without": np.mean(worse) if a.size else None,
             }
         out["amplitude_without_abb"] = self.direct.amplitude_without_abb
         out["omega_final"] = self.direct_profile.speeds[-1]
         out["omega_settle"] = self.staged_profile.speeds[1]
         return out
+
+    def columns(self) -> Table:
+        """One row per run of both strategies: strategy, run (1..), the final ball angles
+        beta1.. (rad), amplitude (m), settled (0/1)."""
+        results = (("direct", self.direct), ("staged", self.staged))
+        balls = self.direct.beta.shape[1]
+        table: Table = {
+            "strategy": [name for name, r in results for _ in range(r.settled.size)],
+            "run": np.concatenate([np.arange(1, r.settled.size + 1) for _, r in results]),
+        }
+        for i in range(balls):
+            table[f"beta{i + 1}"] = np.concatenate([r.beta[:, i] for _, r in results])
+        table["amplitude"] = np.concatenate([r.amplitude for _, r in results])
+        table["settled"] = np.concatenate([r.settled for _, r in results]).astype(int)
+        return table
 
 
 def compare_startup(

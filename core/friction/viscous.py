@@ -24,18 +24,22 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import brentq
 
 from autobalancer.errors import ConvergenceError
-from autobalancer.friction.equilibrium_set import receptance, whirl
+from autobalancer.friction.equilibrium_set import damped_eigenfrequency, receptance, whirl
 from autobalancer.friction.model import BalancerModel
 from autobalancer.friction.params import FrictionParams
+from autobalancer.results import Result, Table
 
 __all__ = [
+    "ViscousAnalysis",
     "ViscousEquilibrium",
+    "analyse_viscous",
     "critical_speed",
     "jacobian",
     "viscous_equilibria",
@@ -201,3 +205,50 @@ def critical_speed(
     if last == speeds.size - 1:
         raise ConvergenceError(f"the balanced equilibrium is unstable up to omega = {hi:g} rad/s")
     return float(brentq(growth, speeds[last], speeds[last + 1], xtol=1e-9, rtol=1e-12))
+
+
+@dataclass(frozen=True)
+class ViscousAnalysis(Result):
+    """The viscous variant of the balancer at speed ``omega`` (rad/s): its isolated
+    equilibria, the table's damped eigenfrequency ``omega_d`` and the ``critical_speed``
+    above which the balanced state is stable (rad/s; None where it was not found)."""
+
+    FIELDS: ClassVar[dict[str, str]] = {
+        "omega": "drive speed, rad/s",
+        "omega_d": "damped eigenfrequency of the table with the balls, rad/s",
+        "critical_speed": "speed above which the balanced state is stable, rad/s (or null)",
+        "equilibria": (
+            "each: kind ('balanced' or 'unbalanced'), beta1.. (rad, in [0, 2π)), amplitude, "
+            "x, y (m), stable, max_real_eigenvalue (1/s), residual (N)"
+        ),
+    }
+
+    omega: float
+    omega_d: float
+    critical_speed: float | None
+    equilibria: list[ViscousEquilibrium]
+
+    def _dict(self) -> dict:
+        return {
+            "omega": self.omega,
+            "omega_d": self.omega_d,
+            "critical_speed": self.critical_speed,
+            "equilibria": [e.to_dict() for e in self.equilibria],
+        }
+
+    def columns(self) -> Table:
+        """One row per equilibrium, the keys of ``equilibria`` in :meth:`to_dict`."""
+        rows = [e.to_dict() for e in self.equilibria]
+        keys = rows[0] if rows else ["kind", "amplitude", "stable", "max_real_eigenvalue"]
+        return {key: [row[key] for row in rows] for key in keys}
+
+
+def analyse_viscous(params: FrictionParams) -> ViscousAnalysis:
+    """:func:`viscous_equilibria`, the damped eigenfrequency and :func:`critical_speed`."""
+    try:
+        w_crit: float | None = critical_speed(params)
+    except ConvergenceError:
+        w_crit = None
+    return ViscousAnalysis(
+        params.omega, damped_eigenfrequency(params), w_crit, viscous_equilibria(params)
+    )

@@ -1,7 +1,41 @@
 """The Stodola-Green flexible shaft with n ball balancers of paper 000.
 
+The analyses (each returns a :class:`~autobalancer.results.Result`):
+
+=====================  ==============================================================
+:func:`frequencies`    natural frequencies at rest, without and with the balls
+:func:`find_equilibria` equilibria at the parameters' speed, with their stability
+:func:`stability`      stability of the balanced state over drive speeds (Fig. 5a)
+:func:`stability_map`  the same over speeds and ball drags (Fig. 5b)
+:func:`simulate`       a time response by generalized-α integration (Figs. 6-10)
+=====================  ==============================================================
+
 Modules: :mod:`.params` (parameters), :mod:`.beam` (assembled, condensed shaft
-stiffness), :mod:`.layout` (nodes and coordinates), :mod:`.frequencies` (natural
-frequencies at rest), :mod:`.model` (nonlinear equations of motion in the rotating
-frame), :mod:`.equilibria` (equilibria, linearisation, stability sweeps and maps).
+stiffness), :mod:`.layout` (nodes and coordinates), :mod:`.modal` (natural frequencies at
+rest), :mod:`.model` (nonlinear equations of motion in the rotating frame),
+:mod:`.linearisation` (linearisation and the stability rule), :mod:`.equilibria`
+(equilibria, stability sweeps and maps), :mod:`.response` (time responses).
 """
+
+from __future__ import annotations
+
+import importlib
+from typing import Any
+
+__all__ = ["find_equilibria", "frequencies", "simulate", "stability", "stability_map"]
+
+#: Public name -> (module, attribute); imported on first use (the solvers load numba).
+_API = {
+    "frequencies": ("modal", "frequencies"),
+    "find_equilibria": ("equilibria", "find_equilibria"),
+    "stability": ("equilibria", "stability_sweep"),
+    "stability_map": ("equilibria", "stability_map"),
+    "simulate": ("response", "simulate"),
+}
+
+
+def __getattr__(name: str) -> Any:
+    if name in _API:
+        module, attribute = _API[name]
+        return getattr(importlib.import_module(f"autobalancer.shaft.{module}"), attribute)
+    raise AttributeError(f"module 'autobalancer.shaft' has no attribute {name!r}")

@@ -14,7 +14,7 @@ random starts (docs/shaft-model.md, Sec. 3):
    (:mod:`.newton`), refines every start; solutions equal up to the order of identical
    balls in a balancer are merged;
 3. each is linearised exactly and its stability decided by the rule of
-   :mod:`.stability`, with a warning where the verdict is within round-off.
+   :mod:`.linearisation`, with a warning where the verdict is within round-off.
 
 *Kinds.* An equilibrium is **balanced** when every balancer is still: its balls are not
 all on one line (:math:`1 - |\frac1p\sum_l e^{2i\varphi_{jl}}| > 10^{-3}`, i.e. they are
@@ -28,29 +28,36 @@ balanced state and :func:`find_equilibria` says why.
 from __future__ import annotations
 
 import itertools
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 
-from autobalancer.errors import Cancelled, ConvergenceError
+from autobalancer.errors import Cancelled, ConvergenceError, ParameterError
+from autobalancer.naming import ball_column, station_names, target_function_mm2
+from autobalancer.results import Result, Table
 from autobalancer.shaft.balancing import collinear_starts, linear_balancing
 from autobalancer.shaft.ball_groups import ball_torques, grouped_starts, own_station
-from autobalancer.shaft.model import ShaftModel
-from autobalancer.shaft.newton import mass_centre_offset, newton
-from autobalancer.shaft.params import ShaftParams
-from autobalancer.shaft.stability import (
+from autobalancer.shaft.linearisation import (
     eigenvalues,
     growth_and_stability,
     linearise,
     verdict,
 )
+from autobalancer.shaft.modal import natural_frequencies
+from autobalancer.shaft.model import ShaftModel
+from autobalancer.shaft.newton import mass_centre_offset, newton
+from autobalancer.shaft.params import ShaftParams
 
 __all__ = [
     "EquilibriumSet",
     "LinearisedBranch",
     "ShaftEquilibrium",
+    "StabilityMap",
+    "StabilitySweep",
     "balanced_equilibrium",
     "branch_stability_map",
     "capacity_exceeded",
@@ -89,8 +96,7 @@ class ShaftEquilibrium:
     @property
     def target_function_mm2(self) -> float:
         """rs1² + rb1² + rim1² in mm² (paper 000's target function; missing terms are 0)."""
-        a = self.amplitudes
-        return 1e6 * sum(a.get(k, 0.0) ** 2 for k in ("rs1", "rb1", "rim1"))
+        return target_function_mm2(self.amplitudes)
 
     def to_dict(self) -> dict:
         return {
@@ -106,26 +112,67 @@ class ShaftEquilibrium:
 
 
 @dataclass(frozen=True)
-class EquilibriumSet:
-    """The equilibria found (balanced first, then by whirl); where none is balanced,
-    ``no_balance_reason``: why; ``warning`` where they lie outside the model's validity."""
+class EquilibriumSet(Result):
+    """The equilibria found at speed ``omega`` (balanced first, then by whirl); where none
+    is balanced, ``no_balance_reason``: why; ``warning`` where they lie outside the model's
+    validity; ``capacity_exceeded``: all balls together cannot cancel the total static
+    unbalance (:func:`capacity_exceeded`)."""
+
+    FIELDS: ClassVar[dict[str, str]] = {
+        "omega": "drive speed, rad/s",
+        "balls": "whether the balls are in the model (false: the rotor without balancers)",
+        "capacity_exceeded": "all balls together cannot cancel the total static unbalance",
+        "no_balance_reason": "why no balanced equilibrium was found (null when one was)",
+        "warning": "why the equilibria may lie outside the model's validity (or null)",
+        "equilibria": (
+            "each: kind ('balanced' or 'unbalanced'), stable, max_real_eigenvalue (1/s), "
+            "warning, amplitudes (station whirl radii rs1.., rb1.., rim1.., m), ball_angles "
+            "(rad per balancer, from the first unbalance), target_function_mm2 "
+            "(rs1² + rb1² + rim1², mm²), residual (Newton's last scaled correction)"
+        ),
+    }
 
     equilibria: list[ShaftEquilibrium]
     no_balance_reason: str | None
     warning: str | None = None
+    omega: float = math.nan
+    balls: bool = True
+    capacity_exceeded: bool = False
+
+    def _dict(self) -> dict:
+        return {
+            "omega": self.omega,
+            "balls": self.balls,
+            "capacity_exceeded": self.capacity_exceeded,
+            "no_balance_reason": self.no_balance_reason,
+            "warning": self.warning,
+            "equilibria": [e.to_dict() for e in self.equilibria],
+        }
+
+    def columns(self) -> Table:
+        """One row per equilibrium: kind, stable (0/1), max_real_eigenvalue (1/s),
+        target_function_mm2 (mm²), the station whirl radii (m) and the ball angles phi11..
+        (rad; balancer, ball)."""
+        rows = self.equilibria
+        table: Table = {
+            "kind": [e.kind for e in rows],
+            "stable": [int(e.stable) for e in rows],
+            "max_real_eigenvalue": [e.max_real_eigenvalue for e in rows],
+            "target_function_mm2": [e.target_function_mm2 for e in rows],
+        }
+        for name in rows[0].amplitudes if rows else ():
+            table[name] = [e.amplitudes[name] for e in rows]
+        for j, balls in enumerate(rows[0].ball_angles if rows else ()):
+            for k in range(len(balls)):
+                table[ball_column(j, k)] = [e.ball_angles[j][k] for e in rows]
+        return table
 
 
 def station_whirl(model: ShaftModel, q: NDArray) -> dict[str, NDArray]:
     """Whirl radius (m) of every station, rs1, rs2, rb1.., rim1.., for states q (B, ndof)."""
     lay = model.layout
-    names, nodes = [], []
-    for name, where in (
-        ("rs", lay.support_node),
-        ("rb", lay.balancer_node),
-        ("rim", lay.unbalance_node),
-    ):
-        names += [f"{name}{i + 1}" for i in range(len(where))]
-        nodes += list(where)
+    names = station_names(len(lay.support_node), len(lay.balancer_node), len(lay.unbalance_node))
+    nodes = [*lay.support_node, *lay.balancer_node, *lay.unbalance_node]
     m = model.plane
     D = lay.beam.deflection_map[nodes].T  # (m, stations)
     radius = np.hypot(q[:, :m] @ D, q[:, m : 2 * m] @ D)
@@ -404,7 +451,14 @@ def find_equilibria(params: ShaftParams, *, balls: bool = True) -> EquilibriumSe
             "Euler-Bernoulli shaft theory, so these equilibria are outside the model's "
             "validity (and the search may have missed some)"
         )
-    return EquilibriumSet(out, None if out[0].kind == "balanced" else reason, warning)
+    return EquilibriumSet(
+        out,
+        None if out[0].kind == "balanced" else reason,
+        warning,
+        omega=params.omega,
+        balls=balls,
+        capacity_exceeded=balls and capacity_exceeded(params),
+    )
 
 
 def equilibria(params: ShaftParams, *, balls: bool = True) -> list[ShaftEquilibrium]:
@@ -604,6 +658,8 @@ class LinearisedBranch:
         The ball coordinates among the ndof.
     drag : NDArray
         Fluid drag D of every ball coordinate in ``damping``, N m s.
+    natural_frequency : float
+        The rotor's first natural frequency at rest (balls removed), rad/s.
     """
 
     omega: NDArray
@@ -613,6 +669,7 @@ class LinearisedBranch:
     mass: NDArray
     balls: slice
     drag: NDArray
+    natural_frequency: float
 
     @property
     def found(self) -> NDArray:
@@ -645,6 +702,7 @@ class LinearisedBranch:
             self.mass[rows],
             self.balls,
             self.drag,
+            self.natural_frequency,
         )
 
     def growth(self, ball_damping: float | NDArray | None = None) -> tuple[NDArray, NDArray]:
@@ -667,13 +725,101 @@ class LinearisedBranch:
         )
         return growth, stable
 
-    def sweep(self, ball_damping: float | NDArray | None = None) -> dict[str, list]:
-        """:meth:`growth` as :func:`stability_sweep` returns it (lists, None for NaN)."""
+    def sweep(
+        self, ball_damping: float | NDArray | None = None, speed: float = math.nan
+    ) -> StabilitySweep:
+        """:meth:`growth` as a :class:`StabilitySweep` (``speed``: the operating speed to
+        mark, rad/s)."""
         growth, stable = self.growth(ball_damping)
+        return StabilitySweep(self.omega, growth, stable, self.natural_frequency, speed)
+
+
+@dataclass(frozen=True)
+class StabilitySweep(Result):
+    """Stability of the balanced state over drive speeds (paper 000, Fig. 5a).
+
+    ``max_real_eigenvalue`` (S,) 1/s, NaN where the balanced state does not exist or could
+    not be followed; ``stable`` (S,) bool; at the speeds ``omega`` (S,) rad/s. Also the
+    rotor's first ``natural_frequency`` at rest and the ``operating_speed`` (rad/s), which
+    the figure marks.
+    """
+
+    FIELDS: ClassVar[dict[str, str]] = {
+        "omega": "drive speeds, rad/s",
+        "max_real_eigenvalue": (
+            "largest real part of the balanced state's eigenvalues at each speed, 1/s "
+            "(null where there is no balanced state); negative: stable"
+        ),
+        "stable": "whether the balanced state is stable at each speed",
+        "natural_frequency": "the rotor's first natural frequency at rest without balls, rad/s",
+        "operating_speed": "the drive speed of the parameters, rad/s (null if none)",
+    }
+
+    omega: NDArray
+    max_real_eigenvalue: NDArray
+    stable: NDArray
+    natural_frequency: float
+    operating_speed: float = math.nan
+
+    def _dict(self) -> dict:
         return {
-            "omega": self.omega.tolist(),
-            "max_real_eigenvalue": [None if np.isnan(g) else float(g) for g in growth],
-            "stable": [bool(s) for s in stable],
+            "omega": self.omega,
+            "max_real_eigenvalue": self.max_real_eigenvalue,
+            "stable": self.stable,
+            "natural_frequency": self.natural_frequency,
+            "operating_speed": self.operating_speed,
+        }
+
+    def columns(self) -> Table:
+        """omega (rad/s), max_real_eigenvalue (1/s, NaN where none), stable (0/1)."""
+        return {
+            "omega": self.omega,
+            "max_real_eigenvalue": self.max_real_eigenvalue,
+            "stable": self.stable.astype(int),
+        }
+
+
+@dataclass(frozen=True)
+class StabilityMap(Result):
+    """Stability of the balanced state over drive speeds and ball drags (Fig. 5b).
+
+    ``max_real_eigenvalue`` and ``stable`` are (len(ball_damping), len(omega)): rows the
+    ball drags D (N m s, applied to every balancer), columns the speeds (rad/s); NaN where
+    there is no balanced state. ``operating_speed`` and ``operating_damping``: the point of
+    the parameters (the figure's star).
+    """
+
+    FIELDS: ClassVar[dict[str, str]] = {
+        "omega": "drive speeds, rad/s",
+        "ball_damping": "ball drags D applied to every balancer, N m s",
+        "max_real_eigenvalue": (
+            "rows per ball drag, columns per speed: largest real part of the balanced "
+            "state's eigenvalues, 1/s (null where there is no balanced state)"
+        ),
+        "stable": "rows per ball drag, columns per speed: whether the balanced state is stable",
+        "operating_speed": "the drive speed of the parameters, rad/s",
+        "operating_damping": "the ball drag of the parameters' first balancer, N m s",
+    }
+
+    omega: NDArray
+    ball_damping: NDArray
+    max_real_eigenvalue: NDArray
+    stable: NDArray
+    operating_speed: float = math.nan
+    operating_damping: float = math.nan
+
+    def _dict(self) -> dict:
+        return {name: getattr(self, name) for name in self.FIELDS}
+
+    def columns(self) -> Table:
+        """One row per (ω, D) cell: omega (rad/s), ball_damping (N m s),
+        max_real_eigenvalue (1/s, NaN where no balanced state), stable (0/1)."""
+        w, d = np.meshgrid(self.omega, self.ball_damping)  # shape (len(D), len(ω))
+        return {
+            "omega": w.ravel(),
+            "ball_damping": d.ravel(),
+            "max_real_eigenvalue": self.max_real_eigenvalue.ravel(),
+            "stable": self.stable.ravel().astype(int),
         }
 
 
@@ -697,38 +843,51 @@ def linearised_branch(
         K, C, M = linearise(model, states[found], omegas[found])
     else:
         K = C = M = np.zeros((0, model.ndof, model.ndof))
-    return LinearisedBranch(omegas, states, K, C, M, model.ball_slice(), model.ball_drag())
+    first = float(natural_frequencies(params)[0])
+    return LinearisedBranch(omegas, states, K, C, M, model.ball_slice(), model.ball_drag(), first)
 
 
-def stability_sweep(params: ShaftParams, omegas: NDArray) -> dict[str, list]:
-    """max Re(λ) of the balanced equilibrium over drive speeds (Fig. 5a).
+def stability_sweep(params: ShaftParams, omegas: NDArray) -> StabilitySweep:
+    """Stability of the balanced equilibrium over drive speeds ``omegas`` (rad/s, > 0):
+    paper 000, Fig. 5a.
 
     The balanced branch is followed by :func:`balanced_branch` and linearised at all
-    speeds at once (:func:`linearised_branch`). Returns lists ``omega``,
-    ``max_real_eigenvalue`` (None where the balanced equilibrium does not exist or cannot
-    be followed) and ``stable``.
+    speeds at once (:func:`linearised_branch`).
     """
-    return linearised_branch(params, omegas).sweep()
+    omegas = _speeds(omegas)
+    return linearised_branch(params, omegas).sweep(speed=params.omega)
 
 
-def stability_map(params: ShaftParams, omegas: NDArray, dampings: NDArray) -> dict[str, NDArray]:
-    """max Re(λ) of the balanced state over speeds and ball drags D (Fig. 5b).
-
-    Returns ``omega`` (rad/s), ``ball_damping`` (N m s, applied to every balancer),
-    ``max_real_eigenvalue`` (len(D) x len(ω), NaN where no balanced equilibrium) and
-    ``stable`` of the same shape.
-    """
-    return branch_stability_map(linearised_branch(params, omegas), dampings)
+def stability_map(params: ShaftParams, omegas: NDArray, dampings: NDArray) -> StabilityMap:
+    """Stability of the balanced state over speeds ``omegas`` (rad/s, > 0) and ball drags
+    ``dampings`` (N m s, >= 0, applied to every balancer): paper 000, Fig. 5b."""
+    branch = linearised_branch(params, _speeds(omegas))
+    return branch_stability_map(branch, dampings, params)
 
 
-def branch_stability_map(branch: LinearisedBranch, dampings: NDArray) -> dict[str, NDArray]:
-    """:func:`stability_map` of an already linearised branch over ball drags ``dampings``."""
+def branch_stability_map(
+    branch: LinearisedBranch, dampings: NDArray, params: ShaftParams | None = None
+) -> StabilityMap:
+    """:func:`stability_map` of an already linearised branch over ball drags ``dampings``
+    (N m s; ``params``: the operating point to mark)."""
     dampings = np.asarray(dampings, dtype=float)
+    if dampings.ndim != 1 or not np.all(np.isfinite(dampings)) or np.any(dampings < 0):
+        raise ParameterError(f"ball drags must be finite and >= 0 N m s (got {dampings})")
     rows = [branch.growth(d) for d in dampings]
     shape = (dampings.size, branch.omega.size)
-    return {
-        "omega": branch.omega,
-        "ball_damping": dampings,
-        "max_real_eigenvalue": np.array([g for g, _ in rows]).reshape(shape),
-        "stable": np.array([s for _, s in rows]).reshape(shape),
-    }
+    return StabilityMap(
+        branch.omega,
+        dampings,
+        np.array([g for g, _ in rows]).reshape(shape),
+        np.array([s for _, s in rows]).reshape(shape),
+        math.nan if params is None else params.omega,
+        math.nan if params is None else float(params.ball_damping[0]),
+    )
+
+
+def _speeds(omegas: NDArray) -> NDArray:
+    """Drive speeds as a 1-D array, checked: finite and > 0 rad/s."""
+    omegas = np.atleast_1d(np.asarray(omegas, dtype=float))
+    if omegas.ndim != 1 or not omegas.size or not np.all(np.isfinite(omegas) & (omegas > 0)):
+        raise ParameterError(f"drive speeds must be finite and > 0 rad/s (got {omegas})")
+    return omegas

@@ -370,17 +370,6 @@ class ShaftModel:
         return 0.5 * (np.einsum("bi,ij,bj->b", qx, K, qx) + np.einsum("bi,ij,bj->b", qy, K, qy))
 
 
-def _planar(r: NDArray) -> NDArray:
-    out = r.copy()
-    out[:, 2] = 0.0
-    return out
-
-
-def _cross_z(v: NDArray) -> NDArray:
-    """ẑ × v."""
-    return np.stack([-v[:, 1], v[:, 0], np.zeros_like(v[:, 0])], -1)
-
-
 def _rot_x(a: NDArray) -> NDArray:
     c, s = np.cos(a), np.sin(a)
     o, z = np.ones_like(a), np.zeros_like(a)

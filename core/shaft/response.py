@@ -19,6 +19,7 @@ import inspect
 import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
+from typing import ClassVar
 
 import numba
 import numpy as np
@@ -27,10 +28,12 @@ from numpy.typing import NDArray
 from autobalancer import generalized_alpha
 from autobalancer.errors import ConvergenceError, ParameterError
 from autobalancer.generalized_alpha import Compiled, GeneralizedAlpha, compiled_steps, stream
+from autobalancer.naming import ball_column, target_function_mm2
 from autobalancer.profiles import SpeedProfile
+from autobalancer.results import Result, Table
 from autobalancer.shaft import compiled
 from autobalancer.shaft.equilibria import ball_angle_rows, station_whirl
-from autobalancer.shaft.frequencies import natural_frequencies
+from autobalancer.shaft.modal import natural_frequencies
 from autobalancer.shaft.model import ShaftModel
 from autobalancer.shaft.newton import mass_centre_offset
 from autobalancer.shaft.params import ShaftParams
@@ -126,7 +129,7 @@ def initial_state(model: ShaftModel, deflection: float = 1e-8) -> tuple[NDArray,
 
 
 @dataclass(frozen=True)
-class ShaftResponse:
+class ShaftResponse(Result):
     """A time response, sampled at times ``t`` (s): states ``q``, ``v``; station whirl
     radii (m) and ball angles (rad, from the first unbalance); the converged values.
 
@@ -134,7 +137,26 @@ class ShaftResponse:
     every integration step since the previous sample (at t = 0: the initial one), so a
     plot of the samples can draw everything the steps passed through (a whirl radius
     oscillates faster than any sensible sample interval; see docs/shaft-response.md).
+    ``omega`` (rad/s), ``profile``, ``h`` (s), ``rho_inf``, ``balls``: how it was run.
     """
+
+    FIELDS: ClassVar[dict[str, str]] = {
+        "omega": "drive speed of the parameters, rad/s",
+        "profile": "the drive-speed profile: times (s) and speeds (rad/s); null: constant",
+        "t_end": "time the run ended, s",
+        "h": "largest integration step, s",
+        "rho_inf": "spectral radius at infinity of the generalized-alpha method",
+        "balls": "whether the balls are in the model",
+        "converged": (
+            "the values at the end: amplitudes (station whirl radii, m) and ball_angles "
+            "(rad per balancer, from the first unbalance)"
+        ),
+        "target_function_mm2": "rs1² + rb1² + rim1² at the end, mm²",
+        "settled": (
+            "over the last tenth of the run every whirl radius changed by less than 1e-3 of "
+            "the largest and no ball moved faster than 1e-3 rad/s"
+        ),
+    }
 
     t: NDArray
     q: NDArray
@@ -143,6 +165,11 @@ class ShaftResponse:
     extremes: dict[str, NDArray]
     ball_angles: NDArray
     settled: bool
+    omega: float = math.nan
+    profile: SpeedProfile | None = None
+    h: float = math.nan
+    rho_inf: float = math.nan
+    balls: bool = True
 
     @property
     def converged(self) -> dict:
@@ -155,11 +182,36 @@ class ShaftResponse:
     @property
     def target_function_mm2(self) -> float:
         """rs1² + rb1² + rim1² at the end, mm² (paper 000)."""
-        return 1e6 * sum(
-            float(self.amplitudes[k][-1]) ** 2
-            for k in ("rs1", "rb1", "rim1")
-            if k in self.amplitudes
-        )
+        return target_function_mm2({k: a[-1] for k, a in self.amplitudes.items()})
+
+    def _dict(self) -> dict:
+        profile = self.profile
+        return {
+            "omega": self.omega,
+            "profile": None
+            if profile is None
+            else {"times": profile.times, "speeds": profile.speeds},
+            "t_end": float(self.t[-1]),
+            "h": self.h,
+            "rho_inf": self.rho_inf,
+            "balls": self.balls,
+            "converged": self.converged,
+            "target_function_mm2": self.target_function_mm2,
+            "settled": self.settled,
+        }
+
+    def columns(self) -> Table:
+        """t (s); every station's whirl radius (m); the ball angles phi11.. (rad, from
+        the first unbalance, continuous over time from (-π, π] at the start); each
+        station's extremes since the previous sample, ``rs1_min``, ``rs1_max``, .. (m)."""
+        angles = np.unwrap(self.ball_angles.reshape(self.t.size, -1), axis=0)
+        per = self.ball_angles.shape[2] if self.ball_angles.ndim == 3 else 0
+        table: Table = {"t": self.t, **self.amplitudes}
+        for j in range(angles.shape[1]):
+            table[ball_column(j // per, j % per)] = angles[:, j]
+        for k in self.amplitudes:
+            table[f"{k}_min"], table[f"{k}_max"] = self.extremes[k][:, 0], self.extremes[k][:, 1]
+        return table
 
 
 @dataclass(frozen=True)
@@ -282,7 +334,20 @@ def simulate(
     steady = all(float(np.ptp(a[tail])) <= settle_rtol * scale for a in amplitudes.values())
     if model.n_balls:
         steady = steady and float(np.max(np.abs(v[tail][:, model.ball_slice()]))) < 1e-3
-    return ShaftResponse(t, q, v, amplitudes, extremes, angles, bool(steady))
+    return ShaftResponse(
+        t,
+        q,
+        v,
+        amplitudes,
+        extremes,
+        angles,
+        bool(steady),
+        omega=params.omega,
+        profile=profile,
+        h=h,
+        rho_inf=rho_inf,
+        balls=balls,
+    )
 
 
 #: Default tolerance of the rest criterion of :func:`simulate_to_rest` (dimensionless).
@@ -378,7 +443,7 @@ def rest_scales(params: ShaftParams, *, balls: bool = True) -> RestScales:
     all from the rotor's own time scales (never fixed seconds).
 
     With the speed ω (rad/s), the natural frequencies at rest :math:`\omega_k` (rad/s,
-    :func:`~autobalancer.shaft.frequencies.natural_frequencies`, with the balls' mass when
+    :func:`~autobalancer.shaft.modal.natural_frequencies`, with the balls' mass when
     they are modelled), the lowest :math:`\omega_1`:
 
     * **Step.** A mode of natural frequency :math:`\omega_k` whirls at

@@ -1,7 +1,7 @@
 """Headless export of the figures: PNG and SVG through matplotlib, HTML through Bokeh.
 
 Every exportable plot is named in :data:`FIGURES`. Its :class:`FigureSpec` builds the
-HoloViews object of :mod:`autobalancer.app.figures` and the data table behind it from a
+HoloViews object of :mod:`autobalancer.views.figures` and the data table behind it from a
 parameter set and a few figure options (grid sizes, sweep ranges). :func:`export` writes
 one figure and, next to it, the data as CSV (same stem, ``.csv``; SI units: rad, rad/s,
 m, 1/s, N m s; booleans as 0/1, missing values as ``nan``). :func:`export_papers`
@@ -14,9 +14,7 @@ files carry BokehJS inline, so they open offline.
 
 from __future__ import annotations
 
-import csv
 import html
-import io
 import math
 import os
 from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
@@ -25,19 +23,14 @@ from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
-import matplotlib
+import holoviews as hv
+import numpy as np
 
-matplotlib.use("Agg")  # no display needed; must precede pyplot (imported by HoloViews)
-matplotlib.rcParams["svg.fonttype"] = "none"  # SVG text stays searchable text
-
-import holoviews as hv  # noqa: E402
-import numpy as np  # noqa: E402
-
-from autobalancer.errors import AutobalancerError, ParameterError  # noqa: E402
-from autobalancer.parameters import ParameterSet  # noqa: E402
-from autobalancer.presets import load  # noqa: E402
-
-from . import figures  # noqa: E402
+from autobalancer.errors import AutobalancerError, ParameterError
+from autobalancer.parameters import ParameterSet
+from autobalancer.presets import load
+from autobalancer.results import Table, write_csv
+from autobalancer.views import FORMATS, figures, render
 
 __all__ = [
     "FIGURES",
@@ -46,30 +39,15 @@ __all__ = [
     "concat_tables",
     "export",
     "export_papers",
-    "map_table",
     "response_blocks",
     "response_columns",
-    "rest_table",
-    "stability_map_table",
-    "startup_table",
     "stick_slip_run",
     "stick_slip_title",
-    "sweep_table",
-    "table_csv",
-    "trajectory_table",
-    "write_table",
 ]
-
-#: Output formats and the HoloViews backend that renders each.
-FORMATS = {"png": "matplotlib", "svg": "matplotlib", "html": "bokeh"}
-
-#: Resolution of PNG files, dots per inch (figure sizes are set in inches = pixels / 100).
-DPI = 100
 
 #: Default preset of each model.
 PRESETS = {"friction": "cd-drive", "flexible-shaft": "flexible-shaft"}
 
-Table = dict[str, Sequence[Any]]
 Build = Callable[..., tuple[Any, Table]]
 
 
@@ -93,17 +71,10 @@ class FigureSpec:
 # -- builders --------------------------------------------------------------------------------
 
 
-def map_table(result, prefix: Mapping[str, float] | None = None) -> Table:
-    """beta1, beta2 (rad), in_set (0/1), amplitude (m) of a map, row per grid point."""
-    b1, b2 = np.meshgrid(result.beta1, result.beta2, indexing="ij")
-    table: Table = {key: np.full(b1.size, value) for key, value in (prefix or {}).items()}
-    table.update(
-        beta1=b1.ravel(),
-        beta2=b2.ravel(),
-        in_set=result.in_set.ravel().astype(int),
-        amplitude=result.amplitude.ravel(),
-    )
-    return table
+def _prefixed(table: Table, prefix: Mapping[str, float]) -> Table:
+    """``table`` with a constant column in front for each item of ``prefix``."""
+    n = len(next(iter(table.values())))
+    return {**{key: np.full(n, value) for key, value in prefix.items()}, **table}
 
 
 def _equilibrium_set(params, grid: int = 256) -> tuple[Any, Table]:
@@ -111,7 +82,7 @@ def _equilibrium_set(params, grid: int = 256) -> tuple[Any, Table]:
     from autobalancer.friction.viscous import viscous_equilibria
 
     result = equilibrium_set_map(params, grid)
-    return figures.equilibrium_set_figure(result, viscous_equilibria(params)), map_table(result)
+    return figures.equilibrium_set_figure(result, viscous_equilibria(params)), result.columns()
 
 
 def _set_layout(params, name: str, values: Sequence[float], grid: int) -> tuple[Any, Table]:
@@ -124,7 +95,7 @@ def _set_layout(params, name: str, values: Sequence[float], grid: int) -> tuple[
         result = equilibrium_set_map(p, grid)
         results.append(result)
         equilibria.append(viscous_equilibria(p))
-        tables.append(map_table(result, {name: float(value)}))
+        tables.append(_prefixed(result.columns(), {name: float(value)}))
     table = {key: np.concatenate([t[key] for t in tables]) for key in tables[0]}
     cols = 2 if len(values) <= 4 else 3
     return figures.equilibrium_set_layout(results, equilibria, cols=cols), table
@@ -144,12 +115,7 @@ def _set_sweep(params, name: str, sweep: tuple[float, float, int], grid: int):
         + ("drive speed Ω" if name == "omega" else "friction μ")
         + f" ({fixed})"
     )
-    table = {
-        name: result["value"],
-        "fraction_in_set": result["fraction_in_set"],
-        "fraction_worse_than_without": result["fraction_worse_than_without"],
-    }
-    return figures.set_fraction_figure(result, name, title=title), table
+    return figures.set_fraction_figure(result, title=title), result.columns()
 
 
 def _set_vs_omega(params, omega_range=(100.0, 300.0, 101), grid: int = 256):
@@ -167,21 +133,11 @@ def _check_speeds(start: float, stop: float) -> None:
 
 def _shaft_stability(params, omega_range=(10.0, 330.0, 161)) -> tuple[Any, Table]:
     from autobalancer.shaft.equilibria import stability_sweep
-    from autobalancer.shaft.frequencies import natural_frequencies
 
     _check_speeds(omega_range[0], omega_range[1])
     sweep = stability_sweep(params, np.linspace(*omega_range))
-    first = float(natural_frequencies(params)[0])
-    return figures.stability_figure(sweep, first, params.omega), sweep_table(sweep)
-
-
-def sweep_table(sweep: Mapping[str, Sequence[Any]]) -> Table:
-    """omega (rad/s), max_real_eigenvalue (1/s, NaN where none), stable (0/1) of a sweep."""
-    return {
-        "omega": sweep["omega"],
-        "max_real_eigenvalue": [math.nan if v is None else v for v in sweep["max_real_eigenvalue"]],
-        "stable": [int(s) for s in sweep["stable"]],
-    }
+    figure = figures.stability_figure(sweep, sweep.natural_frequency, sweep.operating_speed)
+    return figure, sweep.columns()
 
 
 def _shaft_stability_map(
@@ -193,20 +149,8 @@ def _shaft_stability_map(
     if min(damping_range[0], damping_range[1]) < 0:
         raise ParameterError(f"ball drags must be >= 0 N m s (got {damping_range})")
     result = stability_map(params, np.linspace(*omega_range), np.linspace(*damping_range))
-    figure = figures.stability_map_figure(result, params.omega, float(params.ball_damping[0]))
-    return figure, stability_map_table(result)
-
-
-def stability_map_table(result: Mapping[str, Any]) -> Table:
-    """One row per (ω, D) cell of a stability map: omega (rad/s), ball_damping (N m s),
-    max_real_eigenvalue (1/s, NaN where no balanced state), stable (0/1)."""
-    w, d = np.meshgrid(result["omega"], result["ball_damping"])  # shape (len(D), len(ω))
-    return {
-        "omega": w.ravel(),
-        "ball_damping": d.ravel(),
-        "max_real_eigenvalue": np.asarray(result["max_real_eigenvalue"]).ravel(),
-        "stable": np.asarray(result["stable"]).ravel().astype(int),
-    }
+    figure = figures.stability_map_figure(result, result.operating_speed, result.operating_damping)
+    return figure, result.columns()
 
 
 #: Stations whose whirl radii the time responses show (paper 000's target function).
@@ -292,13 +236,11 @@ def _resting_points(
     params, runs: int = 64, seed: int = 1, t_end: float = 6.0, grid: int = 256
 ) -> tuple[Any, Table]:
     from autobalancer.friction.equilibrium_set import equilibrium_set_map
-    from autobalancer.friction.simulation import random_initial_conditions, simulate
+    from autobalancer.friction.simulation import random_runs
 
     if runs < 1 or not t_end > 0:
         raise ParameterError(f"runs must be >= 1 and t_end > 0 s (got {runs}, {t_end:g})")
-    q0, v0 = random_initial_conditions(params, runs, seed)
-    workers = min(2, os.cpu_count() or 1)
-    result = simulate(params, q0, v0, t_end=t_end, workers=workers)
+    result = random_runs(params, runs, seed, t_end=t_end, workers=min(2, os.cpu_count() or 1))
     settled = result.settled
     base = figures.equilibrium_set_figure(equilibrium_set_map(params, grid))
     points = figures.resting_points(result.beta[settled], result.amplitude[settled])
@@ -318,17 +260,7 @@ def _resting_points(
             backend="matplotlib",
         )
     )
-    return figure, rest_table(result)
-
-
-def rest_table(result) -> Table:
-    """Where the runs of a :class:`~autobalancer.friction.simulation.StickSlipResult` ended:
-    beta1.. (rad, in [0, 2π)), amplitude (m), settled (0/1), settle_time (s, NaN if not)."""
-    table: Table = {f"beta{i + 1}": result.beta[:, i] for i in range(result.beta.shape[1])}
-    table["amplitude"] = result.amplitude
-    table["settled"] = result.settled.astype(int)
-    table["settle_time"] = result.settle_time
-    return table
+    return figure, result.columns()
 
 
 def stick_slip_run(
@@ -359,33 +291,11 @@ def stick_slip_title(params, seed: int, result) -> str:
     )
 
 
-def trajectory_table(trajectory) -> Table:
-    """t (s), x, y (m), ball angles beta1.. (rad, continuous), stick1.. (0/1), omega (rad/s)."""
-    table: Table = {"t": trajectory.t, "x": trajectory.q[:, 0], "y": trajectory.q[:, 1]}
-    balls = trajectory.q.shape[1] - 2
-    table.update({f"beta{i + 1}": trajectory.q[:, 2 + i] for i in range(balls)})
-    table.update({f"stick{i + 1}": trajectory.stick[:, i].astype(int) for i in range(balls)})
-    table["omega"] = trajectory.omega
-    return table
-
-
 def _stick_slip(params, seed: int = 1, t_end: float = 3.0) -> tuple[Any, Table]:
     result = stick_slip_run(params, seed, t_end)
     title = stick_slip_title(params, seed, result)
     figure = figures.stick_slip_figure(result.trajectory, result.amplitude_without_abb, title=title)
-    return figure, trajectory_table(result.trajectory)
-
-
-def startup_table(comparison) -> Table:
-    """strategy, run, final ball angles (rad), amplitude (m), settled (0/1) of every run."""
-    rows = [
-        (name, k + 1, *result.beta[k], result.amplitude[k], int(result.settled[k]))
-        for name, result in (("direct", comparison.direct), ("staged", comparison.staged))
-        for k in range(result.settled.size)
-    ]
-    balls = comparison.direct.beta.shape[1]
-    names = ["strategy", "run", *(f"beta{i + 1}" for i in range(balls)), "amplitude", "settled"]
-    return {name: [row[j] for row in rows] for j, name in enumerate(names)}
+    return figure, result.trajectory.columns()
 
 
 def _startup(
@@ -408,7 +318,7 @@ def _startup(
         final_ramp=final_ramp,
         settle_after=settle_after,
     )
-    return figures.startup_figure(comparison), startup_table(comparison)
+    return figures.startup_figure(comparison), comparison.columns()
 
 
 FIGURES: dict[str, FigureSpec] = {
@@ -558,42 +468,6 @@ def _spec(name: str) -> FigureSpec:
     return FIGURES[name]
 
 
-def _cell(value: Any) -> str:
-    if isinstance(value, bool | np.bool_):
-        return str(int(value))
-    if isinstance(value, int | np.integer):
-        return str(int(value))
-    if value is None:
-        return "nan"
-    if isinstance(value, float | np.floating):
-        return f"{float(value):.10g}"
-    return str(value)
-
-
-def write_table(table: Table, path: Path) -> None:
-    """Write a dict of equal-length columns as CSV with a header row."""
-    with open(path, "w", newline="", encoding="utf-8") as fh:
-        _write_csv(table, fh)
-
-
-def table_csv(table: Table) -> str:
-    """A dict of equal-length columns as CSV text with a header row."""
-    buffer = io.StringIO()
-    _write_csv(table, buffer)
-    return buffer.getvalue()
-
-
-def _write_csv(table: Table, fh) -> None:
-    columns = [np.asarray(c).ravel() if not isinstance(c, list) else c for c in table.values()]
-    lengths = {len(c) for c in columns}
-    if len(lengths) > 1:
-        raise AutobalancerError(f"data columns of unequal length {sorted(lengths)}")
-    writer = csv.writer(fh)
-    writer.writerow(table.keys())
-    for row in zip(*columns, strict=True):
-        writer.writerow([_cell(v) for v in row])
-
-
 def _writable(path: Path) -> None:
     """Raise AutobalancerError unless ``path`` can be written (creating its folder)."""
     try:
@@ -602,23 +476,6 @@ def _writable(path: Path) -> None:
         raise AutobalancerError(f"cannot write {path}: {exc.strerror or exc}") from None
     if path.is_dir() or not os.access(path.parent, os.W_OK):
         raise AutobalancerError(f"cannot write {path}: not a writable file location")
-
-
-def render(obj: Any, fmt: str, path: Path, title: str | None = None) -> None:
-    """Save a HoloViews object as PNG/SVG (matplotlib) or HTML (Bokeh) at ``path``."""
-    if fmt not in FORMATS:
-        raise ParameterError(f"unknown format '{fmt}'; known: {', '.join(FORMATS)}")
-    try:
-        if fmt == "html":
-            hv.save(obj, path, backend="bokeh", fmt="html", resources="inline", title=title)
-        else:
-            hv.save(obj, path, backend="matplotlib", fmt=fmt, dpi=DPI)
-    except OSError as exc:
-        raise AutobalancerError(f"cannot write {path}: {exc.strerror or exc}") from None
-    finally:
-        import matplotlib.pyplot as plt
-
-        plt.close("all")
 
 
 def _title(obj: Any) -> str | None:
@@ -662,10 +519,7 @@ def export(
     title = _title(obj)
     render(obj, fmt, path, title)
     data = path.with_suffix(".csv")
-    try:
-        write_table(table, data)
-    except OSError as exc:
-        raise AutobalancerError(f"cannot write {data}: {exc.strerror or exc}") from None
+    write_csv(table, data)
     return {"figure": name, "format": fmt, "path": str(path), "csv": str(data), "title": title}
 
 
@@ -901,7 +755,7 @@ def export_papers(out_dir: str | os.PathLike, quick: bool = False) -> dict[str, 
         for fmt in ("png", "svg"):
             render(obj, fmt, out / f"{fig.stem}.{fmt}")
             written.append(f"{fig.stem}.{fmt}")
-        write_table(table, out / f"{fig.stem}.csv")
+        write_csv(table, out / f"{fig.stem}.csv")
         written.append(f"{fig.stem}.csv")
         entries.append((fig, True))
     (out / "index.html").write_text(_index_html(entries), encoding="utf-8")

@@ -3,7 +3,7 @@
 Every function here is pure: it takes results of :mod:`autobalancer.friction` or
 :mod:`autobalancer.shaft` and returns HoloViews elements styled for both the Bokeh backend
 (the dashboard, HTML) and the matplotlib backend (PNG and SVG without a browser, see
-:mod:`autobalancer.app.export`); backend-only options are set per backend. Nothing here
+:mod:`autobalancer.export`); backend-only options are set per backend. Nothing here
 creates widgets or imports Panel, so the same functions serve the dashboard and headless
 exporters (``holoviews.save(figure, "map.html")``).
 
@@ -24,10 +24,13 @@ import holoviews.plotting.mpl  # registers matplotlib (loaded second: Bokeh stay
 import numpy as np
 from numpy.typing import NDArray
 
-from autobalancer.friction.equilibrium_set import EquilibriumSetMap
+from autobalancer.friction.equilibrium_set import EquilibriumSetMap, SetFractionSweep
 from autobalancer.friction.simulation import Trajectory
 from autobalancer.friction.startup import StartupComparison
 from autobalancer.friction.viscous import ViscousEquilibrium
+from autobalancer.naming import TARGET_STATIONS
+from autobalancer.naming import target_function_mm2 as target_of
+from autobalancer.shaft.equilibria import StabilityMap, StabilitySweep
 
 __all__ = [
     "AMPLITUDE",
@@ -342,10 +345,6 @@ def resting_points(beta: NDArray, amplitude: NDArray) -> hv.Points:
     )
 
 
-def _nan_list(values: Iterable[float | None]) -> NDArray:
-    return np.array([np.nan if v is None else float(v) for v in values], dtype=float)
-
-
 def _vline(x: float, dash: str, color: str) -> hv.VLine:
     return (
         hv.VLine(x)
@@ -388,11 +387,14 @@ CURRENT_SPEED_LINE = ("dashed", "#444444")
 STABILITY_LABELS = {"curve": "balanced state", "stable": "stable speeds"}
 
 
-def stability_columns(sweep: dict) -> tuple[NDArray, NDArray, NDArray]:
+def stability_columns(sweep: StabilitySweep) -> tuple[NDArray, NDArray, NDArray]:
     """Speeds (rad/s), max Re λ (1/s, NaN where no balanced state) and stability (bool) of
-    a :func:`~autobalancer.shaft.equilibria.stability_sweep` result, as arrays."""
-    w = np.asarray(sweep["omega"], dtype=float)
-    return w, _nan_list(sweep["max_real_eigenvalue"]), np.asarray(sweep["stable"], dtype=bool)
+    a stability sweep, as arrays."""
+    return (
+        np.asarray(sweep.omega, dtype=float),
+        np.asarray(sweep.max_real_eigenvalue, dtype=float),
+        np.asarray(sweep.stable, dtype=bool),
+    )
 
 
 def _finite(value: float | None) -> bool:
@@ -410,7 +412,7 @@ def stability_title(natural_frequency: float | None, omega: float | None) -> str
 
 
 def stability_figure(
-    sweep: dict,
+    sweep: StabilitySweep,
     natural_frequency: float | None,
     omega: float | None,
     *,
@@ -419,8 +421,8 @@ def stability_figure(
 ) -> hv.Overlay:
     """max Re(λ) (1/s) of the balanced state against the drive speed ω (rad/s), Fig. 5a.
 
-    ``sweep`` is the result of :func:`autobalancer.shaft.equilibria.stability_sweep` (None
-    entries, where the balanced state does not exist, leave gaps). A solid line marks
+    ``sweep`` is a :class:`~autobalancer.shaft.equilibria.StabilitySweep` (NaN entries,
+    where the balanced state does not exist, leave gaps). A solid line marks
     max Re λ = 0 (stable below), a dotted vertical line the first natural frequency
     ``natural_frequency`` (rad/s) and a dashed one the current speed ``omega`` (rad/s);
     either may be None.
@@ -458,14 +460,14 @@ NO_BALANCED_STATE_COLOR = "lightgrey"
 STAR_STYLE = {"marker": "star", "size": 18, "color": "gold", "line_color": "black"}
 
 
-def stability_map_field(result: dict) -> tuple[NDArray, NDArray, NDArray, float]:
+def stability_map_field(result: StabilityMap) -> tuple[NDArray, NDArray, NDArray, float]:
     """Speeds ω (rad/s), drags D (N m s), max Re λ (len(D), len(ω); 1/s) of a
     :func:`~autobalancer.shaft.equilibria.stability_map` result and the half-width of its
     colour range: the largest |max Re λ| of the stable side (so the boundary stands out;
     of all values if none is stable, 1 if there are none)."""
-    w = np.asarray(result["omega"], dtype=float)
-    d = np.asarray(result["ball_damping"], dtype=float)
-    growth = np.asarray(result["max_real_eigenvalue"], dtype=float)
+    w = np.asarray(result.omega, dtype=float)
+    d = np.asarray(result.ball_damping, dtype=float)
+    growth = np.asarray(result.max_real_eigenvalue, dtype=float)
     finite = growth[np.isfinite(growth)]
     negative = finite[finite < 0]
     span = float(-negative.min()) if negative.size else float(np.abs(finite).max(initial=1.0))
@@ -481,7 +483,7 @@ def stability_map_title(omega: float | None, damping: float | None) -> str:
 
 
 def stability_map_figure(
-    result: dict,
+    result: StabilityMap,
     omega: float | None = None,
     damping: float | None = None,
     *,
@@ -490,7 +492,7 @@ def stability_map_figure(
 ) -> hv.Overlay:
     """max Re(λ) (1/s) of the balanced state over the (ω, D) plane, Fig. 5b.
 
-    ``result`` is the result of :func:`autobalancer.shaft.equilibria.stability_map`. The
+    ``result`` is a :class:`~autobalancer.shaft.equilibria.StabilityMap`. The
     colour scale is diverging and centred on zero: blue is stable, red unstable (clipped at
     the largest |max Re λ| of the stable side so the boundary stands out), grey where no
     balanced state exists. A star marks the current point (``omega`` rad/s, ``damping``
@@ -519,30 +521,24 @@ def stability_map_figure(
 
 
 def set_fraction_figure(
-    sweep: dict,
-    name: str,
+    sweep: SetFractionSweep,
     *,
     title: str | None = None,
     width: int = 720,
     height: int = 420,
 ) -> hv.Overlay:
     """Fractions of the (β1, β2) plane in the equilibrium set, and in it and worse than
-    without balancer, against Ω (rad/s, ``name="omega"``) or μ (``name="mu"``).
-
-    ``sweep`` is the result of
-    :func:`autobalancer.friction.equilibrium_set.set_fraction_sweep` (``value``,
-    ``fraction_in_set``, ``fraction_worse_than_without``).
+    without balancer, against Ω (rad/s) or μ, whichever ``sweep`` swept.
     """
-    if name not in SWEEP_DIMS:
-        raise ValueError(f"name must be 'omega' or 'mu' (got {name!r})")
+    name = sweep.name
     x = SWEEP_DIMS[name]
-    value = np.asarray(sweep["value"], dtype=float)
+    value = np.asarray(sweep.value, dtype=float)
     styles = (
         ("fraction_in_set", "in the equilibrium set", "#1f77b4", "solid"),
         ("fraction_worse_than_without", "in the set and worse than without", "#d62728", "dashed"),
     )
     curves = [
-        hv.Curve((value, np.asarray(sweep[key], dtype=float)), kdims=[x], vdims=[FRACTION])
+        hv.Curve((value, np.asarray(getattr(sweep, key), dtype=float)), kdims=[x], vdims=[FRACTION])
         .relabel(label)
         .opts(color=color, line_width=2, line_dash=dash, tools=["hover"], backend="bokeh")
         .opts(color=color, linewidth=1.8, linestyle=dash, backend="matplotlib")
@@ -577,10 +573,8 @@ def target_function_mm2(table: dict, suffix: str = "") -> float:
     """rs1² + rb1² + rim1² (mm²) at the last row of a time-response table (NaN if empty)."""
     if len(table["t"]) == 0:
         return math.nan
-    return sum(
-        (float(np.asarray(table[k + suffix])[-1]) * MM_PER_M) ** 2
-        for k in STATION_COLORS
-        if k + suffix in table
+    return target_of(
+        {k: np.asarray(table[k + suffix])[-1] for k in TARGET_STATIONS if k + suffix in table}
     )
 
 
@@ -598,7 +592,7 @@ def shaft_whirl_figure(
     title: str | None = None,
 ) -> hv.Overlay:
     """Whirl radii rs1, rb1, rim1 (mm) against time (s), with balls (solid) and without
-    (dashed), from a table of :func:`autobalancer.app.export.response_blocks` (SI units).
+    (dashed), from a table of :func:`autobalancer.export.response_blocks` (SI units).
     When the table has each radius's extremes between rows, the line runs through them
     (down to the smallest, up to the largest at every row), so it covers everything the
     integration steps passed through however far apart the rows are.
@@ -641,7 +635,7 @@ def ball_angle_figure(
     table: dict, t_end: float, *, width: int = 720, height: int = 320
 ) -> hv.Overlay:
     """Ball angles φ (deg, from the first unbalance) against time (s), one curve per ball,
-    from a table of :func:`autobalancer.app.export.response_blocks`; time axis [0, ``t_end``]."""
+    from a table of :func:`autobalancer.export.response_blocks`; time axis [0, ``t_end``]."""
     t = np.asarray(table["t"], dtype=float)
     names = _response_columns(table, "phi") or ["phi11"]
     curves = [
@@ -668,10 +662,13 @@ def ball_angle_figure(
     )
 
 
-def shaft_response_figure(table: dict, t_end: float, *, width: int = 720) -> hv.Layout:
-    """:func:`shaft_whirl_figure` above :func:`ball_angle_figure` (paper 000, Figs. 6-10)."""
+def shaft_response_figure(
+    table: dict, t_end: float, *, width: int = 720, runs: Sequence[str] = ("", "_free")
+) -> hv.Layout:
+    """:func:`shaft_whirl_figure` (of the ``runs``) above :func:`ball_angle_figure`
+    (paper 000, Figs. 6-10)."""
     panels = [
-        shaft_whirl_figure(table, t_end, width=width),
+        shaft_whirl_figure(table, t_end, width=width, runs=runs),
         ball_angle_figure(table, t_end, width=width),
     ]
     return _column(panels, width, 2 * width)
@@ -681,7 +678,7 @@ def response_cases_figure(
     cases: Sequence[tuple[str, dict]], t_end: float, *, width: int = 720, height: int = 380
 ) -> hv.Layout:
     """Whirl radii with balls of several cases one above the other: ``cases`` are (title,
-    table of :func:`autobalancer.app.export.response_blocks`) pairs (paper 000, Fig. 9)."""
+    table of :func:`autobalancer.export.response_blocks`) pairs (paper 000, Fig. 9)."""
     panels = [
         shaft_whirl_figure(table, t_end, width=width, height=height, runs=("",), title=title)
         for title, table in cases

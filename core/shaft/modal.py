@@ -58,15 +58,22 @@ error :math:`\epsilon\mu_\max`) below. Measured accuracy: docs/shaft-model.md, S
 
 from __future__ import annotations
 
+import math
+from dataclasses import dataclass
+from typing import ClassVar
+
 import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import cholesky, eigh
 from scipy.linalg.lapack import dgejsv
 
+from autobalancer.results import Result, Table
 from autobalancer.shaft.layout import Layout, layout
 from autobalancer.shaft.params import ShaftParams
 
 __all__ = [
+    "NaturalFrequencies",
+    "frequencies",
     "natural_frequencies",
     "rest_mass_matrix",
     "rigid_flexible_basis",
@@ -247,3 +254,47 @@ def natural_frequencies(params: ShaftParams, *, balls: bool = False) -> NDArray:
     if omega is None:
         omega = _two_formulation_frequencies(_both_planes(split_stiffness_matrix(lay)), M)
     return omega
+
+
+@dataclass(frozen=True)
+class NaturalFrequencies(Result):
+    """Natural frequencies of the rotor at rest (rad/s, ascending; the two bending planes
+    give them in pairs): ``without_balls`` (balls removed) and ``with_balls`` (the balls
+    fixed at their rest positions), at the drive speed ``omega`` of the parameters."""
+
+    FIELDS: ClassVar[dict[str, str]] = {
+        "omega": "drive speed of the parameters, rad/s",
+        "natural_frequencies": "natural frequencies at rest without balls, rad/s, ascending",
+        "natural_frequencies_with_balls": (
+            "natural frequencies at rest with the balls fixed at their rest positions, rad/s"
+        ),
+    }
+
+    omega: float
+    without_balls: NDArray
+    with_balls: NDArray
+
+    def _dict(self) -> dict:
+        return {
+            "omega": self.omega,
+            "natural_frequencies": self.without_balls,
+            "natural_frequencies_with_balls": self.with_balls,
+        }
+
+    def columns(self) -> Table:
+        """One row per mode: mode (1..), without_balls and with_balls (rad/s; NaN where one
+        list is shorter)."""
+        n = max(self.without_balls.size, self.with_balls.size)
+        pad = lambda a: np.concatenate([a, np.full(n - a.size, math.nan)])  # noqa: E731
+        return {
+            "mode": np.arange(1, n + 1),
+            "without_balls": pad(self.without_balls),
+            "with_balls": pad(self.with_balls),
+        }
+
+
+def frequencies(params: ShaftParams) -> NaturalFrequencies:
+    """:func:`natural_frequencies` without and with the balls."""
+    return NaturalFrequencies(
+        params.omega, natural_frequencies(params), natural_frequencies(params, balls=True)
+    )

@@ -1,0 +1,181 @@
+"""The one result type of every analysis.
+
+Every run function of :mod:`autobalancer.shaft` and :mod:`autobalancer.friction` returns
+a :class:`Result`: its numbers as attributes (NumPy arrays, SI units), and
+
+- :meth:`Result.to_dict`: the JSON-ready dictionary (what ``autobalancer COMMAND --json``
+  prints; floats, lists and None where a value does not exist) whose keys and units
+  :meth:`Result.schema` describes as a JSON Schema;
+- :meth:`Result.columns` / :meth:`Result.to_frame` / :meth:`Result.to_csv`: the result as a
+  table of equal-length columns (one row per grid point, speed, run or sample), written by
+  the one CSV writer :func:`write_csv`;
+- :meth:`Result.save`: to ``.json``, ``.csv``, or a figure (``.png``, ``.svg``, ``.html``);
+- :meth:`Result.plot`: its figure (HoloViews), from :mod:`autobalancer.views`, imported
+  only then (the solvers never load the plotting libraries).
+
+Missing values are NaN in the arrays and in the tables, and become None once, in
+:func:`jsonable`, on their way to JSON.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+import os
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import IO, Any, ClassVar
+
+import numpy as np
+
+from autobalancer.errors import AutobalancerError, ParameterError
+
+__all__ = ["Result", "Table", "jsonable", "write_csv"]
+
+#: A table: column name -> equal-length 1-D values (numbers, bools or text).
+Table = dict[str, Sequence[Any]]
+
+
+def jsonable(value: Any) -> Any:
+    """``value`` with NumPy scalars and arrays as Python numbers and lists, tuples as
+    lists, and NaN or infinite floats as None (JSON has no NaN)."""
+    if isinstance(value, Mapping):
+        return {str(k): jsonable(v) for k, v in value.items()}
+    if isinstance(value, np.ndarray):
+        return jsonable(value.tolist())
+    if isinstance(value, list | tuple):
+        return [jsonable(v) for v in value]
+    if isinstance(value, bool | np.bool_):
+        return bool(value)
+    if isinstance(value, int | np.integer):
+        return int(value)
+    if isinstance(value, float | np.floating):
+        return float(value) if math.isfinite(value) else None
+    return value
+
+
+def _cell(value: Any) -> str:
+    """One CSV cell: integers and bools as integers, floats to 10 significant digits,
+    missing values (None, NaN) as ``nan``."""
+    if isinstance(value, bool | np.bool_ | int | np.integer):
+        return str(int(value))
+    if value is None:
+        return "nan"
+    if isinstance(value, float | np.floating):
+        return f"{float(value):.10g}"
+    return str(value)
+
+
+def write_csv(table: Table, target: str | os.PathLike | IO[str] | None = None) -> str | None:
+    """Write ``table`` as CSV with a header row to the path or open text file ``target``;
+    with no target, return the CSV text."""
+    columns = [c if isinstance(c, list) else np.asarray(c).ravel() for c in table.values()]
+    lengths = {len(c) for c in columns}
+    if len(lengths) > 1:
+        raise AutobalancerError(f"data columns of unequal length {sorted(lengths)}")
+    if target is None:
+        buffer = io.StringIO()
+        _write_rows(table.keys(), columns, buffer)
+        return buffer.getvalue()
+    if hasattr(target, "write"):
+        _write_rows(table.keys(), columns, target)  # type: ignore[arg-type]
+        return None
+    path = Path(target)
+    try:
+        with path.open("w", newline="", encoding="utf-8") as fh:
+            _write_rows(table.keys(), columns, fh)
+    except OSError as exc:
+        raise AutobalancerError(f"cannot write {path}: {exc.strerror or exc}") from None
+    return None
+
+
+def _write_rows(names: Any, columns: list, fh: IO[str]) -> None:
+    writer = csv.writer(fh, lineterminator="\n")
+    writer.writerow(names)
+    for row in zip(*columns, strict=True):
+        writer.writerow([_cell(v) for v in row])
+
+
+class Result:
+    """Base of every analysis result (subclasses are frozen dataclasses).
+
+    A subclass defines ``FIELDS`` (the keys of :meth:`to_dict`, each with its meaning and
+    unit), :meth:`_dict` (those values; NumPy and NaN allowed) and :meth:`columns`.
+    """
+
+    #: Key of :meth:`to_dict` -> its meaning and unit (the JSON Schema's descriptions).
+    FIELDS: ClassVar[Mapping[str, str]] = {}
+    #: Keys of :attr:`FIELDS` that only some results have.
+    OPTIONAL: ClassVar[frozenset[str]] = frozenset()
+
+    def _dict(self) -> dict[str, Any]:
+        raise NotImplementedError
+
+    def columns(self) -> Table:
+        """The result as a table of equal-length columns (SI units, NaN where missing)."""
+        raise NotImplementedError
+
+    def to_dict(self) -> dict[str, Any]:
+        """The result as JSON-ready Python values (keys: :attr:`FIELDS`), SI units."""
+        return jsonable(self._dict())
+
+    @classmethod
+    def schema(cls) -> dict[str, Any]:
+        """The JSON Schema of :meth:`to_dict`: an object with every key of :attr:`FIELDS`."""
+        return {
+            "$schema": "https://json-schema.org/draft/2020-12/schema",
+            "title": cls.__name__,
+            "description": (cls.__doc__ or "").strip().split("\n\n")[0],
+            "type": "object",
+            "properties": {key: {"description": text} for key, text in cls.FIELDS.items()},
+            "required": [key for key in cls.FIELDS if key not in cls.OPTIONAL],
+        }
+
+    def to_frame(self):
+        """:meth:`columns` as a pandas DataFrame (pandas is imported here)."""
+        import pandas as pd
+
+        return pd.DataFrame(
+            {k: list(v) if isinstance(v, list) else v for k, v in self.columns().items()}
+        )
+
+    def to_csv(self, path: str | os.PathLike | None = None) -> str | None:
+        """:meth:`columns` as CSV at ``path`` (or returned as text without one)."""
+        return write_csv(self.columns(), path)
+
+    def to_json(self) -> str:
+        """:meth:`to_dict` as JSON text."""
+        return json.dumps(self.to_dict(), indent=2, allow_nan=False)
+
+    def plot(self, **options: Any):
+        """The figure of this result (a HoloViews object; ``options`` as the view takes
+        them), from :mod:`autobalancer.views`."""
+        from autobalancer import views
+
+        return views.figure(self, **options)
+
+    def save(self, path: str | os.PathLike, **options: Any) -> Path:
+        """Write the result by the suffix of ``path``: ``.json`` (:meth:`to_dict`), ``.csv``
+        (:meth:`to_csv`), ``.png``/``.svg``/``.html`` (:meth:`plot`, with its table next
+        to it as ``.csv``). Returns the path."""
+        path = Path(path)
+        suffix = path.suffix.lower()
+        if suffix == ".json":
+            try:
+                path.write_text(self.to_json() + "\n", encoding="utf-8")
+            except OSError as exc:
+                raise AutobalancerError(f"cannot write {path}: {exc.strerror or exc}") from None
+        elif suffix == ".csv":
+            self.to_csv(path)
+        elif suffix in (".png", ".svg", ".html"):
+            from autobalancer import views
+
+            views.render(self.plot(**options), suffix[1:], path)
+            self.to_csv(path.with_suffix(".csv"))
+        else:
+            raise ParameterError(
+                f"cannot save to '{path.name}': give a .json, .csv, .png, .svg or .html path"
+            )
+        return path

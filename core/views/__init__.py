@@ -1,0 +1,88 @@
+"""Figures made from results: the one definition of every plot.
+
+:mod:`.figures` holds the HoloViews figures (styled for Bokeh: the page and HTML; and for
+matplotlib: PNG and SVG without a browser). :func:`figure` gives the figure of any
+:class:`~autobalancer.results.Result` that has one (what ``result.plot()`` returns);
+:func:`render` writes a figure to a file. This package imports HoloViews (and so Panel);
+the solvers never import it: :meth:`Result.plot` imports it when called.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")  # no display needed; must precede pyplot (imported by HoloViews)
+matplotlib.rcParams["svg.fonttype"] = "none"  # SVG text stays searchable text
+
+import holoviews as hv  # noqa: E402
+
+from autobalancer.errors import AutobalancerError, ParameterError  # noqa: E402
+from autobalancer.results import Result  # noqa: E402
+
+__all__ = ["DPI", "FORMATS", "figure", "render"]
+
+#: Output formats and the HoloViews backend that renders each.
+FORMATS = {"png": "matplotlib", "svg": "matplotlib", "html": "bokeh"}
+
+#: Resolution of PNG files, dots per inch (figure sizes are set in inches = pixels / 100).
+DPI = 100
+
+
+def figure(result: Result, **options: Any):
+    """The figure of ``result`` (``options``: the figure function's keyword options, e.g.
+    ``width``). Raises :class:`~autobalancer.errors.ParameterError` for a result that has
+    no figure."""
+    from autobalancer.friction.equilibrium_set import EquilibriumSetMap, SetFractionSweep
+    from autobalancer.friction.simulation import StickSlipResult
+    from autobalancer.friction.startup import StartupComparison
+    from autobalancer.shaft.equilibria import StabilityMap, StabilitySweep
+    from autobalancer.shaft.response import ShaftResponse
+
+    from . import figures
+
+    if isinstance(result, EquilibriumSetMap):
+        return figures.equilibrium_set_figure(result, **options)
+    if isinstance(result, SetFractionSweep):
+        return figures.set_fraction_figure(result, **options)
+    if isinstance(result, StabilitySweep):
+        return figures.stability_figure(
+            result, result.natural_frequency, result.operating_speed, **options
+        )
+    if isinstance(result, StabilityMap):
+        return figures.stability_map_figure(
+            result, result.operating_speed, result.operating_damping, **options
+        )
+    if isinstance(result, StartupComparison):
+        return figures.startup_figure(result, **options)
+    if isinstance(result, StickSlipResult) and result.trajectory is not None:
+        return figures.stick_slip_figure(result.trajectory, result.amplitude_without_abb, **options)
+    if isinstance(result, StickSlipResult):
+        settled = result.settled
+        return figures.resting_points(result.beta[settled], result.amplitude[settled])
+    if isinstance(result, ShaftResponse):
+        return figures.shaft_response_figure(
+            result.columns(), float(result.t[-1]), runs=("",), **options
+        )
+    raise ParameterError(f"{type(result).__name__} has no figure yet; use to_frame() or save()")
+
+
+def render(obj: Any, fmt: str, path: str | os.PathLike, title: str | None = None) -> None:
+    """Save a HoloViews object as PNG/SVG (matplotlib) or HTML (Bokeh) at ``path``."""
+    if fmt not in FORMATS:
+        raise ParameterError(f"unknown format '{fmt}'; known: {', '.join(FORMATS)}")
+    path = Path(path)
+    try:
+        if fmt == "html":
+            hv.save(obj, path, backend="bokeh", fmt="html", resources="inline", title=title)
+        else:
+            hv.save(obj, path, backend="matplotlib", fmt=fmt, dpi=DPI)
+    except OSError as exc:
+        raise AutobalancerError(f"cannot write {path}: {exc.strerror or exc}") from None
+    finally:
+        import matplotlib.pyplot as plt
+
+        plt.close("all")
