@@ -17,7 +17,7 @@ import numpy as np
 from autobalancer.friction.equilibrium_set import equilibrium_set_map, in_equilibrium_set, whirl
 from autobalancer.friction.model import BalancerModel
 from autobalancer.friction.simulation import _FrictionSystem, random_initial_conditions, simulate
-from autobalancer.nonsmooth import dense_implicit_update, moreau_jean_step
+from autobalancer.numerics.moreau_jean import dense_implicit_update, moreau_jean_step
 from autobalancer.presets import load
 from autobalancer.profiles import SpeedProfile
 

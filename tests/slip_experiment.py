@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from autobalancer.errors import ConvergenceError
-from autobalancer.nonsmooth import dense_implicit_update, moreau_jean_step
+from autobalancer.numerics.moreau_jean import dense_implicit_update, moreau_jean_step
 
 __all__ = ["SlipExperiment"]
 

@@ -7,7 +7,7 @@ from scipy.integrate import solve_ivp
 from autobalancer.friction.equilibrium_set import whirl
 from autobalancer.friction.model import BalancerModel
 from autobalancer.friction.params import FrictionParams
-from autobalancer.nonsmooth import dense_implicit_update
+from autobalancer.numerics.moreau_jean import dense_implicit_update
 
 
 def _states(params, count, seed):

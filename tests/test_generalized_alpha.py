@@ -9,7 +9,7 @@ from whole_response import integrate
 
 from autobalancer.errors import ParameterError
 from autobalancer.friction.model import BalancerModel
-from autobalancer.generalized_alpha import GeneralizedAlpha, stream
+from autobalancer.numerics.generalized_alpha import GeneralizedAlpha, stream
 from autobalancer.presets import load
 from autobalancer.shaft.model import ShaftModel
 

@@ -7,7 +7,11 @@ import math
 import numpy as np
 import pytest
 
-from autobalancer.nonsmooth import _solve_friction_impulse, dense_implicit_update, moreau_jean_step
+from autobalancer.numerics.moreau_jean import (
+    _solve_friction_impulse,
+    dense_implicit_update,
+    moreau_jean_step,
+)
 
 
 class CoulombOscillator:

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from whole_response import integrate
 
-from autobalancer.generalized_alpha import GeneralizedAlpha
+from autobalancer.numerics.generalized_alpha import GeneralizedAlpha
 from autobalancer.presets import load
 from autobalancer.shaft import compiled
 from autobalancer.shaft.model import ShaftModel

@@ -4,7 +4,7 @@ The differential inclusion
 
 .. math:: M(q) q'' = f(q, q', t) + L F_T, \qquad F_{T,i} \in -\mu_i |N_i| \mathrm{Sign}(\beta_i')
 
-is integrated with the Moreau-Jean scheme of :mod:`autobalancer.nonsmooth`: a ball that
+is integrated with the Moreau-Jean scheme of :mod:`autobalancer.numerics.moreau_jean`: a ball that
 sticks has exactly zero relative velocity, a slipping ball feels exactly
 :math:`\mu_i|N_i|`. The normal force :math:`N_i` depends on the table acceleration; the
 stepper uses the acceleration of the previous step (an O(h) consistent explicit choice).
@@ -34,7 +34,7 @@ from autobalancer.friction.equilibrium_set import (
 )
 from autobalancer.friction.model import BalancerModel
 from autobalancer.friction.params import FrictionParams
-from autobalancer.nonsmooth import moreau_jean_step
+from autobalancer.numerics.moreau_jean import moreau_jean_step
 from autobalancer.profiles import SpeedProfile
 from autobalancer.results import Result, Table
 
@@ -53,7 +53,7 @@ SECTION5_RANGES = {"position": 5.75e-4, "velocity": 0.0209, "ball_speed": 182.0}
 
 
 class _FrictionSystem:
-    """The balancer as a :class:`~autobalancer.nonsmooth.FrictionalSystem`."""
+    """The balancer as a :class:`~autobalancer.numerics.moreau_jean.FrictionalSystem`."""
 
     def __init__(self, model: BalancerModel, profile: SpeedProfile, viscous: bool) -> None:
         self.model = model

@@ -34,6 +34,7 @@ from autobalancer.errors import ConvergenceError
 from autobalancer.friction.equilibrium_set import damped_eigenfrequency, receptance, whirl
 from autobalancer.friction.model import BalancerModel
 from autobalancer.friction.params import FrictionParams
+from autobalancer.numerics.complex_step import jacobian as complex_step_jacobian
 from autobalancer.results import Result, Table
 
 __all__ = [
@@ -90,10 +91,7 @@ class ViscousEquilibrium:
 
 def jacobian(model: BalancerModel, state: NDArray, omega: float) -> NDArray:
     """Exact Jacobian of :meth:`BalancerModel.viscous_rhs` by complex-step differentiation."""
-    n = state.size
-    h = 1e-30
-    perturbed = state.astype(complex)[None, :] + 1j * h * np.eye(n)
-    return (model.viscous_rhs(perturbed, omega).imag / h).T
+    return complex_step_jacobian(lambda s: model.viscous_rhs(s, omega), state)
 
 
 def _balanced_angles(params: FrictionParams) -> list[tuple[float, ...]]:

@@ -21,6 +21,7 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
+from autobalancer.numerics.complex_step import STEP
 from autobalancer.shaft.model import ShaftModel
 
 __all__ = [
@@ -33,8 +34,6 @@ __all__ = [
     "static_jacobians",
     "static_residuals",
 ]
-
-_STEP = 1e-30  # complex step
 
 
 class ShaftData(NamedTuple):
@@ -279,10 +278,10 @@ def iteration_matrix(q, v, a, t, data, kq, kv):
     out = np.empty((d, d))
     qc, vc, ac = q.astype(np.complex128), v.astype(np.complex128), a.astype(np.complex128)
     for j in range(d):
-        qc[j] += 1j * _STEP * kq
-        vc[j] += 1j * _STEP * kv
-        ac[j] += 1j * _STEP
-        out[:, j] = residual(qc, vc, ac, t, data).imag / _STEP
+        qc[j] += 1j * STEP * kq
+        vc[j] += 1j * STEP * kv
+        ac[j] += 1j * STEP
+        out[:, j] = residual(qc, vc, ac, t, data).imag / STEP
         qc[j], vc[j], ac[j] = q[j], v[j], a[j]
     return out
 
@@ -340,11 +339,11 @@ def static_jacobians(Q, W, data, rates):
         base = _nodes(q, v, a, data)
         for j in range(d):
             if rates == 0:
-                q[j] += 1j * _STEP
+                q[j] += 1j * STEP
             elif rates == 1:
-                v[j] = 1j * _STEP
+                v[j] = 1j * STEP
             else:
-                a[j] = 1j * _STEP
+                a[j] = 1j * STEP
             plane = j // m  # 0 x, 1 y, 2 or more a ball (the nodes' kinematics stay)
             res[:] = 0.0
             for c in range(first[j], first[j + 1]):
@@ -371,6 +370,6 @@ def static_jacobians(Q, W, data, rates):
             elif rates == 1 and j >= 2 * m:
                 res[j] += data.drag[j - 2 * m] * v[j]
             for i in range(d):
-                out[b, i, j] = res[i].imag / _STEP
+                out[b, i, j] = res[i].imag / STEP
             q[j], v[j], a[j] = Q[b, j], 0j, 0j
     return out

@@ -25,10 +25,16 @@ import numba
 import numpy as np
 from numpy.typing import NDArray
 
-from autobalancer import generalized_alpha
 from autobalancer.errors import ConvergenceError, ParameterError
-from autobalancer.generalized_alpha import Compiled, GeneralizedAlpha, compiled_steps, stream
 from autobalancer.naming import ball_column, target_function_mm2
+from autobalancer.numerics import complex_step, generalized_alpha
+from autobalancer.numerics.complex_step import jacobian
+from autobalancer.numerics.generalized_alpha import (
+    Compiled,
+    GeneralizedAlpha,
+    compiled_steps,
+    stream,
+)
 from autobalancer.profiles import SpeedProfile
 from autobalancer.results import Result, Table
 from autobalancer.shaft import compiled
@@ -101,15 +107,15 @@ def _compiled_advance(fingerprint: str):
 
 _advance = _compiled_advance(
     hashlib.sha256(
-        "".join(inspect.getsource(m) for m in (generalized_alpha, compiled)).encode()
+        "".join(inspect.getsource(m) for m in (generalized_alpha, complex_step, compiled)).encode()
     ).hexdigest()
 )
 
 
 def system(model: ShaftModel, times=(0.0,), speeds: tuple[float, ...] | None = None) -> Compiled:
-    """The compiled equations of ``model`` for :func:`~autobalancer.generalized_alpha.stream`,
-    with the drive speed ``speeds`` (rad/s) at ``times`` (s), linear in between (default:
-    the constant ω of the parameters)."""
+    """The compiled equations of ``model`` for
+    :func:`~autobalancer.numerics.generalized_alpha.stream`, with the drive speed ``speeds``
+    (rad/s) at ``times`` (s), linear in between (default: the constant ω of the parameters)."""
     return Compiled(
         compiled.residual, compiled.iteration_matrix, _advance, compiled.pack(model, times, speeds)
     )
@@ -428,10 +434,8 @@ def _shaft_decay(params: ShaftParams, resolved: float) -> float:
     model = ShaftModel(params, balls=False)
     d = model.ndof
     zero = np.zeros((d, d))
-    step = 1e-30
-    unit = 1j * step * np.eye(d)  # complex steps: exact derivatives
-    K = model.residual(unit, zero, zero).imag.T / step
-    C = model.residual(zero, unit, zero).imag.T / step
+    K = jacobian(lambda q: model.residual(q, zero, zero), np.zeros(d))
+    C = jacobian(lambda v: model.residual(zero, v, zero), np.zeros(d))
     M = model.mass_matrix(np.zeros((1, d)))[0]
     A = np.block([[zero, np.eye(d)], [-np.linalg.solve(M, K), -np.linalg.solve(M, C)]])
     lam = np.linalg.eigvals(A)
@@ -632,7 +636,7 @@ def simulate_to_rest(
 
     Defaults of ``h`` (s), ``window`` (s) and ``max_time`` (s): :func:`rest_scales`; the
     steps shrink a little so that a whole number of samples fits ``max_time``. The
-    integration is :func:`~autobalancer.generalized_alpha.stream` of the compiled
+    integration is :func:`~autobalancer.numerics.generalized_alpha.stream` of the compiled
     equations in segments: one from the start, checked chunk by chunk as it comes, and,
     where Newton's method fails (as it can at rounding level for very stiff shafts), a
     new one from the last sample (``restarts`` counts them), with the step halved where

@@ -54,10 +54,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from autobalancer.errors import ConvergenceError, ParameterError
+from autobalancer.numerics.complex_step import jacobian
 
 __all__ = ["Chunk", "Compiled", "GeneralizedAlpha", "compiled_steps", "stream"]
 
-_STEP = 1e-30
 _PROBE = 16  # every so many steps Newton's contraction rate is measured again
 
 
@@ -104,10 +104,7 @@ def _batched(residual: Callable) -> tuple[Callable, Callable]:
         return residual(x[None], v[None], a[None], t)[0]
 
     def matrix(x, v, a, t, data, kx, kv):
-        d = x.size
-        step = 1j * _STEP * np.eye(d)
-        X, V, A = (np.broadcast_to(y, (d, d)) for y in (x, v, a))
-        return residual(X + kx * step, V + kv * step, A + step, t).imag.T / _STEP
+        return jacobian(lambda y: residual(x + kx * y, v + kv * y, a + y, t), np.zeros(x.size))
 
     return one, matrix
 
