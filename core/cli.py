@@ -26,8 +26,6 @@ if TYPE_CHECKING:
 
 __all__ = ["main"]
 
-FRICTION_PRESET = "cd-drive"
-SHAFT_PRESET = "flexible-shaft"
 
 
 class _Parser(argparse.ArgumentParser):
@@ -37,12 +35,12 @@ class _Parser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message}\n")
 
 
-def _preset_params(args: argparse.Namespace, model: str, default: str):
-    """The parameters of ``--preset`` (default ``default``) with the ``--set`` overrides;
-    the preset must be of ``model``."""
-    from autobalancer.presets import load
+def _preset_params(args: argparse.Namespace, model: str):
+    """The parameters of ``--preset`` (default: the model's default preset) with the
+    ``--set`` overrides; the preset must be of ``model``."""
+    from autobalancer.presets import DEFAULTS, load
 
-    preset = load(args.preset or default)
+    preset = load(args.preset or DEFAULTS[model])
     if preset.model != model:
         raise ParameterError(
             f"command '{args.command}' needs a {model} preset; '{preset.name}' is a "
@@ -52,11 +50,11 @@ def _preset_params(args: argparse.Namespace, model: str, default: str):
 
 
 def _friction_params(args: argparse.Namespace):
-    return _preset_params(args, "friction", FRICTION_PRESET)
+    return _preset_params(args, "friction")
 
 
 def _shaft_params(args: argparse.Namespace):
-    return _preset_params(args, "flexible-shaft", SHAFT_PRESET)
+    return _preset_params(args, "flexible-shaft")
 
 
 @dataclass(frozen=True)

@@ -28,7 +28,7 @@ import numpy as np
 
 from autobalancer.errors import AutobalancerError, ParameterError
 from autobalancer.parameters import ParameterSet
-from autobalancer.presets import load
+from autobalancer.presets import DEFAULTS, load, views
 from autobalancer.results import Table, write_csv
 from autobalancer.views import FORMATS, figures, render
 
@@ -45,8 +45,19 @@ __all__ = [
     "stick_slip_title",
 ]
 
-#: Default preset of each model.
-PRESETS = {"friction": "cd-drive", "flexible-shaft": "flexible-shaft"}
+#: The default views of each model (:func:`autobalancer.presets.views`).
+FRICTION_VIEWS, SHAFT_VIEWS = views("friction"), views("flexible-shaft")
+
+
+def map_speeds() -> tuple[float, float, int]:
+    """The speeds of the (ω, D) map: every ``map_speed_step``-th of the stability
+    diagram's speeds (start, stop, count; rad/s)."""
+    start, stop, count = SHAFT_VIEWS["speeds"]
+    step = SHAFT_VIEWS["map_speed_step"]
+    if (count - 1) % step:
+        raise AutobalancerError(f"views: map_speed_step {step} must divide count - 1 = {count - 1}")
+    return (start, stop, (count - 1) // step + 1)
+
 
 Build = Callable[..., tuple[Any, Table]]
 
@@ -77,7 +88,7 @@ def _prefixed(table: Table, prefix: Mapping[str, float]) -> Table:
     return {**{key: np.full(n, value) for key, value in prefix.items()}, **table}
 
 
-def _equilibrium_set(params, grid: int = 256) -> tuple[Any, Table]:
+def _equilibrium_set(params, grid: int) -> tuple[Any, Table]:
     from autobalancer.friction.equilibrium_set import equilibrium_set_map
     from autobalancer.friction.viscous import viscous_equilibria
 
@@ -118,11 +129,11 @@ def _set_sweep(params, name: str, sweep: tuple[float, float, int], grid: int):
     return figures.set_fraction_figure(result, title=title), result.columns()
 
 
-def _set_vs_omega(params, omega_range=(100.0, 300.0, 101), grid: int = 256):
+def _set_vs_omega(params, omega_range: tuple[float, float, int], grid: int):
     return _set_sweep(params, "omega", omega_range, grid)
 
 
-def _set_vs_mu(params, mu_range=(1e-4, 5e-3, 99), grid: int = 256):
+def _set_vs_mu(params, mu_range: tuple[float, float, int], grid: int):
     return _set_sweep(params, "mu", mu_range, grid)
 
 
@@ -131,7 +142,7 @@ def _check_speeds(start: float, stop: float) -> None:
         raise ParameterError(f"speeds must be > 0 rad/s (got {start:g}:{stop:g})")
 
 
-def _shaft_stability(params, omega_range=(10.0, 330.0, 161)) -> tuple[Any, Table]:
+def _shaft_stability(params, omega_range: tuple[float, float, int]) -> tuple[Any, Table]:
     from autobalancer.shaft.equilibria import stability_sweep
 
     _check_speeds(omega_range[0], omega_range[1])
@@ -141,7 +152,7 @@ def _shaft_stability(params, omega_range=(10.0, 330.0, 161)) -> tuple[Any, Table
 
 
 def _shaft_stability_map(
-    params, omega_range=(20.0, 330.0, 40), damping_range=(0.0, 10.0, 40)
+    params, omega_range: tuple[float, float, int], damping_range: tuple[float, float, int]
 ) -> tuple[Any, Table]:
     from autobalancer.shaft.equilibria import stability_map
 
@@ -227,14 +238,12 @@ def concat_tables(tables: Iterable[Table]) -> Table:
     return {key: np.concatenate([np.asarray(t[key]) for t in tables]) for key in tables[0]}
 
 
-def _shaft_response(params, t_end: float = 2.0) -> tuple[Any, Table]:
+def _shaft_response(params, t_end: float) -> tuple[Any, Table]:
     table = concat_tables(response_blocks(params, t_end, chunk=500))
     return figures.shaft_response_figure(table, t_end), table
 
 
-def _resting_points(
-    params, runs: int = 64, seed: int = 1, t_end: float = 6.0, grid: int = 256
-) -> tuple[Any, Table]:
+def _resting_points(params, runs: int, seed: int, t_end: float, grid: int) -> tuple[Any, Table]:
     from autobalancer.friction.equilibrium_set import equilibrium_set_map
     from autobalancer.friction.simulation import random_runs
 
@@ -331,7 +340,7 @@ FIGURES: dict[str, FigureSpec] = {
             "coloured by the whirl amplitude (µm); dashed: the amplitude without balancer; "
             "stars and circles: stable and unstable equilibria of the viscous balancer.",
             _equilibrium_set,
-            {"grid": 256},
+            {"grid": FRICTION_VIEWS["grid"]},
         ),
         FigureSpec(
             "set-vs-omega",
@@ -339,7 +348,7 @@ FIGURES: dict[str, FigureSpec] = {
             "Fraction of the (β1, β2) plane in the equilibrium set, and in it with a larger "
             "whirl than without balancer, against the drive speed Ω (rad/s).",
             _set_vs_omega,
-            {"omega_range": (100.0, 300.0, 101), "grid": 256},
+            {"omega_range": FRICTION_VIEWS["omega_sweep"], "grid": FRICTION_VIEWS["grid"]},
         ),
         FigureSpec(
             "set-vs-mu",
@@ -347,7 +356,7 @@ FIGURES: dict[str, FigureSpec] = {
             "Fraction of the (β1, β2) plane in the equilibrium set, and in it with a larger "
             "whirl than without balancer, against the friction coefficient μ.",
             _set_vs_mu,
-            {"mu_range": (1e-4, 5e-3, 99), "grid": 256},
+            {"mu_range": FRICTION_VIEWS["mu_sweep"], "grid": FRICTION_VIEWS["grid"]},
         ),
         FigureSpec(
             "resting-points",
@@ -355,7 +364,7 @@ FIGURES: dict[str, FigureSpec] = {
             "Resting points of stick-slip runs from random initial conditions (paper 001, "
             "Sec. 5) on the equilibrium set.",
             _resting_points,
-            {"runs": 64, "seed": 1, "t_end": 6.0, "grid": 256},
+            {"runs": 64, "seed": 1, "t_end": 6.0, "grid": FRICTION_VIEWS["grid"]},
         ),
         FigureSpec(
             "stick-slip",
@@ -387,7 +396,7 @@ FIGURES: dict[str, FigureSpec] = {
             "drive speed ω (rad/s); stable below the zero line. Dotted: first natural "
             "frequency at rest without balls; dashed: the preset's speed.",
             _shaft_stability,
-            {"omega_range": (10.0, 330.0, 161)},
+            {"omega_range": SHAFT_VIEWS["speeds"]},
         ),
         FigureSpec(
             "shaft-stability-map",
@@ -396,7 +405,7 @@ FIGURES: dict[str, FigureSpec] = {
             "speed ω (rad/s) and the ball drag D (N m s, every balancer); blue: stable, red: "
             "unstable, grey: no balanced state. Star: the preset's point.",
             _shaft_stability_map,
-            {"omega_range": (20.0, 330.0, 40), "damping_range": (0.0, 10.0, 40)},
+            {"omega_range": map_speeds(), "damping_range": SHAFT_VIEWS["map_dampings"]},
         ),
         FigureSpec(
             "shaft-response",
@@ -405,7 +414,7 @@ FIGURES: dict[str, FigureSpec] = {
             "whirl radii rs1, rb1, rim1 (mm) with balls (solid) and without (dashed), and the "
             "ball angles φ (deg, from the unbalance) over time t (s).",
             _shaft_response,
-            {"t_end": 2.0},
+            {"t_end": SHAFT_VIEWS["t_end"]},
         ),
     )
 }
@@ -453,7 +462,7 @@ def split_assignments(
 
 def default_params(spec: FigureSpec, preset: str | None = None) -> ParameterSet:
     """The parameters of ``preset`` (default: the model's preset), checked against the spec."""
-    loaded = load(preset or PRESETS[spec.model])
+    loaded = load(preset or DEFAULTS[spec.model])
     if loaded.model != spec.model:
         raise ParameterError(
             f"figure '{spec.name}' needs a {spec.model} preset; '{loaded.name}' is a "
@@ -537,11 +546,11 @@ class PaperFigure:
 
 
 def _friction(**overrides: float) -> ParameterSet:
-    return load("cd-drive").params.replace(**overrides)
+    return load(DEFAULTS["friction"]).params.replace(**overrides)
 
 
 def _shaft() -> ParameterSet:
-    return load("flexible-shaft").params
+    return load(DEFAULTS["flexible-shaft"]).params
 
 
 MU_FIG11 = (1e-4, 1e-3, 2.75e-3, 3.5e-3)
@@ -551,8 +560,11 @@ OMEGA_FIG12 = (150.0, 170.0, 179.0, 185.0, 200.0, 216.4)
 def paper_figures() -> list[PaperFigure]:
     """The figures of papers 001 and 000, with builders ``build(quick)`` where available."""
 
-    def grid(quick: bool, full: int) -> int:
+    def grid(quick: bool, full: int = FRICTION_VIEWS["grid"]) -> int:
         return 48 if quick else full
+
+    def sweep(quick: bool, full: tuple[float, float, int], count: int = 12):
+        return (*full[:2], count) if quick else full
 
     return [
         PaperFigure(
@@ -560,7 +572,7 @@ def paper_figures() -> list[PaperFigure]:
             "Paper 001, Fig. 9",
             "Equilibrium set at Ω = 216.4 rad/s, μ = 2.75e-3 (preset cd-drive), coloured by the "
             "whirl amplitude, with the viscous balancer's equilibria.",
-            lambda q: _equilibrium_set(_friction(), grid(q, 256)),
+            lambda q: _equilibrium_set(_friction(), grid(q)),
         ),
         PaperFigure(
             "paper001-fig10",
@@ -568,7 +580,7 @@ def paper_figures() -> list[PaperFigure]:
             "The same map as Fig. 9: our equilibrium-set figure already draws the amplitude "
             "as a colour map with the contour a = a₀ (amplitude without balancer), which is "
             "what Fig. 10 shows.",
-            lambda q: _equilibrium_set(_friction(), grid(q, 256)),
+            lambda q: _equilibrium_set(_friction(), grid(q)),
         ),
         PaperFigure(
             "paper001-fig11",
@@ -593,7 +605,7 @@ def paper_figures() -> list[PaperFigure]:
             "conditions on the equilibrium set at Ω = 216.4 rad/s, μ = 2.75e-3; runs still "
             "slipping at t_end are not drawn (the CSV lists every run with settled 0/1).",
             lambda q: _resting_points(
-                _friction(), runs=8 if q else 64, t_end=1.0 if q else 6.0, grid=grid(q, 256)
+                _friction(), runs=8 if q else 64, seed=1, t_end=1.0 if q else 6.0, grid=grid(q)
             ),
         ),
         PaperFigure(
@@ -606,28 +618,28 @@ def paper_figures() -> list[PaperFigure]:
             "paper001-fig16",
             "Paper 001, Fig. 16",
             "Equilibrium set with the identified μ = 0.03 at Ω = 216.4 rad/s: the whole plane.",
-            lambda q: _equilibrium_set(_friction(mu=0.03), grid(q, 256)),
+            lambda q: _equilibrium_set(_friction(mu=0.03), grid(q)),
         ),
         PaperFigure(
             "paper001-set-vs-mu",
             "Paper 001, supplement to Fig. 11",
             "Fraction of the plane in the set, and in it and worse than without balancer, "
             "against μ at Ω = 216.4 rad/s.",
-            lambda q: _set_vs_mu(_friction(), (1e-4, 5e-3, 12 if q else 99), grid(q, 256)),
+            lambda q: _set_vs_mu(_friction(), sweep(q, FRICTION_VIEWS["mu_sweep"]), grid(q)),
         ),
         PaperFigure(
             "paper001-set-vs-omega",
             "Paper 001, supplement to Fig. 12",
             "Fraction of the plane in the set, and in it and worse than without balancer, "
             "against Ω at μ = 2.75e-3.",
-            lambda q: _set_vs_omega(_friction(), (100.0, 300.0, 12 if q else 101), grid(q, 256)),
+            lambda q: _set_vs_omega(_friction(), sweep(q, FRICTION_VIEWS["omega_sweep"]), grid(q)),
         ),
         PaperFigure(
             "paper000-fig05a",
             "Paper 000, Fig. 5a",
             "Stability of the balanced state of the flexible shaft (preset flexible-shaft) "
             "against the drive speed, 10 to 330 rad/s.",
-            lambda q: _shaft_stability(_shaft(), (10.0, 330.0, 21 if q else 161)),
+            lambda q: _shaft_stability(_shaft(), sweep(q, SHAFT_VIEWS["speeds"], 21)),
         ),
         PaperFigure(
             "paper000-fig05b",

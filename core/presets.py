@@ -1,13 +1,16 @@
 """Parameter presets: TOML files in ``assets/presets/``, installed as ``autobalancer.preset_files``.
 
 A preset file names its ``model``, a ``title``, a ``[parameters]`` table and may carry
-further tables (such as ``[initial]`` conditions) that analyses read by name.
+further tables (such as ``[initial]`` conditions) that analyses read by name. The default
+preset of each model (:data:`DEFAULTS`) also has a ``[views]`` table: the grids and ranges
+the plots show unless told otherwise (:func:`views`), for the dashboard and the export.
 """
 
 from __future__ import annotations
 
 import tomllib
 from dataclasses import dataclass, field
+from functools import cache
 from importlib import resources
 from typing import Any
 
@@ -16,13 +19,16 @@ from autobalancer.friction.params import FrictionParams
 from autobalancer.parameters import ParameterSet
 from autobalancer.shaft.params import ShaftParams
 
-__all__ = ["MODELS", "Preset", "available", "load", "parse"]
+__all__ = ["DEFAULTS", "MODELS", "Preset", "available", "load", "parse", "views"]
 
 #: Parameter class of each model name a preset may give.
 MODELS: dict[str, type[ParameterSet]] = {
     FrictionParams.model: FrictionParams,
     ShaftParams.model: ShaftParams,
 }
+
+#: The preset every analysis, view and page of a model starts from.
+DEFAULTS: dict[str, str] = {FrictionParams.model: "cd-drive", ShaftParams.model: "flexible-shaft"}
 
 
 @dataclass(frozen=True)
@@ -74,3 +80,21 @@ def parse(text: str, name: str = "<string>") -> Preset:
     except ValueError as exc:
         raise PresetError(f"preset '{name}': {exc}") from None
     return Preset(name=name, title=str(title), params=params, extra=data)
+
+
+@cache
+def views(model: str) -> dict[str, Any]:
+    """The ``[views]`` table of the model's default preset: numbers, and ranges
+    ``[start, stop, count]`` as tuples ``(float, float, int)``."""
+    table = load(DEFAULTS[model]).extra.get("views")
+    if not isinstance(table, dict):
+        raise PresetError(f"preset '{DEFAULTS[model]}' has no [views] table")
+    out: dict[str, Any] = {}
+    for key, value in table.items():
+        if isinstance(value, list):
+            if len(value) != 3:
+                raise PresetError(f"views.{key} must be [start, stop, count] (got {value!r})")
+            out[key] = (float(value[0]), float(value[1]), int(value[2]))
+        else:
+            out[key] = value
+    return out

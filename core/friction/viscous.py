@@ -35,6 +35,7 @@ from autobalancer.friction.equilibrium_set import damped_eigenfrequency, recepta
 from autobalancer.friction.model import BalancerModel
 from autobalancer.friction.params import FrictionParams
 from autobalancer.numerics.complex_step import jacobian as complex_step_jacobian
+from autobalancer.numerics.stability import verdict
 from autobalancer.results import Result, Table
 
 __all__ = [
@@ -69,11 +70,13 @@ class ViscousEquilibrium:
 
     @property
     def max_real_eigenvalue(self) -> float:
-        return float(np.max(self.eigenvalues.real))
+        """The growth rate of :func:`~autobalancer.numerics.stability.verdict`, 1/s."""
+        return verdict(self.eigenvalues).growth
 
     @property
     def stable(self) -> bool:
-        return self.max_real_eigenvalue < 0.0
+        """The verdict of :func:`~autobalancer.numerics.stability.verdict`."""
+        return verdict(self.eigenvalues).stable
 
     def to_dict(self) -> dict:
         out = {"kind": self.kind}

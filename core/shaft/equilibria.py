@@ -38,15 +38,11 @@ from numpy.typing import NDArray
 
 from autobalancer.errors import Cancelled, ConvergenceError, ParameterError
 from autobalancer.naming import ball_column, station_names, target_function_mm2
+from autobalancer.numerics.stability import growth_and_stability, verdict
 from autobalancer.results import Result, Table
 from autobalancer.shaft.balancing import collinear_starts, linear_balancing
 from autobalancer.shaft.ball_groups import ball_torques, grouped_starts, own_station
-from autobalancer.shaft.linearisation import (
-    eigenvalues,
-    growth_and_stability,
-    linearise,
-    verdict,
-)
+from autobalancer.shaft.linearisation import eigenvalues, linearise
 from autobalancer.shaft.modal import natural_frequencies
 from autobalancer.shaft.model import ShaftModel
 from autobalancer.shaft.newton import mass_centre_offset, newton
