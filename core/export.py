@@ -27,6 +27,7 @@ import holoviews as hv
 import numpy as np
 
 from autobalancer.errors import AutobalancerError, ParameterError
+from autobalancer.naming import ball_column, ball_columns
 from autobalancer.parameters import ParameterSet
 from autobalancer.presets import DEFAULTS, load, views
 from autobalancer.results import Table, write_csv
@@ -175,7 +176,7 @@ def response_columns(params) -> list[str]:
         "t",
         *RESPONSE_STATIONS,
         *(f"{k}_free" for k in RESPONSE_STATIONS),
-        *(f"phi{b + 1}{j + 1}" for b in range(params.balancers) for j in range(per)),
+        *ball_columns(params.balancers, per),
         *(f"{k}{s}_{e}" for s in ("", "_free") for k in RESPONSE_STATIONS for e in ("min", "max")),
     ]
 
@@ -228,7 +229,7 @@ def response_blocks(
         phi = phi if last is None else phi[1:]
         last = phi[-1]
         for j in range(phi.shape[1]):
-            table[f"phi{j // per + 1}{j % per + 1}"] = phi[:, j]
+            table[ball_column(j // per, j % per)] = phi[:, j]
         yield {name: table[name] for name in columns}
 
 

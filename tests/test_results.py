@@ -37,6 +37,9 @@ def _all_results() -> dict[str, Result]:
             shaft, np.linspace(60.0, 330.0, 4), np.array([0.0, 3.6, 10.0])
         ),
         "simulate": ab.shaft.simulate(shaft, 0.01),
+        "simulate_to_rest": ab.shaft.simulate_to_rest(
+            shaft.replace(balancers=1, balancer_z=1.0, unbalance_mass=0.5, support_damping=1e3)
+        ),
         "equilibrium_set": ab.friction.equilibrium_set_map(cd, 32, covering=True),
         "set_sweep": ab.friction.set_fraction_sweep(cd, mu=np.array([1e-3, 3e-3]), grid=32),
         "viscous": ab.friction.analyse_viscous(cd),

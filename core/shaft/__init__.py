@@ -8,6 +8,7 @@ The analyses (each returns a :class:`~autobalancer.results.Result`):
 :func:`stability`      stability of the balanced state over drive speeds (Fig. 5a)
 :func:`stability_map`  the same over speeds and ball drags (Fig. 5b)
 :func:`simulate`       a time response by generalized-α integration (Figs. 6-10)
+:func:`simulate_to_rest` the same until the state is at rest in the rotating frame
 =====================  ==============================================================
 
 Modules: :mod:`.params` (parameters), :mod:`.beam` (assembled, condensed shaft
@@ -22,7 +23,14 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-__all__ = ["find_equilibria", "frequencies", "simulate", "stability", "stability_map"]
+__all__ = [
+    "find_equilibria",
+    "frequencies",
+    "simulate",
+    "simulate_to_rest",
+    "stability",
+    "stability_map",
+]
 
 #: Public name -> (module, attribute); imported on first use (the solvers load numba).
 _API = {
@@ -31,6 +39,7 @@ _API = {
     "stability": ("equilibria", "stability_sweep"),
     "stability_map": ("equilibria", "stability_map"),
     "simulate": ("response", "simulate"),
+    "simulate_to_rest": ("response", "simulate_to_rest"),
 }
 
 

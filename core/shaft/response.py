@@ -14,6 +14,7 @@ method, accuracy and speed: docs/shaft-response.md.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import inspect
 import math
@@ -395,7 +396,7 @@ class RestScales:
 
 
 @dataclass(frozen=True)
-class RestResponse:
+class RestResponse(Result):
     """The end of a run of :func:`simulate_to_rest`.
 
     ``settled``: the rest criterion held over the whole window; then ``t_rest`` (s) is
@@ -420,6 +421,44 @@ class RestResponse:
     ball_angles: list[list[float]]
     scales: RestScales
     tol: float
+
+    FIELDS: ClassVar[dict[str, str]] = {
+        "settled": "whether the state came to rest in the rotating frame",
+        "t_rest": "time from which the rest criterion held, s (null: not at rest)",
+        "t": "time the run ended, s",
+        "measure": "the rest measure at the end (at most tol when settled)",
+        "tol": "tolerance of the rest criterion",
+        "reason": "why the run did not come to rest (null when it did)",
+        "restarts": "how often the integration restarted after Newton's method failed",
+        "amplitudes": "station whirl radii at the end, m",
+        "ball_angles": "ball angles at the end, rad per balancer, from the first unbalance",
+        "target_function_mm2": "rs1² + rb1² + rim1² at the end, mm²",
+        "scales": (
+            "step h (s), stride, window (s), max_time (s), floor (m), resolved (rad/s), decay (1/s)"
+        ),
+    }
+
+    @property
+    def target_function_mm2(self) -> float:
+        """rs1² + rb1² + rim1² at the end, mm² (paper 000)."""
+        return target_function_mm2(self.amplitudes)
+
+    def _dict(self) -> dict:
+        return {
+            **{k: getattr(self, k) for k in ("settled", "t_rest", "t", "measure", "tol")},
+            **{k: getattr(self, k) for k in ("reason", "restarts", "amplitudes", "ball_angles")},
+            "target_function_mm2": self.target_function_mm2,
+            "scales": dataclasses.asdict(self.scales),
+        }
+
+    def columns(self) -> Table:
+        """One row: settled (0/1), t_rest and t (s), the station whirl radii (m) and the
+        ball angles phi11.. (rad) at the end."""
+        table: Table = {"settled": [int(self.settled)], "t_rest": [self.t_rest], "t": [self.t]}
+        table.update({k: [a] for k, a in self.amplitudes.items()})
+        for j, balls in enumerate(self.ball_angles):
+            table.update({ball_column(j, k): [phi] for k, phi in enumerate(balls)})
+        return table
 
 
 def _total_mass(model: ShaftModel) -> float:
