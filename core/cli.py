@@ -27,7 +27,6 @@ if TYPE_CHECKING:
 __all__ = ["main"]
 
 
-
 class _Parser(argparse.ArgumentParser):
     """An argument parser whose errors are one line on stderr and exit status 2."""
 

@@ -50,8 +50,8 @@ def test_settled_balls_lie_in_the_equilibrium_set_some_worse_than_without(cd_dri
 def test_parallel_runs_equal_serial_runs(cd_drive, batch):
     q0, v0, serial = batch
     parallel = simulate(cd_drive, q0[:8], v0[:8], t_end=6.0, workers=2)
-    np.testing.assert_array_equal(parallel.beta, serial.beta[:8])
-    np.testing.assert_array_equal(parallel.settled, serial.settled[:8])
+    for name in ("q", "v", "beta", "settled", "settle_time"):  # bit for bit
+        np.testing.assert_array_equal(getattr(parallel, name), getattr(serial, name)[:8])
 
 
 def test_stuck_balls_make_a_jeffcott_rotor_that_reaches_the_closed_form_whirl(cd_drive):
