@@ -235,7 +235,7 @@ def serve(
     from tornado.ioloop import PeriodicCallback
 
     from .background import cancel_all
-    from .dashboard import create_app
+    from .page import create_app
 
     _use_thread_pool(options.num_threads)
     parent = os.getpid()

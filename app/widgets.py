@@ -1,9 +1,11 @@
-"""Widgets shared by the dashboard's sections: captions, prompt sliders, the model-parameter
-panel and Markdown that is cheap to change."""
+"""Widgets shared by the dashboard's sections: captions, prompt sliders, CSV downloads, the
+model-parameter panel and Markdown that is cheap to change."""
 
 from __future__ import annotations
 
+import io
 from collections.abc import Callable, Collection
+from html import escape
 from typing import ClassVar
 
 import panel as pn
@@ -13,27 +15,22 @@ from panel.custom import JSComponent
 
 from autobalancer.parameters import ParameterSet
 from autobalancer.presets import available, load
+from autobalancer.results import Table, write_csv
 
 __all__ = [
     "HTMLText",
     "LiveMarkdown",
     "ParameterPanel",
     "PromptFloatSlider",
+    "csv_download",
     "label",
     "preset_names",
-    "set_throttled",
 ]
 
 
 def label(text: str) -> dict[str, str]:
     """Widget caption keyword: ``label`` (Panel >= 1.9 deprecates ``name``), else ``name``."""
     return {"label": text} if "label" in pn.widgets.FloatSlider.param else {"name": text}
-
-
-def set_throttled(widget: pn.widgets.Widget, value: float) -> None:
-    """Set ``value`` and ``value_throttled`` together, as a released slider does."""
-    with param.edit_constant(widget):
-        widget.param.update(value=value, value_throttled=value)
 
 
 class _PromptSlider(pn.widgets.FloatSlider):
@@ -52,10 +49,33 @@ class _PromptInput(pn.widgets.FloatInput):
 
 class PromptFloatSlider(pn.widgets.EditableFloatSlider):
     """``pn.widgets.EditableFloatSlider`` whose released or entered value is processed
-    without Panel's 50 ms wait for more changes (the equilibrium-set map follows it)."""
+    without Panel's 50 ms wait for more changes (the equilibrium-set map follows it), with
+    a ``description`` that the browser shows when the pointer rests on the caption (Panel's
+    editable slider has none; ``from_param`` fills it from the parameter's ``doc``)."""
+
+    description = param.String(default=None, allow_None=True, doc="What the input sets.")
 
     _slider_widget: ClassVar[type] = _PromptSlider
     _input_widget: ClassVar[type] = _PromptInput
+
+    @param.depends("label", "description", watch=True)
+    def _update_name(self) -> None:
+        super()._update_name()  # the caption "label:"
+        if self.description and self._label.value:
+            caption = escape(self._label.value)
+            tooltip = escape(self.description)
+            self._label.value = f'<span title="{tooltip}">{caption}</span>'
+
+
+def csv_download(table: Callable[[], Table], filename: str, what: str) -> pn.widgets.FileDownload:
+    """A CSV download of ``table()``, disabled until the section enables it (its data exist)."""
+    return pn.widgets.FileDownload(
+        callback=lambda: io.StringIO(write_csv(table())),
+        filename=filename,
+        label=f"Download the {what} (CSV)",
+        disabled=True,
+        sizing_mode="stretch_width",
+    )
 
 
 def preset_names(model: str, accept: Callable[[ParameterSet], bool] = lambda p: True) -> list[str]:

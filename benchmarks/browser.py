@@ -34,7 +34,7 @@ import urllib.request
 
 from playwright.sync_api import sync_playwright
 
-from autobalancer.app.dashboard import first_natural_frequency
+from autobalancer.app.cache import first_natural_frequency
 from autobalancer.presets import load
 
 TARGETS = {"map": 0.150, "stability": 0.300}

@@ -17,7 +17,7 @@ from __future__ import annotations
 import html
 import math
 import os
-from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
 from pathlib import Path
@@ -27,23 +27,18 @@ import holoviews as hv
 import numpy as np
 
 from autobalancer.errors import AutobalancerError, ParameterError
-from autobalancer.naming import ball_column, ball_columns
 from autobalancer.parameters import ParameterSet
 from autobalancer.presets import DEFAULTS, load, views
 from autobalancer.results import Table, write_csv
+from autobalancer.shaft.response import concat_tables
 from autobalancer.views import FORMATS, figures, render
 
 __all__ = [
     "FIGURES",
     "FORMATS",
     "FigureSpec",
-    "concat_tables",
     "export",
     "export_papers",
-    "response_blocks",
-    "response_columns",
-    "stick_slip_run",
-    "stick_slip_title",
 ]
 
 #: The default views of each model (:func:`autobalancer.presets.views`).
@@ -165,83 +160,11 @@ def _shaft_stability_map(
     return figure, result.columns()
 
 
-#: Stations whose whirl radii the time responses show (paper 000's target function).
-RESPONSE_STATIONS = ("rs1", "rb1", "rim1")
-
-
-def response_columns(params) -> list[str]:
-    """The columns of :func:`response_blocks` for these shaft parameters."""
-    per = params.balls_per_balancer
-    return [
-        "t",
-        *RESPONSE_STATIONS,
-        *(f"{k}_free" for k in RESPONSE_STATIONS),
-        *ball_columns(params.balancers, per),
-        *(f"{k}{s}_{e}" for s in ("", "_free") for k in RESPONSE_STATIONS for e in ("min", "max")),
-    ]
-
-
-def response_blocks(
-    params,
-    t_end: float,
-    *,
-    sample: float | None = None,
-    chunk: int = 100,
-    cancelled: Callable[[], bool] | None = None,
-) -> Iterator[Table]:
-    """The time response of the shaft with and without balls, side by side, in blocks of
-    rows as they are computed (both runs share the time grid).
-
-    Columns (:func:`response_columns`): ``t`` (s); ``rs1``, ``rb1``, ``rim1`` with balls
-    and ``rs1_free``, ``rb1_free``, ``rim1_free`` without (m), each with ``_min`` and
-    ``_max`` columns: the extremes of every integration step since the previous row, so
-    a plot of the rows shows everything the steps passed through; ``phi11``, ``phi12``,
-    ... the ball angles (balancer, ball) from the first unbalance (rad, continuous over
-    time, starting in (-π, π]). One row every ``sample`` s (default: 2000 rows over the
-    run, at least one per 0.2 ms). Stops early when ``cancelled()`` returns True.
-    """
-    from autobalancer.shaft.response import SAMPLE, stream_response
-
-    if not (math.isfinite(t_end) and t_end > 0):
-        raise ParameterError(f"t_end must be > 0 s (got {t_end!r})")
-    options = {
-        "chunk": chunk,
-        "cancelled": cancelled,
-        "sample": sample if sample is not None else max(SAMPLE, t_end / 2000),
-    }
-    runs = zip(
-        stream_response(params, t_end, balls=True, **options),
-        stream_response(params, t_end, balls=False, **options),
-        strict=False,  # a cancelled pair may stop one block apart
-    )
-    last = None  # the previous block's last angles, to continue them without jumps
-    per = params.balls_per_balancer
-    columns = response_columns(params)
-    for part, part_free in runs:
-        table: Table = {"t": part.t}
-        for suffix, run in (("", part), ("_free", part_free)):
-            for k in RESPONSE_STATIONS:
-                table[k + suffix] = run.amplitudes[k]
-                table[f"{k}{suffix}_min"] = run.extremes[k][:, 0]
-                table[f"{k}{suffix}_max"] = run.extremes[k][:, 1]
-        phi = part.ball_angles.reshape(part.t.size, -1)
-        phi = np.unwrap(phi if last is None else np.vstack([last, phi]), axis=0)
-        phi = phi if last is None else phi[1:]
-        last = phi[-1]
-        for j in range(phi.shape[1]):
-            table[ball_column(j // per, j % per)] = phi[:, j]
-        yield {name: table[name] for name in columns}
-
-
-def concat_tables(tables: Iterable[Table]) -> Table:
-    """Blocks of rows with the same columns, as one table."""
-    tables = list(tables)
-    return {key: np.concatenate([np.asarray(t[key]) for t in tables]) for key in tables[0]}
-
-
 def _shaft_response(params, t_end: float) -> tuple[Any, Table]:
-    table = concat_tables(response_blocks(params, t_end, chunk=500))
-    return figures.shaft_response_figure(table, t_end), table
+    from autobalancer.shaft.response import compare_responses
+
+    pair = compare_responses(params, t_end)
+    return pair.plot(), pair.columns()
 
 
 def _resting_points(params, runs: int, seed: int, t_end: float, grid: int) -> tuple[Any, Table]:
@@ -273,37 +196,11 @@ def _resting_points(params, runs: int, seed: int, t_end: float, grid: int) -> tu
     return figure, result.columns()
 
 
-def stick_slip_run(
-    params, seed: int = 1, t_end: float = 3.0, cancelled: Callable[[], bool] | None = None
-):
-    """One stick-slip run from the random initial state ``seed`` of paper 001, Sec. 5 (a
-    :class:`~autobalancer.friction.simulation.StickSlipResult` with its trajectory), until
-    the balls rest or ``t_end`` s (``cancelled``: see
-    :func:`~autobalancer.friction.simulation.simulate`)."""
-    from autobalancer.friction.simulation import random_initial_conditions, simulate
-
-    if not (math.isfinite(t_end) and t_end > 0):
-        raise ParameterError(f"t_end must be > 0 s (got {t_end!r})")
-    q0, v0 = random_initial_conditions(params, 1, seed)
-    return simulate(params, q0, v0, t_end=t_end, record=0, record_every=10, cancelled=cancelled)
-
-
-def stick_slip_title(params, seed: int, result) -> str:
-    """Ω, μ, the seed and whether (and when) the balls came to rest."""
-    end = (
-        f"balls at rest from t = {result.settle_time[0]:.3g} s"
-        if result.settled[0]
-        else f"still slipping at t = {result.t_end:g} s"
-    )
-    return (
-        f"Stick-slip run {seed} at Ω = {params.omega:.4g} rad/s, "
-        f"μ = {figures.format_mu(params.mu)}: {end}"
-    )
-
-
 def _stick_slip(params, seed: int = 1, t_end: float = 3.0) -> tuple[Any, Table]:
-    result = stick_slip_run(params, seed, t_end)
-    title = stick_slip_title(params, seed, result)
+    from autobalancer.friction.simulation import random_runs
+
+    result = random_runs(params, 1, seed, t_end=t_end, record=0, record_every=10)
+    title = figures.stick_slip_title(result)
     figure = figures.stick_slip_figure(result.trajectory, result.amplitude_without_abb, title=title)
     return figure, result.trajectory.columns()
 
@@ -696,7 +593,9 @@ PAPER_RESPONSE = {False: 20.0, True: 2.0}
 
 @lru_cache(maxsize=8)
 def _response_table(params, t_end: float) -> Table:
-    return concat_tables(response_blocks(params, t_end, chunk=500))
+    from autobalancer.shaft.response import compare_responses
+
+    return compare_responses(params, t_end).table
 
 
 def _paper_response(params, quick: bool, runs=("", "_free"), angles: bool = False):

@@ -2,7 +2,9 @@
 
 A model's parameters are a frozen dataclass deriving from :class:`ParameterSet`.
 Each field is declared with :func:`param`, which records its unit, a one-line
-description and its allowed range. Values are checked when the object is
+description and its allowed range, and what an input for it needs: its symbol as
+the papers write it, a label in words and the useful range of a slider (soft
+bounds, inside the allowed range). Values are checked when the object is
 built; a non-physical value raises :class:`~autobalancer.errors.ParameterError`
 naming the parameter and its allowed range.
 
@@ -29,10 +31,20 @@ __all__ = ["ParameterSet", "Spec", "param"]
 
 @dataclass(frozen=True)
 class Spec:
-    """What a parameter means and which values it may take."""
+    """What a parameter means and which values it may take.
+
+    ``gt``, ``ge``, ``lt``, ``le`` are the hard bounds that validation enforces; ``soft`` is
+    the useful range of a slider (lower, upper; in ``unit``, inside the hard bounds), or None
+    where there is none (e.g. positions on the shaft, whose range is its length). ``symbol``
+    is the parameter's symbol as the papers write it (empty if they have none; per-item
+    parameters without the item's index) and ``label`` its name in words.
+    """
 
     unit: str
     description: str
+    symbol: str = ""
+    label: str = ""
+    soft: tuple[float, float] | None = None
     gt: float | None = None
     ge: float | None = None
     lt: float | None = None
@@ -70,6 +82,9 @@ def param(
     unit: str,
     description: str,
     *,
+    symbol: str = "",
+    label: str = "",
+    soft: tuple[float, float] | None = None,
     gt: float | None = None,
     ge: float | None = None,
     lt: float | None = None,
@@ -77,8 +92,20 @@ def param(
     per: str | int | None = None,
     integer: bool = False,
 ) -> Any:
-    """Declare a dataclass field of a :class:`ParameterSet`."""
-    spec = Spec(unit, description, gt, ge, lt, le, per, integer)
+    """Declare a dataclass field of a :class:`ParameterSet` (keywords: see :class:`Spec`)."""
+    spec = Spec(
+        unit,
+        description,
+        symbol=symbol,
+        label=label,
+        soft=soft,
+        gt=gt,
+        ge=ge,
+        lt=lt,
+        le=le,
+        per=per,
+        integer=integer,
+    )
     if isinstance(default, list | tuple):
         default_tuple = tuple(default)
         return dataclasses.field(default_factory=lambda: default_tuple, metadata={"spec": spec})

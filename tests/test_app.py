@@ -21,13 +21,10 @@ from bokeh.document import Document
 from bokeh.models import ColorBar, Image, ImageRGBA, MultiLine, Scatter, Span, Tabs
 from bokeh.plotting import figure
 
-from autobalancer.app.dashboard import (
-    HOW_TO_READ,
-    Dashboard,
-    cached_equilibria,
-    cached_map,
-    create_app,
-)
+from autobalancer.app.cache import cached_equilibria, cached_map
+from autobalancer.app.friction_section import FrictionSection
+from autobalancer.app.page import create_app
+from autobalancer.app.section import help_text
 from autobalancer.friction.equilibrium_set import equilibrium_set_map
 from autobalancer.friction.viscous import viscous_equilibria
 from autobalancer.presets import load
@@ -43,9 +40,9 @@ def params():
 
 
 @pytest.fixture
-def dash() -> Dashboard:
-    """A fresh dashboard on a coarse grid."""
-    return Dashboard(grid=GRID)
+def dash() -> FrictionSection:
+    """A fresh dry-friction section on a coarse grid."""
+    return FrictionSection(grid=GRID)
 
 
 def wait_for(job, timeout: float = 120.0) -> None:
@@ -194,9 +191,9 @@ def test_create_app_builds_a_document():
 
 
 def test_dashboard_starts_from_the_preset(dash, params):
-    assert dash.omega.value == params.omega
-    assert dash.mu.value == params.mu[0]
-    assert dash.ball_damping.value == params.ball_damping[0]
+    assert dash.sliders["omega"].value == params.omega
+    assert dash.sliders["mu"].value == params.mu[0]
+    assert dash.sliders["ball_damping"].value == params.ball_damping[0]
     assert dash.params == params
     assert not dash.alert.visible
     text = dash.summary.object
@@ -204,13 +201,14 @@ def test_dashboard_starts_from_the_preset(dash, params):
     assert f"{100 * dash.result.fraction_worse_than_without:.1f} %" in text
     assert f"{1e6 * dash.result.amplitude_without_abb:.3g} µm" in text
     assert f"{dash.result.omega_d:.4g} rad/s" in text
-    assert "How to read the map" in HOW_TO_READ and dash.help.object == HOW_TO_READ
+    assert "How to read the map" in dash.help.object
+    assert dash.help.object == help_text("friction-map")
 
 
 def test_releasing_a_slider_changes_the_map(dash):
     before = image_of(dash.plot.figure).dimension_values(2)
     summary = dash.summary.object
-    release(dash, dash.omega, 400.0)
+    release(dash, dash.sliders["omega"], 400.0)
     assert dash.params.omega == 400.0
     after = image_of(dash.plot.figure).dimension_values(2)
     assert not np.array_equal(before, after, equal_nan=True)
@@ -218,7 +216,7 @@ def test_releasing_a_slider_changes_the_map(dash):
     assert dash.summary.object != summary
 
     fraction = dash.result.fraction_in_set
-    release(dash, dash.mu, 0.0005)
+    release(dash, dash.sliders["mu"], 0.0005)
     assert dash.params.mu == (0.0005, 0.0005)
     assert dash.result.fraction_in_set < fraction
 
@@ -230,7 +228,7 @@ def test_the_map_updates_in_place_and_keeps_the_zoom(dash):
     dmap = dash.plot.pane.object
     (plot,) = [m for m in root.references() if isinstance(m, Plot)]
     plot.x_range.start, plot.x_range.end = 40.0, 120.0  # the user zooms in
-    release(dash, dash.omega, 410.0)
+    release(dash, dash.sliders["omega"], 410.0)
     assert dash.plot.pane.object is dmap  # no new plot: the browser keeps its view
     assert [m for m in root.references() if isinstance(m, Plot)] == [plot]
     assert plot.title.text.startswith("Equilibrium set at Ω = 410 rad/s")
@@ -324,13 +322,13 @@ def test_the_live_map_colours_its_image_as_the_colour_bar_says():
 
 def test_dragging_without_release_does_not_recompute(dash, params):
     result = dash.result
-    dash.omega.value = 500.0  # the handle moves, value_throttled does not
+    dash.sliders["omega"].value = 500.0  # the handle moves, value_throttled does not
     assert dash.result is result and dash.params.omega == params.omega
 
 
 def test_ball_damping_changes_the_viscous_equilibria(dash):
     assert sum(e.stable for e in dash.equilibria) == 2
-    release(dash, dash.ball_damping, 0.0)
+    release(dash, dash.sliders["ball_damping"], 0.0)
     assert dash.params.ball_damping == (0.0, 0.0)
     assert not any(e.stable for e in dash.equilibria)
     points = [el for el in dash.plot.figure if isinstance(el, hv.Points)]
@@ -339,34 +337,35 @@ def test_ball_damping_changes_the_viscous_equilibria(dash):
 
 def test_invalid_value_shows_alert_and_a_valid_one_clears_it(dash, params):
     plot, result = dash.plot.figure, dash.result
-    release(dash, dash.omega, -5.0)
+    release(dash, dash.sliders["omega"], -5.0)
     assert dash.alert.visible
     assert "omega" in dash.alert.object and "> 0" in dash.alert.object
     assert dash.plot.figure is plot and dash.result is result  # last valid map kept
 
-    release(dash, dash.omega, 300.0)
+    release(dash, dash.sliders["omega"], 300.0)
     assert not dash.alert.visible
     assert dash.params.omega == 300.0 and dash.plot.figure is not plot
 
 
 def test_empty_or_out_of_range_inputs_are_reported(dash):
-    release(dash, dash.mu, None)  # an emptied input box
+    release(dash, dash.sliders["mu"], None)  # an emptied input box
     assert dash.alert.visible and "mu" in dash.alert.object
-    release(dash, dash.mu, 2.0)
+    release(dash, dash.sliders["mu"], 2.0)
     assert dash.alert.visible and "<= 1" in dash.alert.object
-    assert dash.update(omega=250.0, mu=0.002, ball_damping=-1.0) is False
-    assert "ball_damping" in dash.alert.object
-    release(dash, dash.mu, 0.002)
+    dash.inputs.param.update(omega=250.0, mu=0.002, ball_damping=-1.0)
+    assert dash.alert.visible and "ball_damping" in dash.alert.object
+    assert dash.sliders["ball_damping"].value == -1.0  # the sliders show the inputs
+    release(dash, dash.sliders["ball_damping"], 1e-5)
     assert not dash.alert.visible
 
 
 def test_reset_restores_the_preset(dash, params):
-    release(dash, dash.omega, 650.0)
-    release(dash, dash.mu, -1.0)
+    release(dash, dash.sliders["omega"], 650.0)
+    release(dash, dash.sliders["mu"], -1.0)
     dash.reset_inputs()
     wait_for(dash.job)
     assert dash.params == params and not dash.alert.visible
-    assert dash.omega.value == params.omega
+    assert dash.sliders["omega"].value == params.omega
 
 
 def test_results_are_cached(params):
@@ -455,7 +454,7 @@ def test_stick_slip_run_off_the_event_loop(dash):
 
 
 def test_random_starts_rest_on_the_map_and_leave_it_with_other_parameters(dash, params):
-    from autobalancer.app.dashboard import RESTS
+    from autobalancer.app.cache import RESTS
     from autobalancer.friction.equilibrium_set import in_equilibrium_set
 
     assert dash.download_rests.disabled and dash.download_run.disabled
@@ -472,17 +471,17 @@ def test_random_starts_rest_on_the_map_and_leave_it_with_other_parameters(dash, 
     assert "of 3 at rest within 6 s" in dash.summary.object and not dash.download_rests.disabled
     # Where a run rests, dry friction can hold both balls: in the equilibrium set.
     assert all(in_equilibrium_set(params, beta) for beta in settled)
-    release(dash, dash.omega, 260.0)  # other parameters: the dots belong to the old ones
+    release(dash, dash.sliders["omega"], 260.0)  # other parameters: the dots belong to the old ones
     assert len(dash.plot.rest_source.data["beta1"]) == 0
     assert "random starts" not in dash.summary.object
-    release(dash, dash.omega, params.omega)  # back: shown again
+    release(dash, dash.sliders["omega"], params.omega)  # back: shown again
     assert len(dash.plot.rest_source.data["beta1"]) == int(rests.settled.sum())
     dash.rest_runs.value = 0
     assert not dash.run_rests() and "random starts" in dash.alert.object
 
 
 def test_startup_comparison_shows_both_strategies(dash, monkeypatch):
-    from autobalancer.app import dashboard
+    from autobalancer.app import friction_section
     from autobalancer.friction.startup import compare_startup
 
     def short(params, runs, cancelled):  # the dashboard's wiring, seconds instead of minutes
@@ -496,7 +495,7 @@ def test_startup_comparison_shows_both_strategies(dash, monkeypatch):
             cancelled=cancelled,
         )
 
-    monkeypatch.setattr(dashboard, "cached_startup", short)
+    monkeypatch.setattr(friction_section, "cached_startup", short)
     dash.runs.value = 2
     assert dash.run_startup()
     assert dash.startup_job.running and "Simulating 4 start-ups" in dash.startup_summary.object
@@ -512,7 +511,7 @@ def test_startup_comparison_shows_both_strategies(dash, monkeypatch):
 @pytest.fixture(scope="module")
 def shaft():
     """A flexible-shaft section with short time responses (0.1 s), settled."""
-    from autobalancer.app.dashboard import ShaftSection
+    from autobalancer.app.shaft_section import ShaftSection
 
     section = ShaftSection(t_end=0.1)
     wait_for(section.job)  # the diagrams of a new branch come from a worker thread
@@ -527,32 +526,33 @@ def test_shaft_section_updates_and_reports_bad_positions(shaft):
     section = shaft
     first = section.plot.figure
     assert "stable" in section.summary.object
-    assert section.update(300.0, 0.0, 0.5, 1.5)  # no fluid drag: never stable
+    # No fluid drag: never stable.
+    section.inputs.param.update(omega=300.0, ball_damping=0.0, z1=0.5, z2=1.5)
     wait_for(section.job)
     assert section.plot.figure is not first
     assert "unstable" in section.summary.object or "No balanced" in section.summary.object
-    assert not section.update(300.0, 3.6, 0.5, 2.5)
+    section.inputs.param.update(ball_damping=3.6, z2=2.5)
     assert section.alert.visible and "must lie on the shaft" in section.alert.object
-    assert section.update(300.0, 3.6, 0.7, 1.3)
+    section.inputs.param.update(z1=0.7, z2=1.3)
     wait_for(section.job)
     assert not section.alert.visible
     wait_for(section.response_job)
 
 
 def test_shaft_diagrams_follow_speed_and_drag_in_the_callback_and_in_place(shaft):
-    from autobalancer.app.dashboard import SHAFT_SPEEDS
+    from autobalancer.app.cache import SHAFT_SPEEDS
     from autobalancer.shaft.equilibria import balanced_equilibrium, stability_sweep
 
     speeds = np.linspace(*SHAFT_SPEEDS)
 
-    shaft.refresh()  # the sliders' values (the test above called update directly)
+    shaft.reset_inputs()  # the preset's inputs (the test above moved them)
     wait_for(shaft.job)
     plot, stability = shaft.plot, shaft.map_plot
     curve, image = plot.curve_source.data, stability.image_source.data
     plot.bokeh.x_range.update(start=100.0, end=200.0)  # the user zooms in
     # A new speed: drawn before the callback returns (no worker), only the marks move.
-    with param.edit_constant(shaft.omega):
-        shaft.omega.param.update(value=280.0, value_throttled=280.0)
+    with param.edit_constant(shaft.sliders["omega"]):
+        shaft.sliders["omega"].param.update(value=280.0, value_throttled=280.0)
     assert plot.speed_line.location == 280.0 and "ω = 280 rad/s (dashed)" in plot.bokeh.title.text
     assert list(stability.star_source.data["omega"]) == [280.0]
     assert "ω = 280 rad/s, D = 3.6 N m s" in stability.bokeh.title.text
@@ -563,8 +563,8 @@ def test_shaft_diagrams_follow_speed_and_drag_in_the_callback_and_in_place(shaft
     full = balanced_equilibrium(shaft.params)
     assert f"{full.target_function_mm2:.4g} mm²" in shaft.summary.object
     # A new drag: a new curve, also in the callback; the same (ω, D) map, the star moves.
-    with param.edit_constant(shaft.damping):
-        shaft.damping.param.update(value=5.0, value_throttled=5.0)
+    with param.edit_constant(shaft.sliders["ball_damping"]):
+        shaft.sliders["ball_damping"].param.update(value=5.0, value_throttled=5.0)
     assert plot.curve_source.data is not curve and stability.image_source.data is image
     assert list(stability.star_source.data["ball_damping"]) == [5.0]
     # ... and it is the sweep solved and linearised at that drag from scratch.
@@ -579,15 +579,15 @@ def test_shaft_diagrams_follow_speed_and_drag_in_the_callback_and_in_place(shaft
     )
     wait_for(shaft.job)
     # New balancer positions: a new branch, on a worker thread; then both plots are new.
-    with param.edit_constant(shaft.z1):
-        shaft.z1.param.update(value=0.6, value_throttled=0.6)
+    with param.edit_constant(shaft.sliders["z1"]):
+        shaft.sliders["z1"].param.update(value=0.6, value_throttled=0.6)
     assert shaft.job.running and plot.curve_source.data is not curve
     wait_for(shaft.job)
     assert stability.image_source.data is not image
-    assert shaft.params.balancer_z == (0.6, shaft.z2.value)
+    assert shaft.params.balancer_z == (0.6, shaft.sliders["z2"].value)
     assert (plot.bokeh.x_range.start, plot.bokeh.x_range.end) == (100.0, 200.0)  # still zoomed
-    release(shaft, shaft.z1, shaft.base.balancer_z[0])
-    release(shaft, shaft.damping, 3.6)
+    release(shaft, shaft.sliders["z1"], shaft.base.balancer_z[0])
+    release(shaft, shaft.sliders["ball_damping"], 3.6)
     wait_for(shaft.response_job)
     # The plots' data as CSV: the diagram's sweep and every (ω, D) cell of the map.
     assert not shaft.download_data.disabled and not shaft.download_map.disabled
@@ -795,19 +795,19 @@ def test_the_map_is_computed_in_the_callback_and_a_finer_grid_off_the_calling_th
 ):
     import threading
 
-    from autobalancer.app import dashboard
+    from autobalancer.app import friction_section
 
     caller = threading.get_ident()
     threads = []
     original = dash._compute
     dash._compute = lambda p: threads.append(threading.get_ident()) or original(p)
-    with param.edit_constant(dash.omega):  # a few ms: shown before the callback returns
-        dash.omega.param.update(value=415.0, value_throttled=415.0)
+    with param.edit_constant(dash.sliders["omega"]):  # a few ms: shown before the callback returns
+        dash.sliders["omega"].param.update(value=415.0, value_throttled=415.0)
     assert threads == [caller] and dash.params.omega == 415.0
     assert "Ω = 415 rad/s" in dash.plot.bokeh.title.text
 
-    monkeypatch.setattr(dashboard, "SYNCHRONOUS_GRID", GRID // 2)  # GRID is now "finer"
-    release(dash, dash.omega, 420.0)
+    monkeypatch.setattr(friction_section, "SYNCHRONOUS_GRID", GRID // 2)  # GRID is now "finer"
+    release(dash, dash.sliders["omega"], 420.0)
     assert len(threads) == 2 and threads[1] != caller
     assert dash.params.omega == 420.0
     assert "Ω = 420 rad/s" in dash.plot.bokeh.title.text
@@ -828,6 +828,49 @@ def test_parameter_panel_lists_the_other_parameters_with_units(dash, params):
     assert dash.preset.options == ["cd-drive"] and dash.preset.value == "cd-drive"
 
 
+def test_the_sliders_are_built_from_the_parameters_specs(dash, shaft):
+    """Caption "symbol, label (unit)", range from the soft bounds (the balancers' positions:
+    the shaft), tooltip from the description; a preset's value beyond them widens it."""
+    from autobalancer.friction.params import FrictionParams
+
+    assert {name: s.label for name, s in dash.sliders.items()} == {
+        "omega": "Ω, drive speed (rad/s)",
+        "mu": "μ, Coulomb coefficient (both balls)",
+        "ball_damping": "c, viscous ball damping (N m s)",
+    }
+    assert {name: s.label for name, s in shaft.sliders.items()} == {
+        "omega": "ω, shaft speed (rad/s)",
+        "ball_damping": "D, fluid drag per ball (N m s)",
+        "z1": "z_b1, axial position (m, balancer 1)",
+        "z2": "z_b2, axial position (m, balancer 2)",
+    }
+    ranges = [(s.start, s.end, s.step) for s in (*dash.sliders.values(), *shaft.sliders.values())]
+    assert ranges == [
+        (100.0, 800.0, 0.1),
+        (0.0, 0.01, 1e-5),
+        (0.0, 1e-4, 1e-7),
+        (10.0, 330.0, 1.0),
+        (0.0, 10.0, 0.1),
+        (0.0, 2.0, 0.05),
+        (0.0, 2.0, 0.05),
+    ]
+    omega = dash.sliders["omega"]
+    description = FrictionParams.specs()["omega"].description
+    assert omega.description == description
+    assert f'<span title="{description}">Ω, drive speed (rad/s):</span>' == omega._label.value
+    dash.inputs.show(dash.base.replace(omega=900.0))
+    assert (omega.start, omega.end, omega.value, dash.params.omega) == (100.0, 900.0, 900.0, 900.0)
+
+
+def test_the_texts_are_package_data():
+    from importlib import resources
+
+    names = [p.name for p in (resources.files("autobalancer.app") / "text").iterdir()]
+    assert "friction-map.md" in names and len(names) == 8
+    for name in names:
+        assert help_text(name.removesuffix(".md")).strip()
+
+
 def test_typed_parameters_recompute_and_bad_ones_show_the_alert(dash, params):
     omega_d = dash.result.omega_d
     dash.parameters.inputs["support_stiffness"].value = f"{2 * params.support_stiffness:g}"
@@ -838,7 +881,9 @@ def test_typed_parameters_recompute_and_bad_ones_show_the_alert(dash, params):
     dash.parameters.inputs["table_mass"].value = "-1"
     assert dash.alert.visible and "table_mass" in dash.alert.object and "> 0" in dash.alert.object
     assert dash.result is result  # the last valid map stays
-    release(dash, dash.omega, 230.0)  # still invalid: the alert stays, nothing recomputed
+    release(
+        dash, dash.sliders["omega"], 230.0
+    )  # still invalid: the alert stays, nothing recomputed
     assert dash.alert.visible and dash.result is result
     dash.reset_inputs()
     wait_for(dash.job)
@@ -853,7 +898,7 @@ def test_shaft_parameters_and_reset(shaft):
     assert shaft.params.unbalance_mass == (1.5,)
     shaft.parameters.inputs["support_mass"].value = "1, -2"
     assert shaft.alert.visible and "support_mass" in shaft.alert.object
-    release(shaft, shaft.z1, 0.6)
+    release(shaft, shaft.sliders["z1"], 0.6)
     assert shaft.alert.visible  # the bad support mass still blocks
     shaft.reset_inputs()
     wait_for(shaft.job)
@@ -863,30 +908,32 @@ def test_shaft_parameters_and_reset(shaft):
 
 
 def test_a_cancelled_start_up_comparison_stops_at_once_and_is_not_kept(dash):
-    from autobalancer.app import dashboard
+    from autobalancer.app import cache
 
     dash.runs.value = 3
     future = dash.startup_job.start(
-        lambda _emit, cancelled: dashboard.cached_startup(dash.params, 3, cancelled)
+        lambda _emit, cancelled: cache.cached_startup(dash.params, 3, cancelled)
     )
     start = time.monotonic()
     dash.startup_job.cancel()  # as a newer input or a closed tab does
     future.result(timeout=30)
     assert time.monotonic() - start < 5  # the full comparison takes tens of seconds
-    assert dashboard.STARTUPS.get((dash.params, 3)) is None
+    assert cache.STARTUPS.get((dash.params, 3)) is None
 
 
 def test_a_new_balancer_position_shows_a_quick_diagram_then_the_full_one(shaft):
     """The quick diagram (every QUICK_STEP-th speed, no searches, Newton's method started
     from the branch shown) agrees with the full one at its speeds, which follows."""
-    from autobalancer.app.dashboard import QUICK_STEP, SHAFT_SPEEDS
+    from autobalancer.app.cache import SHAFT_SPEEDS
+    from autobalancer.app.shaft_section import QUICK_STEP
     from autobalancer.shaft.equilibria import stability_sweep
 
     shown = []
     show = shaft.job.on_partial
     shaft.job.on_partial = lambda computed: (shown.append(computed), show(computed))
     try:
-        assert shaft.update(300.0, 3.6, 0.45, 1.5)
+        shaft.inputs.param.update(omega=300.0, ball_damping=3.6, z1=0.45, z2=1.5)
+        assert not shaft.alert.visible
         wait_for(shaft.job)
     finally:
         shaft.job.on_partial = show
@@ -912,7 +959,7 @@ def test_shaft_summary_without_a_balanced_state_says_why_and_where_the_balls_res
     that would hold its station still, so there is no balanced state; the summary says so
     and shows the stable state the rotor comes to instead (a state that time responses
     settle at: tests/test_shaft_family.py)."""
-    from autobalancer.app.dashboard import shaft_summary
+    from autobalancer.app.summaries import shaft_summary
     from autobalancer.shaft.equilibria import find_equilibria
 
     params = load("flexible-shaft").params.replace(balancer_z=(0.9, 1.5))

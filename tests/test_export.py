@@ -74,11 +74,12 @@ CASES = {
     ),
     "shaft-response": (
         ["t_end=0.05"],
-        "t rs1 rb1 rim1 rs1_free rb1_free rim1_free phi11 phi12 phi21 phi22".split()
+        "t rs1 rs2 rb1 rb2 rim1 rs1_free rs2_free rb1_free rb2_free rim1_free".split()
+        + "phi11 phi12 phi21 phi22".split()
         + [
             f"{k}{s}_{e}"
             for s in ("", "_free")
-            for k in ("rs1", "rb1", "rim1")
+            for k in ("rs1", "rs2", "rb1", "rb2", "rim1")
             for e in ("min", "max")
         ],
         "whirl radius (mm)",

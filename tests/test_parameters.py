@@ -97,3 +97,21 @@ def test_shaft_balancer_off_the_shaft_is_an_error():
     with pytest.raises(ParameterError, match="'balancer_z' must be >= 0"):
         ShaftParams(balancer_z=(-0.1, 1.0))
     assert ShaftParams().replace(balancers=0).balancer_z == ()
+
+
+@pytest.mark.parametrize(
+    ("model", "preset"), [(FrictionParams, "cd-drive"), (ShaftParams, "flexible-shaft")]
+)
+def test_every_parameter_has_a_label_and_soft_bounds_inside_its_range(model, preset):
+    """What an input needs (symbol, label, soft bounds) is declared with each parameter:
+    a slider's range lies inside the values validation admits and holds the preset's."""
+    params = load(preset).params
+    for name, spec in model.specs().items():
+        assert spec.label.strip() and spec.description.strip(), name
+        if spec.soft is None:
+            continue
+        low, high = spec.soft
+        assert low < high and spec.admits(low) and spec.admits(high), name
+        value = getattr(params, name)
+        for v in value if isinstance(value, tuple) else (value,):
+            assert low <= v <= high, (name, v)

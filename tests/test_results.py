@@ -37,6 +37,7 @@ def _all_results() -> dict[str, Result]:
             shaft, np.linspace(60.0, 330.0, 4), np.array([0.0, 3.6, 10.0])
         ),
         "simulate": ab.shaft.simulate(shaft, 0.01),
+        "compare_responses": ab.shaft.compare_responses(shaft, 0.01),
         "simulate_to_rest": ab.shaft.simulate_to_rest(
             shaft.replace(balancers=1, balancer_z=1.0, unbalance_mass=0.5, support_damping=1e3)
         ),
@@ -143,7 +144,14 @@ def test_the_cli_prints_the_results_dictionary(tmp_path, capsys):
 
 
 def test_figures_of_results_save_as_real_files(results, tmp_path):
-    for name in ("stability", "stability_map", "equilibrium_set", "set_sweep", "simulate"):
+    for name in (
+        "stability",
+        "stability_map",
+        "equilibrium_set",
+        "set_sweep",
+        "simulate",
+        "compare_responses",
+    ):
         result = results[name]
         for fmt in ("png", "svg", "html"):
             path = result.save(tmp_path / f"{name}.{fmt}")

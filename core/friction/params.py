@@ -22,39 +22,108 @@ class FrictionParams(ParameterSet):
 
     model: ClassVar[str] = "friction"
 
-    omega: float = param(216.4, "rad/s", "drive speed Ω of rotor and balancer", gt=0)
-    table_mass: float = param(
-        0.324, "kg", "M_T: table, motor, balancer and disc without balls and unbalance", gt=0
+    omega: float = param(
+        216.4,
+        "rad/s",
+        "drive speed Ω of rotor and balancer",
+        symbol="Ω",
+        label="drive speed",
+        soft=(100.0, 800.0),
+        gt=0,
     )
-    support_stiffness: float = param(1.07e4, "N/m", "k: isotropic suspension stiffness", gt=0)
-    support_damping: float = param(1.28, "N s/m", "b: isotropic suspension damping", ge=0)
-    unbalance_mass: float = param(5.6e-4, "kg", "m_I: point unbalance mass", ge=0)
+    table_mass: float = param(
+        0.324,
+        "kg",
+        "M_T: table, motor, balancer and disc without balls and unbalance",
+        symbol="M_T",
+        label="table mass",
+        gt=0,
+    )
+    support_stiffness: float = param(
+        1.07e4,
+        "N/m",
+        "k: isotropic suspension stiffness",
+        symbol="k",
+        label="suspension stiffness",
+        gt=0,
+    )
+    support_damping: float = param(
+        1.28,
+        "N s/m",
+        "b: isotropic suspension damping",
+        symbol="b",
+        label="suspension damping",
+        ge=0,
+    )
+    unbalance_mass: float = param(
+        5.6e-4, "kg", "m_I: point unbalance mass", symbol="m_I", label="unbalance mass", ge=0
+    )
     unbalance_eccentricity: float = param(
-        3.7e-3, "m", "e: distance of the unbalance from the balancer centre", ge=0
+        3.7e-3,
+        "m",
+        "e: distance of the unbalance from the balancer centre",
+        symbol="e",
+        label="unbalance eccentricity",
+        ge=0,
     )
     race_radius: float = param(
-        1.15e-2, "m", "L: distance of a ball centre from the balancer centre", gt=0
+        1.15e-2,
+        "m",
+        "L: distance of a ball centre from the balancer centre",
+        symbol="L",
+        label="race radius",
+        gt=0,
     )
-    balls: int = param(2, "", "number of balls in the race", ge=1, le=64, integer=True)
-    ball_mass: tuple[float, ...] = param(1.4e-4, "kg", "m_i: mass of each ball", gt=0, per="balls")
+    balls: int = param(
+        2,
+        "",
+        "number of balls in the race",
+        symbol="n",
+        label="number of balls",
+        ge=1,
+        le=64,
+        integer=True,
+    )
+    ball_mass: tuple[float, ...] = param(
+        1.4e-4, "kg", "m_i: mass of each ball", symbol="m", label="ball mass", gt=0, per="balls"
+    )
     ball_diameter: tuple[float, ...] = param(
-        3.0e-3, "m", "d_i: diameter of each ball", gt=0, per="balls"
+        3.0e-3,
+        "m",
+        "d_i: diameter of each ball",
+        symbol="d",
+        label="ball diameter",
+        gt=0,
+        per="balls",
     )
     ball_inertia_factor: tuple[float, ...] = param(
         0.4,
         "",
         "κ_i in J_i = κ_i m_i (d_i/2)^2 (0.4: solid sphere; 0: no rolling inertia)",
+        symbol="κ",
+        label="rolling inertia factor",
         ge=0,
         le=1,
         per="balls",
     )
     mu: tuple[float, ...] = param(
-        2.75e-3, "", "μ_i: Coulomb coefficient of the ball-race resistance", ge=0, le=1, per="balls"
+        2.75e-3,
+        "",
+        "μ_i: Coulomb coefficient of the ball-race resistance",
+        symbol="μ",
+        label="Coulomb coefficient",
+        soft=(0.0, 0.01),
+        ge=0,
+        le=1,
+        per="balls",
     )
     ball_damping: tuple[float, ...] = param(
         1.0e-5,
         "N m s",
         "c_i: viscous drag torque -c_i dβ_i/dt of the viscous variant",
+        symbol="c",
+        label="viscous ball damping",
+        soft=(0.0, 1e-4),
         ge=0,
         per="balls",
     )

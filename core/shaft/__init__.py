@@ -9,6 +9,7 @@ The analyses (each returns a :class:`~autobalancer.results.Result`):
 :func:`stability_map`  the same over speeds and ball drags (Fig. 5b)
 :func:`simulate`       a time response by generalized-α integration (Figs. 6-10)
 :func:`simulate_to_rest` the same until the state is at rest in the rotating frame
+:func:`compare_responses` the responses with and without balls, side by side
 =====================  ==============================================================
 
 Modules: :mod:`.params` (parameters), :mod:`.beam` (assembled, condensed shaft
@@ -24,6 +25,7 @@ import importlib
 from typing import Any
 
 __all__ = [
+    "compare_responses",
     "find_equilibria",
     "frequencies",
     "simulate",
@@ -40,6 +42,7 @@ _API = {
     "stability_map": ("equilibria", "stability_map"),
     "simulate": ("response", "simulate"),
     "simulate_to_rest": ("response", "simulate_to_rest"),
+    "compare_responses": ("response", "compare_responses"),
 }
 
 

@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from autobalancer.errors import ConvergenceError, ParameterError
-from autobalancer.naming import ball_column, target_function_mm2
+from autobalancer.naming import ball_column, station_names, target_function_mm2
 from autobalancer.numerics import complex_step, generalized_alpha
 from autobalancer.numerics.complex_step import jacobian
 from autobalancer.numerics.generalized_alpha import (
@@ -208,17 +208,36 @@ class ShaftResponse(Result):
         }
 
     def columns(self) -> Table:
-        """t (s); every station's whirl radius (m); the ball angles phi11.. (rad, from
-        the first unbalance, continuous over time from (-π, π] at the start); each
-        station's extremes since the previous sample, ``rs1_min``, ``rs1_max``, .. (m)."""
+        """:func:`response_table` of this run: t (s); every station's whirl radius (m);
+        the ball angles phi11.. (rad, from the first unbalance, continuous over time from
+        (-π, π] at the start); each station's extremes since the previous sample,
+        ``rs1_min``, ``rs1_max``, .. (m)."""
         angles = np.unwrap(self.ball_angles.reshape(self.t.size, -1), axis=0)
-        per = self.ball_angles.shape[2] if self.ball_angles.ndim == 3 else 0
-        table: Table = {"t": self.t, **self.amplitudes}
-        for j in range(angles.shape[1]):
-            table[ball_column(j // per, j % per)] = angles[:, j]
-        for k in self.amplitudes:
-            table[f"{k}_min"], table[f"{k}_max"] = self.extremes[k][:, 0], self.extremes[k][:, 1]
-        return table
+        per = self.ball_angles.shape[2] if self.ball_angles.ndim == 3 else 1
+        return response_table(self.t, [("", self.amplitudes, self.extremes)], angles, per)
+
+
+def response_table(
+    t: NDArray,
+    runs: list[tuple[str, dict[str, NDArray], dict[str, NDArray]]],
+    angles: NDArray,
+    per: int,
+) -> Table:
+    """The table of one or more runs on the same times ``t`` (s): each run's station
+    whirl radii (m) as columns named by the station and the run's suffix (``rs1``, or
+    ``rs1_free`` for the run without balls), then the ball angles ``angles`` (samples,
+    balls; rad) as phi11.. (``per`` balls per balancer), then each run's extremes
+    ``rs1_min``, ``rs1_max`` (``rs1_free_min``, ..)."""
+    table: Table = {"t": t}
+    for suffix, amplitudes, _ in runs:
+        table.update({k + suffix: a for k, a in amplitudes.items()})
+    for j in range(angles.shape[1]):
+        table[ball_column(j // per, j % per)] = angles[:, j]
+    for suffix, amplitudes, extremes in runs:
+        for k in amplitudes:
+            table[f"{k}{suffix}_min"] = extremes[k][:, 0]
+            table[f"{k}{suffix}_max"] = extremes[k][:, 1]
+    return table
 
 
 @dataclass(frozen=True)
@@ -355,6 +374,107 @@ def simulate(
         rho_inf=rho_inf,
         balls=balls,
     )
+
+
+#: Suffix of the run without balls in the tables of :class:`ResponsePair`.
+FREE = "_free"
+
+
+def stream_pair(
+    params: ShaftParams,
+    t_end: float,
+    *,
+    sample: float | None = None,
+    chunk: int = 100,
+    cancelled: Callable[[], bool] | None = None,
+) -> Iterator[Table]:
+    """The responses with and without balls from Table 2, side by side on one time grid,
+    in blocks of rows (:func:`response_table`; the run without balls suffixed
+    :data:`FREE`) as they are computed: one row every ``sample`` s (default: 2000 rows over
+    the run, at least one per :data:`SAMPLE`). The ball angles continue from block to
+    block. Stops early when ``cancelled()`` returns True."""
+    if not (math.isfinite(t_end) and t_end > 0):
+        raise ParameterError(f"t_end must be > 0 s (got {t_end!r})")
+    options = {
+        "chunk": chunk,
+        "cancelled": cancelled,
+        "sample": sample if sample is not None else max(SAMPLE, t_end / 2000),
+    }
+    runs = zip(
+        stream_response(params, t_end, balls=True, **options),
+        stream_response(params, t_end, balls=False, **options),
+        strict=False,  # a cancelled pair may stop one block apart
+    )
+    last = None  # the previous block's last angles, to continue them without jumps
+    for part, free in runs:
+        phi = part.ball_angles.reshape(part.t.size, -1)
+        phi = np.unwrap(phi if last is None else np.vstack([last, phi]), axis=0)
+        phi = phi if last is None else phi[1:]
+        last = phi[-1]
+        yield response_table(
+            part.t,
+            [("", part.amplitudes, part.extremes), (FREE, free.amplitudes, free.extremes)],
+            phi,
+            params.balls_per_balancer,
+        )
+
+
+def pair_columns(params: ShaftParams) -> list[str]:
+    """The columns of :func:`stream_pair` for these parameters (before any row exists)."""
+    stations = station_names(2, params.balancers, params.unbalances)
+    empty = {k: np.zeros(0) for k in stations}
+    bands = {k: np.zeros((0, 2)) for k in stations}
+    angles = np.zeros((0, params.balancers * params.balls_per_balancer))
+    runs = [("", empty, bands), (FREE, empty, bands)]
+    return list(response_table(np.zeros(0), runs, angles, params.balls_per_balancer))
+
+
+def concat_tables(tables: Iterator[Table] | list[Table]) -> Table:
+    """Blocks of rows with the same columns, as one table."""
+    tables = list(tables)
+    return {key: np.concatenate([np.asarray(t[key]) for t in tables]) for key in tables[0]}
+
+
+@dataclass(frozen=True)
+class ResponsePair(Result):
+    """The responses with and without balls, side by side (:func:`compare_responses`):
+    ``table`` (:func:`response_table`; the run without balls suffixed :data:`FREE`) of the
+    ``stations`` (rs1, rs2, rb1.., rim1..)."""
+
+    FIELDS: ClassVar[dict[str, str]] = {
+        "t_end": "time the runs ended, s",
+        "amplitudes": "station whirl radii at the end with balls, m",
+        "amplitudes_without_balls": "station whirl radii at the end without balls, m",
+        "target_function_mm2": "rs1² + rb1² + rim1² at the end with balls, mm²",
+        "target_function_without_balls_mm2": "the same without balls, mm²",
+    }
+
+    table: Table
+    stations: tuple[str, ...]
+
+    def _dict(self) -> dict:
+        stations = {k: self.table[k][-1] for k in self.stations}
+        free = {k: self.table[k + FREE][-1] for k in self.stations}
+        return {
+            "t_end": self.table["t"][-1],
+            "amplitudes": stations,
+            "amplitudes_without_balls": free,
+            "target_function_mm2": target_function_mm2(stations),
+            "target_function_without_balls_mm2": target_function_mm2(free),
+        }
+
+    def columns(self) -> Table:
+        """The table, as :func:`response_table` describes it."""
+        return self.table
+
+
+def compare_responses(
+    params: ShaftParams, t_end: float, *, sample: float | None = None
+) -> ResponsePair:
+    """:func:`stream_pair` to ``t_end`` (s), whole."""
+    table = concat_tables(stream_pair(params, t_end, sample=sample, chunk=500))
+    stations = station_names(2, params.balancers, params.unbalances)
+    return ResponsePair(table, tuple(stations))
 
 
 #: Default tolerance of the rest criterion of :func:`simulate_to_rest` (dimensionless).

@@ -40,7 +40,7 @@ def figure(result: Result, **options: Any):
     from autobalancer.friction.simulation import StickSlipResult
     from autobalancer.friction.startup import StartupComparison
     from autobalancer.shaft.equilibria import StabilityMap, StabilitySweep
-    from autobalancer.shaft.response import ShaftResponse
+    from autobalancer.shaft.response import ResponsePair, ShaftResponse
 
     from . import figures
 
@@ -59,10 +59,13 @@ def figure(result: Result, **options: Any):
     if isinstance(result, StartupComparison):
         return figures.startup_figure(result, **options)
     if isinstance(result, StickSlipResult) and result.trajectory is not None:
+        options.setdefault("title", figures.stick_slip_title(result))
         return figures.stick_slip_figure(result.trajectory, result.amplitude_without_abb, **options)
     if isinstance(result, StickSlipResult):
         settled = result.settled
         return figures.resting_points(result.beta[settled], result.amplitude[settled])
+    if isinstance(result, ResponsePair):
+        return figures.shaft_response_figure(result.table, float(result.table["t"][-1]), **options)
     if isinstance(result, ShaftResponse):
         return figures.shaft_response_figure(
             result.columns(), float(result.t[-1]), runs=("",), **options

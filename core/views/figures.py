@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from autobalancer.friction.equilibrium_set import EquilibriumSetMap, SetFractionSweep
-from autobalancer.friction.simulation import Trajectory
+from autobalancer.friction.simulation import StickSlipResult, Trajectory
 from autobalancer.friction.startup import StartupComparison
 from autobalancer.friction.viscous import ViscousEquilibrium
 from autobalancer.naming import TARGET_STATIONS
@@ -60,6 +60,7 @@ __all__ = [
     "stability_map_figure",
     "startup_figure",
     "stick_slip_figure",
+    "stick_slip_title",
     "target_function_mm2",
 ]
 
@@ -592,7 +593,7 @@ def shaft_whirl_figure(
     title: str | None = None,
 ) -> hv.Overlay:
     """Whirl radii rs1, rb1, rim1 (mm) against time (s), with balls (solid) and without
-    (dashed), from a table of :func:`autobalancer.export.response_blocks` (SI units).
+    (dashed), from a table of :func:`autobalancer.shaft.response.response_table` (SI units).
     When the table has each radius's extremes between rows, the line runs through them
     (down to the smallest, up to the largest at every row), so it covers everything the
     integration steps passed through however far apart the rows are.
@@ -635,7 +636,7 @@ def ball_angle_figure(
     table: dict, t_end: float, *, width: int = 720, height: int = 320
 ) -> hv.Overlay:
     """Ball angles φ (deg, from the first unbalance) against time (s), one curve per ball,
-    from a table of :func:`autobalancer.export.response_blocks`; time axis [0, ``t_end``]."""
+    from a table of :func:`autobalancer.shaft.response.response_table`; time axis [0, ``t_end``]."""
     t = np.asarray(table["t"], dtype=float)
     names = _response_columns(table, "phi") or ["phi11"]
     curves = [
@@ -678,12 +679,26 @@ def response_cases_figure(
     cases: Sequence[tuple[str, dict]], t_end: float, *, width: int = 720, height: int = 380
 ) -> hv.Layout:
     """Whirl radii with balls of several cases one above the other: ``cases`` are (title,
-    table of :func:`autobalancer.export.response_blocks`) pairs (paper 000, Fig. 9)."""
+    table of :func:`autobalancer.shaft.response.response_table`) pairs (paper 000, Fig. 9)."""
     panels = [
         shaft_whirl_figure(table, t_end, width=width, height=height, runs=("",), title=title)
         for title, table in cases
     ]
     return _column(panels, width, len(panels) * height)
+
+
+def stick_slip_title(result: StickSlipResult) -> str:
+    """The title of a recorded stick-slip run: Ω, μ, the seed of its initial state and
+    whether (and when) its balls came to rest."""
+    end = (
+        f"balls at rest from t = {result.settle_time[0]:.3g} s"
+        if result.settled[0]
+        else f"still slipping at t = {result.t_end:g} s"
+    )
+    return (
+        f"Stick-slip run {result.seed} at Ω = {result.omega:.4g} rad/s, "
+        f"μ = {format_mu(result.mu)}: {end}"
+    )
 
 
 def stick_slip_figure(

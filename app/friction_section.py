@@ -1,0 +1,317 @@
+"""The dry-friction section of the page (paper 001): the (β1, β2) map of the equilibrium
+set, a stick-slip run, where random starts come to rest and the start-up strategies.
+
+The map of a new input takes a few milliseconds (1.5 ms + 3 ms for the viscous equilibria
+on the 256² grid, cached): it is computed in the input's callback and drawn by
+:class:`~autobalancer.app.live_map.LiveMap`, patched in place. The simulations run on
+worker threads (:class:`~autobalancer.app.background.Job`).
+"""
+
+from __future__ import annotations
+
+import io
+from typing import Any, ClassVar
+
+import panel as pn
+from panel.io import hold
+
+from autobalancer.errors import AutobalancerError
+from autobalancer.friction.equilibrium_set import EquilibriumSetMap
+from autobalancer.friction.params import FrictionParams
+from autobalancer.friction.simulation import StickSlipResult
+from autobalancer.friction.startup import StartupComparison
+from autobalancer.friction.viscous import ViscousEquilibrium
+from autobalancer.parameters import ParameterSet
+from autobalancer.presets import DEFAULTS, views
+from autobalancer.views.figures import startup_figure, stick_slip_figure, stick_slip_title
+
+from .background import Job
+from .cache import cached_equilibria, cached_map, cached_rests, cached_startup, cached_stick_slip
+from .live_map import LiveMap
+from .section import Section, checked_int, checked_time, help_text
+from .state import FrictionInputs
+from .summaries import startup_markdown, summary_markdown
+from .widgets import LiveMarkdown, csv_download, label
+
+__all__ = [
+    "DEFAULT_GRID",
+    "DEFAULT_PRESET",
+    "MAX_REST_RUNS",
+    "MAX_STARTUP_RUNS",
+    "MAX_STICK_SLIP_T_END",
+    "SYNCHRONOUS_GRID",
+    "FrictionSection",
+]
+
+#: Preset the page starts from, and the grid points per axis of the (β1, β2) map.
+DEFAULT_PRESET = DEFAULTS["friction"]
+DEFAULT_GRID = views("friction")["grid"]
+
+#: Finest grid whose map is computed in the input's callback (256²: about 1.5 ms, and 3 ms
+#: for the viscous equilibria); finer grids go to a worker thread.
+SYNCHRONOUS_GRID = 256
+
+#: Largest simulated time of a stick-slip run, s, most runs per start-up strategy and most
+#: random starts of one scatter of resting positions.
+MAX_STICK_SLIP_T_END = 10.0
+MAX_STARTUP_RUNS = 32
+MAX_REST_RUNS = 64
+
+#: Rough wall-clock time of one run of both start-ups on one core, s (for the message).
+STARTUP_SECONDS_PER_RUN = 2.5
+
+
+class FrictionSection(Section):
+    """The dry-friction part of the page, wired together (one per session).
+
+    Attributes
+    ----------
+    sliders : dict[str, PromptFloatSlider]
+        ``omega``, ``mu`` and ``ball_damping`` (Ω rad/s, μ, c N m s; μ and c of both balls);
+        the map follows their ``value_throttled`` at once. Typed values may leave the
+        slider range (an invalid one shows :attr:`alert`).
+    plot : LiveMap
+        The (β1, β2) map, Bokeh models updated in place (it keeps the user's zoom); its
+        ``figure`` is the same map as a HoloViews figure.
+    summary : LiveMarkdown
+        Fractions of the plane, amplitude without balancer, ω_d, equilibria count.
+    params, result, equilibria
+        The last valid parameter set and its results.
+    seed, sim_t_end, simulate, sim_plot, sim_result
+        One stick-slip run at the current Ω, μ (button :attr:`simulate`, off the event loop).
+    rest_runs, scatter, rests
+        Runs from random initial states (button :attr:`scatter`) and, as (parameters,
+        result), where they came to rest: dots on the map while those parameters are shown.
+    runs, compare, startup_plot, startup_summary, startup
+        The start-up comparison of paper 001, Sec. 7 (button :attr:`compare`).
+    download_data, download_run, download_rests, download_startup
+        CSV of each plot's data (enabled once the data exist).
+    job, sim_job, rest_job, startup_job : Job
+        The map (on a worker thread only for grids finer than :data:`SYNCHRONOUS_GRID`),
+        the stick-slip run, the resting positions and the start-up comparison, each on a
+        worker thread.
+    """
+
+    model = FrictionParams
+    Inputs = FrictionInputs
+    kind = "two-ball friction"
+    fixed = frozenset({"balls"})
+    slider_options: ClassVar[dict[str, dict[str, Any]]] = {
+        "omega": {"format": "0.0"},
+        "mu": {"format": "0.00000"},
+        "ball_damping": {"format": "0.0000000"},
+    }
+    parameters_title = "dashboard: dry-friction balancer"
+    parameters_file = "friction-parameters.toml"
+    kept = " The map still shows the last valid values."
+
+    def __init__(self, preset: str = DEFAULT_PRESET, grid: int = DEFAULT_GRID) -> None:
+        super().__init__(preset)
+        self.grid = grid
+        self.result: EquilibriumSetMap | None = None
+        self.equilibria: tuple[ViscousEquilibrium, ...] = ()
+        self.download_data = pn.widgets.FileDownload(
+            callback=lambda: io.StringIO(self.result.to_csv()),
+            filename="equilibrium-set.csv",
+            label="Download map data (CSV)",
+            sizing_mode="stretch_width",
+        )
+        self.plot = LiveMap()
+        self.summary = LiveMarkdown()
+        self.help = pn.pane.Markdown(help_text("friction-map"), sizing_mode="stretch_width")
+        self.job = Job(self._show, self._invalid)
+
+        self.seed = pn.widgets.IntInput(
+            **label("initial state (seed of the random draw)"),
+            value=1,
+            sizing_mode="stretch_width",
+        )
+        self.sim_t_end = pn.widgets.FloatInput(
+            **label(f"t_end, simulated time (s, at most {MAX_STICK_SLIP_T_END:g})"),
+            value=3.0,
+            step=0.5,
+            sizing_mode="stretch_width",
+        )
+        self.simulate = pn.widgets.Button(**label("Simulate stick-slip"))
+        self.simulate.on_click(lambda _event: self.run_stick_slip())
+        self.sim_plot = pn.pane.HoloViews(None, linked_axes=False)
+        self.sim_help = pn.pane.Markdown(help_text("stick-slip"), sizing_mode="stretch_width")
+        self.sim_job = Job(self._show_stick_slip, self._invalid)
+        self.sim_result: StickSlipResult | None = None
+        self.download_run = csv_download(
+            lambda: self.sim_result.trajectory.columns(), "stick-slip-run.csv", "run"
+        )
+
+        self.rest_runs = pn.widgets.IntInput(
+            **label(f"random starts (at most {MAX_REST_RUNS})"),
+            value=16,
+            sizing_mode="stretch_width",
+        )
+        self.scatter = pn.widgets.Button(**label("Where do they come to rest?"))
+        self.scatter.on_click(lambda _event: self.run_rests())
+        self.rest_job = Job(self._show_rests, self._invalid)
+        self.rests: tuple[FrictionParams, StickSlipResult] | None = None
+        self.download_rests = csv_download(
+            lambda: self.rests[1].columns(), "resting-positions.csv", "resting positions"
+        )
+
+        self.runs = pn.widgets.IntInput(
+            **label(f"runs per strategy (at most {MAX_STARTUP_RUNS})"),
+            value=8,
+            sizing_mode="stretch_width",
+        )
+        self.compare = pn.widgets.Button(**label("Compare start-ups"))
+        self.compare.on_click(lambda _event: self.run_startup())
+        self.startup_plot = pn.pane.HoloViews(None, linked_axes=False)
+        self.startup_summary = pn.pane.Markdown("", sizing_mode="stretch_width")
+        self.startup_help = pn.pane.Markdown(help_text("startup"), sizing_mode="stretch_width")
+        self.startup_job = Job(self._show_startup, self._invalid)
+        self.startup: StartupComparison | None = None
+        self.download_startup = csv_download(
+            lambda: self.startup.columns(), "startup-runs.csv", "start-up runs"
+        )
+        self._show(self._compute(self.base))  # the first page arrives complete
+
+    @staticmethod
+    def accepts(params: ParameterSet) -> bool:
+        """Two-ball friction presets (the map is over the angles of two balls)."""
+        return isinstance(params, FrictionParams) and params.balls == 2
+
+    def recompute(self, params: FrictionParams) -> None:
+        """Show the map of ``params``: in this callback (a few milliseconds, cached), or
+        from :attr:`job` for grids finer than :data:`SYNCHRONOUS_GRID`."""
+        if self.grid <= SYNCHRONOUS_GRID:
+            # At once, in this callback (no hop through a worker thread), every change in
+            # one message.
+            self.job.cancel()  # an older computation on a worker must not overwrite this one
+            with hold():
+                self.alert.visible = False
+                self._show(self._compute(params))
+        else:
+            self.alert.visible = False
+            self.job.start(lambda _emit, _cancelled: self._compute(params))
+
+    def _compute(self, params: FrictionParams) -> tuple:
+        """Map and viscous equilibria of ``params`` (may run on a worker thread)."""
+        return params, cached_map(params, self.grid), cached_equilibria(params)
+
+    def _show(self, computed: tuple) -> None:
+        params, result, equilibria = computed
+        self.params, self.result, self.equilibria = params, result, equilibria
+        rests = self.rests[1] if self.rests is not None and self.rests[0] == params else None
+        shown = (
+            None if rests is None else (rests.beta[rests.settled], rests.amplitude[rests.settled])
+        )
+        with hold():  # the browser receives the map and the summary in one message
+            self.plot.show(result, equilibria, shown)  # new data, same figure: the zoom stays
+            self.summary.object = summary_markdown(params, result, equilibria, rests)
+
+    def run_stick_slip(self) -> bool:
+        """Simulate one stick-slip run at the current Ω, μ off the event loop (the button);
+        False (alert shown) if the seed or t_end is invalid."""
+        try:
+            seed = checked_int(self.seed.value, "seed", 0, 2**32 - 1)
+            t_end = checked_time(self.sim_t_end.value, "t_end", MAX_STICK_SLIP_T_END)
+        except AutobalancerError as exc:
+            self._invalid(exc)
+            return False
+        self.alert.visible = False
+        params = self.params
+        self.sim_job.start(
+            lambda _emit, cancelled: self._stick_slip(params, seed, t_end, cancelled)
+        )
+        return True
+
+    def _stick_slip(self, params: FrictionParams, seed: int, t_end: float, cancelled) -> tuple:
+        result = cached_stick_slip(params, seed, t_end, cancelled)
+        title = stick_slip_title(result)
+        return result, stick_slip_figure(
+            result.trajectory, result.amplitude_without_abb, title=title
+        )
+
+    def _show_stick_slip(self, computed: tuple) -> None:
+        self.sim_result, self.sim_plot.object = computed
+        self.download_run.disabled = False
+
+    def run_rests(self) -> bool:
+        """Simulate runs from random initial states at the current parameters off the event
+        loop (the button) and mark where they rest on the map; False (alert shown) if the
+        number of runs is invalid."""
+        try:
+            runs = checked_int(self.rest_runs.value, "random starts", 1, MAX_REST_RUNS)
+        except AutobalancerError as exc:
+            self._invalid(exc)
+            return False
+        self.alert.visible = False
+        params = self.params
+        self.rest_job.start(
+            lambda _emit, cancelled: (params, cached_rests(params, runs, cancelled))
+        )
+        return True
+
+    def _show_rests(self, computed: tuple[FrictionParams, StickSlipResult]) -> None:
+        self.rests = computed
+        self.download_rests.disabled = False
+        if computed[0] == self.params and self.result is not None:
+            self._show((self.params, self.result, self.equilibria))
+
+    def run_startup(self) -> bool:
+        """Compare the direct and the staged start-up at the current parameters (Ω is the
+        final speed) off the event loop (the button); False (alert shown) if runs is invalid."""
+        try:
+            runs = checked_int(self.runs.value, "runs", 1, MAX_STARTUP_RUNS)
+        except AutobalancerError as exc:
+            self._invalid(exc)
+            return False
+        self.alert.visible = False
+        params = self.params
+        self.startup_summary.object = (
+            f"Simulating {2 * runs} start-ups (about {STARTUP_SECONDS_PER_RUN * runs:.0f} s) …"
+        )
+        self.startup_job.start(lambda _emit, cancelled: cached_startup(params, runs, cancelled))
+        return True
+
+    def _show_startup(self, comparison: StartupComparison) -> None:
+        self.startup = comparison
+        self.download_startup.disabled = False
+        self.startup_plot.object = startup_figure(comparison)
+        self.startup_summary.object = startup_markdown(comparison)
+
+    def sidebar(self) -> list[pn.viewable.Viewable]:
+        """The page's sidebar: how to use it, then the inputs."""
+        intro = pn.pane.Markdown(help_text("friction-intro"), sizing_mode="stretch_width")
+        return [intro, *self.controls()]
+
+    def panel(self) -> pn.Column:
+        """The section's main area: alert, map, results and help."""
+        side = {"sizing_mode": "stretch_width", "min_width": 280}
+        return pn.Column(
+            self.alert,
+            pn.Row(self.plot.pane, pn.Column(self.summary.view, self.help, **side)),
+            pn.pane.Markdown("### Stick-slip time response"),
+            self.sim_job.progress,
+            pn.Row(
+                pn.Column(
+                    self.seed,
+                    self.sim_t_end,
+                    self.simulate,
+                    self.download_run,
+                    pn.pane.Markdown("**Resting positions on the map**"),
+                    self.rest_runs,
+                    self.scatter,
+                    self.rest_job.progress,
+                    self.download_rests,
+                    width=260,
+                ),
+                self.sim_plot,
+                pn.Column(self.sim_help, **side),
+            ),
+            pn.pane.Markdown("### Start-up: direct or staged (paper 001, Sec. 7)"),
+            self.startup_job.progress,
+            pn.Row(
+                pn.Column(self.runs, self.compare, self.download_startup, width=260),
+                self.startup_plot,
+                pn.Column(self.startup_summary, self.startup_help, **side),
+            ),
+            sizing_mode="stretch_width",
+        )

@@ -1,0 +1,68 @@
+"""The dashboard page: the dry-friction balancer (paper 001) and the flexible shaft (paper
+000), live.
+
+:func:`create_app` builds one page (a Panel template) per call; the server calls it once
+per browser session. The page has one tab per paper: the dry-friction section
+(:class:`~autobalancer.app.friction_section.FrictionSection`: presets, sliders for the
+drive speed Ω, the Coulomb coefficient μ and the ball damping c, the other model
+parameters in a collapsed card, the (β1, β2) map of the equilibrium set, a stick-slip run
+and the start-up strategies) and the shaft's
+(:class:`~autobalancer.app.shaft_section.ShaftSection`: sliders for ω, D and the balancer
+positions, the stability diagram and (ω, D) map, the time responses with and without
+balls); both extend :class:`~autobalancer.app.section.Section`. Results follow a released
+slider or a typed value (``value_throttled``). The quick results are computed in the
+input's callback and drawn as Bokeh models patched in place
+(:mod:`autobalancer.app.live_map`, :mod:`autobalancer.app.live_stability`); the longer
+computations run on worker threads (:mod:`autobalancer.app.background`: a progress bar
+shows while they run, a newer input supersedes them). Results are cached on the
+(hashable) parameter sets (:mod:`autobalancer.app.cache`). An invalid value shows an alert
+and keeps the last valid results. docs/dashboard.md describes the page and its
+performance.
+"""
+
+from __future__ import annotations
+
+import panel as pn
+import param
+from panel.template.base import BaseTemplate
+
+from .friction_section import DEFAULT_GRID, DEFAULT_PRESET, FrictionSection
+from .shaft_section import ShaftSection
+
+__all__ = ["create_app"]
+
+
+def create_app(preset: str = DEFAULT_PRESET, grid: int = DEFAULT_GRID) -> BaseTemplate:
+    """Build the dashboard page for one session (a :class:`pn.template.BootstrapTemplate`
+    with a tab per paper; ``preset`` and ``grid`` are the dry-friction section's).
+
+    A Panel template is servable but not a :class:`pn.viewable.Viewable`; hence the
+    return type :class:`panel.template.base.BaseTemplate`.
+    """
+    friction = FrictionSection(preset, grid)
+    # One tab per paper. Only the open tab is in the browser's document (dynamic): every
+    # update of a plot makes Bokeh re-index the whole document, so a smaller one is faster.
+    # The shaft's section is built when its tab is first opened (a lighter first page).
+    shaft = pn.Column(sizing_mode="stretch_width")
+    tabs = pn.Tabs(
+        ("Dry friction (paper 001)", friction.panel()),
+        ("Flexible shaft (paper 000)", shaft),
+        dynamic=True,
+        sizing_mode="stretch_width",
+    )
+
+    def open_shaft(event: param.parameterized.Event) -> None:
+        if event.new == 1 and not shaft.objects:
+            with pn.config.set(design=None):  # the page's design, not one of its own
+                section = ShaftSection().panel()
+            shaft.objects = [section]
+
+    tabs.param.watch(open_shaft, "active")
+    # Inputs in the sidebar; the tabs in the main area.
+    return pn.template.BootstrapTemplate(
+        title="autobalancer",
+        sidebar=friction.sidebar(),
+        main=[tabs],
+        sidebar_width=340,
+        busy_indicator=None,
+    )

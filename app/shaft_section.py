@@ -1,0 +1,353 @@
+"""The flexible-shaft section of the page (paper 000): the stability diagram and the (ω, D)
+stability map, the balanced state and the time responses with and without balls.
+
+The diagrams come from one *linearised balanced branch* per set of parameters other than ω
+and D (:func:`~autobalancer.app.cache.cached_branch`): with the branch known, a new ω only
+moves the marks and a new D costs one batch of eigenvalues, in the input's callback. A new
+branch (a new balancer position or shaft parameter) is computed on a worker thread, first
+as a quick diagram, then in full (:meth:`ShaftSection._compute`). docs/dashboard.md
+describes the timings.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from typing import Any, ClassVar
+
+import holoviews as hv
+import numpy as np
+import pandas as pd
+import panel as pn
+from panel.io import hold
+
+from autobalancer.errors import AutobalancerError
+from autobalancer.parameters import ParameterSet
+from autobalancer.presets import DEFAULTS, views
+from autobalancer.results import Table
+from autobalancer.shaft.equilibria import LinearisedBranch, linearised_branch
+from autobalancer.shaft.model import ShaftModel
+from autobalancer.shaft.params import ShaftParams
+from autobalancer.shaft.response import pair_columns
+from autobalancer.views.figures import ball_angle_figure, shaft_whirl_figure
+
+from .background import Emit, Job
+from .cache import (
+    BRANCHES,
+    RESPONSES,
+    SHAFT_SPEEDS,
+    STABILITY_MAPS,
+    balanced_state,
+    branch_key,
+    cached_branch,
+    cached_responses,
+    cached_stability_map,
+    cached_sweep,
+    first_natural_frequency,
+)
+from .live_stability import LiveStability, LiveStabilityMap
+from .section import Section, checked_time, help_text
+from .state import ShaftInputs
+from .summaries import response_summary, shaft_summary
+from .widgets import LiveMarkdown, csv_download, label
+
+__all__ = ["DEFAULT_T_END", "MAX_T_END", "QUICK_STEP", "REFINE_AFTER", "ShaftSection"]
+
+#: Simulated time of the time responses: default (the preset's views) and largest value, s.
+DEFAULT_T_END = views("flexible-shaft")["t_end"]
+MAX_T_END = 20.0
+
+#: Rows the streamed time responses keep (t_end / h + 1 at MAX_T_END and h = 1 ms).
+BUFFER_ROWS = 20001
+
+#: Every how many of :data:`~autobalancer.app.cache.SHAFT_SPEEDS` the quick diagram of a
+#: new balancer position is computed at (41 of the 161 speeds: a fast first look; the full
+#: diagram follows).
+QUICK_STEP = 4
+
+#: Seconds a quick diagram of a new balancer position stays before the full branch is
+#: computed (unless the inputs change again meanwhile).
+REFINE_AFTER = 0.5
+
+
+class ShaftSection(Section):
+    """The flexible-shaft part of the page: stability diagram and map, the balanced state and
+    the time responses with and without balls.
+
+    Attributes
+    ----------
+    sliders : dict[str, PromptFloatSlider]
+        ``omega``, ``ball_damping``, ``z1``, ``z2`` (ω rad/s, D N m s, balancer positions
+        m); the results follow their ``value_throttled``.
+    t_end : pn.widgets.FloatInput
+        Simulated time of the responses, s (0 < t_end <= :data:`MAX_T_END`).
+    run : pn.widgets.Button
+        Starts the time responses (:meth:`run_responses`); they are not computed for every
+        visitor of the page, only on request (or shown at once from the cache).
+    plot, map_plot : LiveStability, LiveStabilityMap
+        max Re λ against ω, and over (ω, D) with the current point starred; patched in
+        place (a new ω or D with a known branch: in the input's callback).
+    download_data, download_map, download_responses
+        CSV of the diagram, the (ω, D) map and the responses.
+    whirl_plot, angle_plot : pn.pane.HoloViews
+        The time responses; they grow while :attr:`response_job` streams them.
+    job, response_job : Job
+        The stability computations and the time responses, each off the event loop.
+    """
+
+    model = ShaftParams
+    Inputs = ShaftInputs
+    kind = "two-balancer shaft"
+    fixed = frozenset({"balancers", "balls_per_balancer", "unbalances"})
+    slider_options: ClassVar[dict[str, dict[str, Any]]] = {
+        "omega": {"css_classes": ["shaft-speed"]},
+        "ball_damping": {"css_classes": ["shaft-drag"]},
+        "z1": {"css_classes": ["shaft-z1"]},
+        "z2": {"css_classes": ["shaft-z2"]},
+    }
+    parameters_title = "dashboard: flexible shaft"
+    parameters_file = "shaft-parameters.toml"
+
+    def __init__(
+        self, preset: str = DEFAULTS["flexible-shaft"], t_end: float = DEFAULT_T_END
+    ) -> None:
+        super().__init__(preset)
+        self.t_end = pn.widgets.FloatInput(
+            **label(f"t_end, simulated time of the responses (s, at most {MAX_T_END:g})"),
+            value=_checked_t_end(t_end),
+            step=0.5,
+            sizing_mode="stretch_width",
+        )
+        self.plot = LiveStability(width=640, height=400)
+        self.map_plot = LiveStabilityMap(width=720, height=500)
+        self.summary = LiveMarkdown()
+        text = {"sizing_mode": "stretch_width"}
+        self.help = pn.pane.Markdown(help_text("shaft-stability"), **text)
+        self.map_help = pn.pane.Markdown(help_text("shaft-map"), **text)
+        self.response_help = pn.pane.Markdown(help_text("shaft-responses"), **text)
+        self.response_summary = pn.pane.Markdown("", **text)
+        self.download_data = csv_download(
+            lambda: self.sweep.columns(), "shaft-stability.csv", "diagram data"
+        )
+        self.download_map = csv_download(
+            lambda: self.map_plot.result.columns(),
+            "shaft-stability-map.csv",
+            "(ω, D) map data",
+        )
+        self.download_responses = csv_download(
+            lambda: self.response, "shaft-responses.csv", "time responses"
+        )
+        self.response: Table = {}
+        self.buffer = hv.streams.Buffer(
+            pd.DataFrame({k: np.zeros(0) for k in pair_columns(self.base)}),
+            length=BUFFER_ROWS,
+            index=False,
+        )
+        self._shown_t_end = self.t_end.value
+        self.whirl_plot = pn.pane.HoloViews(
+            hv.DynamicMap(
+                lambda data: _framewise(shaft_whirl_figure(data, self._shown_t_end)),
+                streams=[self.buffer],
+            ),
+            linked_axes=False,
+        )
+        self.angle_plot = pn.pane.HoloViews(
+            hv.DynamicMap(
+                lambda data: _framewise(ball_angle_figure(data, self._shown_t_end)),
+                streams=[self.buffer],
+            ),
+            linked_axes=False,
+        )
+        self.run = pn.widgets.Button(**label("Run the time responses"))
+        self.run.on_click(lambda _event: self.run_responses())
+        self.responses_on = False  # after the first run, new inputs restart the responses
+        self.requested: ShaftParams = self.base  # the latest valid inputs
+        self._shown_branch: LinearisedBranch | None = None  # the diagram's, last computed
+        self.t_end.param.watch(lambda _event: self._restart_responses(), "value")
+        self.job = Job(self._show_summary, self._invalid, self._show_diagrams)
+        self.response_job = Job(self._response_done, self._invalid, self._response_partial)
+        # Known results at once (with the section), else from a worker thread.
+        self.refresh()
+        cached = RESPONSES.get((self.base, self.t_end.value))
+        if cached is None:
+            self.response_summary.object = help_text("shaft-responses-prompt")
+        else:
+            self._response_done(cached)
+
+    @staticmethod
+    def accepts(params: ParameterSet) -> bool:
+        """Shaft presets with two balancers (the sliders set their positions)."""
+        return isinstance(params, ShaftParams) and params.balancers == 2
+
+    def recompute(self, params: ShaftParams) -> None:
+        """Show the diagrams and the balanced state of ``params``: in this callback when
+        the branch is known, else from :attr:`job`; restart the time responses once run."""
+        self.requested = params
+        branch = BRANCHES.get(branch_key(params, self.base))
+        if branch is not None:
+            self._shown_branch = branch
+        diagrams = self._cached_diagrams(params, branch)
+        balanced = None if diagrams is None else balanced_state(params, branch, search=False)
+        with hold():  # one message: what is known at once, and the cleared alert
+            self.alert.visible = False
+            if diagrams is not None:
+                self._show_diagrams(diagrams)
+            if balanced is not None:
+                self._show_summary((params, *balanced, diagrams[2]))
+        if balanced is None:  # the rest on a worker thread
+            shown = diagrams is not None
+            self.job.start(lambda emit, cancelled: self._compute(params, emit, shown, cancelled))
+        else:
+            self.job.cancel()  # an older computation must not overwrite these
+        self._restart_responses()
+
+    def run_responses(self) -> bool:
+        """Stream the time responses of the current inputs (the Run button); from now on a
+        change of the inputs restarts them. False (alert shown) if t_end is invalid."""
+        self.responses_on = True
+        return self._restart_responses()
+
+    def _restart_responses(self) -> bool:
+        if not self.responses_on:
+            return True
+        try:
+            t_end = _checked_t_end(self.t_end.value)
+        except AutobalancerError as exc:
+            self._invalid(exc)
+            return False
+        self.alert.visible = False
+        self._start_response(self.requested, t_end)
+        return True
+
+    def _cached_diagrams(
+        self, params: ShaftParams, branch: LinearisedBranch | None
+    ) -> tuple | None:
+        """The diagrams of ``params`` (see :meth:`_show_diagrams`) when their linearised
+        ``branch`` (None: not kept) and (ω, D) map are kept (then a new speed costs nothing
+        and a new drag D one batch of eigenvalues, 25 ms, here in the callback); else None."""
+        key = branch_key(params, self.base)
+        stability = STABILITY_MAPS.get(key)
+        if branch is None or stability is None:
+            return None
+        sweep = cached_sweep(params, self.base, branch)
+        return params, sweep, first_natural_frequency(key), stability
+
+    def _compute(
+        self, params: ShaftParams, emit: Emit, shown: bool, cancelled: Callable[[], bool]
+    ) -> tuple | None:
+        """Unless ``shown``: the stability diagram, then the (ω, D) map, each emitted when
+        ready; then the balanced state at the speed of ``params``. Returns the summary's
+        inputs (None if superseded). Runs on a worker thread.
+
+        A branch not kept yet is first followed without searching where it is lost
+        (:func:`~autobalancer.shaft.equilibria.linearised_branch` with ``search=False``;
+        the same states where found) and from the last branch shown (its state at the
+        preset's speed starts Newton's method there instead of a search), at every
+        :data:`QUICK_STEP`-th speed, and its diagram is emitted. The full branch (up to
+        seconds more, where searches run) follows :data:`REFINE_AFTER` later unless
+        superseded by then; a superseded one stops."""
+        key = branch_key(params, self.base)
+        w1 = first_natural_frequency(key)
+        if not shown and BRANCHES.get(key) is None:
+            shown_branch = self._shown_branch  # the nearby parameters' branch, as a start
+            start = None if shown_branch is None else shown_branch.state_at(key.omega)
+            speeds = np.linspace(*SHAFT_SPEEDS)[::QUICK_STEP]
+            quick = linearised_branch(key, speeds, search=False, start=start)
+            self._shown_branch = quick
+            emit((params, quick.sweep(ShaftModel(params).ball_drag()), w1, None), 0.2)
+            # Someone moving a balancer moves it again soon: the full branch then only
+            # takes processor time from the next quick one.
+            deadline = time.monotonic() + REFINE_AFTER
+            while time.monotonic() < deadline:
+                if cancelled():
+                    return None
+                time.sleep(0.02)
+        branch = cached_branch(key, cancelled)
+        self._shown_branch = branch
+        if not shown:
+            sweep = cached_sweep(params, self.base, branch)
+            emit((params, sweep, w1, None), 0.3)
+            emit((params, sweep, w1, cached_stability_map(key, branch)), 0.6)
+        return params, *balanced_state(params, branch), w1
+
+    def _show_diagrams(self, computed: tuple) -> None:
+        """Show (params, sweep, ω₁, (ω, D) map or None) in place: a new speed moves the
+        dashed line and the star, new data replace the curve or the image (the plots keep
+        the user's zoom)."""
+        params, sweep, w1, stability = computed
+        self.params, self.sweep = params, sweep
+        self.plot.show(sweep, w1, params.omega)
+        self.download_data.disabled = False
+        if stability is not None:
+            self.map_plot.show(stability, params.omega, float(params.ball_damping[0]))
+            self.download_map.disabled = False
+
+    def _show_summary(self, computed: tuple) -> None:
+        self.summary.object = shaft_summary(*computed)
+
+    # -- time responses ----------------------------------------------------------------------
+
+    def _start_response(self, params: ShaftParams, t_end: float) -> None:
+        """Clear the response plots and stream the responses of ``params`` up to ``t_end`` s."""
+        self.response = {}
+        self.download_responses.disabled = True
+        self._shown_t_end = t_end
+        self.response_summary.object = f"Computing the time responses up to t = {t_end:g} s …"
+        self.response_job.start(
+            lambda emit, cancelled: cached_responses(params, t_end, emit, cancelled),
+            prepare=self.buffer.clear,  # once nothing of an older run can arrive
+        )
+
+    def _response_partial(self, block: Table) -> None:
+        self.buffer.send(pd.DataFrame(block))
+
+    def _response_done(self, table: Table) -> None:
+        if len(self.buffer.data) != len(table["t"]):  # from the cache: nothing was streamed
+            self.buffer.clear()
+            self.buffer.send(pd.DataFrame(table))
+        self.response = table
+        self.download_responses.disabled = False
+        self.response_summary.object = response_summary(table)
+
+    def panel(self) -> pn.Column:
+        """The section: its inputs, the diagrams with the balanced state, the responses."""
+        controls = pn.Column(*self.controls(self.t_end, self.run), width=320)
+        # Side by side where the window is wide enough, else the text below the plot.
+        text = {"min_width": 280, "max_width": 560, "sizing_mode": "stretch_width"}
+        return pn.Column(
+            pn.pane.Markdown("## Flexible shaft with two ball balancers (paper 000)"),
+            self.alert,
+            pn.Row(
+                controls,
+                pn.FlexBox(
+                    self.plot.pane,
+                    pn.Column(self.summary.view, self.help, **text),
+                    sizing_mode="stretch_width",
+                ),
+                sizing_mode="stretch_width",
+            ),
+            pn.FlexBox(
+                self.map_plot.pane,
+                pn.Column(self.map_help, self.download_map, **text),
+                sizing_mode="stretch_width",
+            ),
+            pn.pane.Markdown("### Time responses"),
+            self.response_job.progress,
+            pn.FlexBox(
+                pn.Column(self.whirl_plot, self.angle_plot),
+                pn.Column(
+                    self.response_summary, self.download_responses, self.response_help, **text
+                ),
+                sizing_mode="stretch_width",
+            ),
+            sizing_mode="stretch_width",
+        )
+
+
+def _framewise(figure: hv.Overlay) -> hv.Overlay:
+    """Axis ranges follow each update of a streamed figure (the curves grow into them)."""
+    return figure.map(lambda curve: curve.opts(framewise=True), hv.Curve)
+
+
+def _checked_t_end(t_end: float | None) -> float:
+    return checked_time(t_end, "t_end", MAX_T_END)
