@@ -30,16 +30,18 @@ from autobalancer.friction.startup import StartupComparison, compare_startup
 from autobalancer.friction.viscous import ViscousEquilibrium, viscous_equilibria
 from autobalancer.presets import views
 from autobalancer.results import Table
-from autobalancer.shaft.equilibria import (
-    EquilibriumSet,
+from autobalancer.shaft.branch import (
     LinearisedBranch,
-    ShaftEquilibrium,
     StabilityMap,
     StabilitySweep,
-    balanced_equilibrium,
     branch_stability_map,
-    find_equilibria,
     linearised_branch,
+)
+from autobalancer.shaft.equilibria import (
+    EquilibriumSet,
+    ShaftEquilibrium,
+    balanced_equilibrium,
+    find_equilibria,
 )
 from autobalancer.shaft.modal import natural_frequencies
 from autobalancer.shaft.model import ShaftModel

@@ -32,7 +32,7 @@ from bokeh.plotting import figure
 from holoviews.plotting.util import process_cmap
 from numpy.typing import NDArray
 
-from autobalancer.shaft.equilibria import StabilityMap, StabilitySweep
+from autobalancer.shaft.branch import StabilityMap, StabilitySweep
 from autobalancer.views.figures import (
     BALL_DAMPING,
     CURRENT_SPEED_LINE,

@@ -25,7 +25,7 @@ from autobalancer.errors import AutobalancerError
 from autobalancer.parameters import ParameterSet
 from autobalancer.presets import DEFAULTS, views
 from autobalancer.results import Table
-from autobalancer.shaft.equilibria import LinearisedBranch, linearised_branch
+from autobalancer.shaft.branch import LinearisedBranch, linearised_branch
 from autobalancer.shaft.model import ShaftModel
 from autobalancer.shaft.params import ShaftParams
 from autobalancer.shaft.response import pair_columns
@@ -240,7 +240,7 @@ class ShaftSection(Section):
         inputs (None if superseded). Runs on a worker thread.
 
         A branch not kept yet is first followed without searching where it is lost
-        (:func:`~autobalancer.shaft.equilibria.linearised_branch` with ``search=False``;
+        (:func:`~autobalancer.shaft.branch.linearised_branch` with ``search=False``;
         the same states where found) and from the last branch shown (its state at the
         preset's speed starts Newton's method there instead of a search), at every
         :data:`QUICK_STEP`-th speed, and its diagram is emitted. The full branch (up to

@@ -22,6 +22,7 @@ import numpy as np
 
 from autobalancer.errors import AutobalancerError
 from autobalancer.presets import load
+from autobalancer.shaft import branch as current_branch
 from autobalancer.shaft import equilibria as current
 from autobalancer.shaft.linearisation import eigenvalues, linearise
 from autobalancer.shaft.model import ShaftModel
@@ -85,10 +86,10 @@ def best(run: Callable[[], object], repeat: int = 3) -> tuple[float, str]:
 def sweep_stages(params: ShaftParams, omegas: np.ndarray) -> str:
     """Best-of-three times of the current sweep's stages: following the balanced branch,
     linearising it (K, C, M) and the eigenvalues."""
-    states = current.balanced_branch(params, omegas)
+    states = current_branch.balanced_branch(params, omegas)
     found = ~np.isnan(states[:, 0])
     model = ShaftModel(params)
-    branch, _ = best(lambda: current.balanced_branch(params, omegas))
+    branch, _ = best(lambda: current_branch.balanced_branch(params, omegas))
     lin, _ = best(lambda: linearise(model, states[found], omegas[found]))
     K, C, M = linearise(model, states[found], omegas[found])
     eig, _ = best(lambda: eigenvalues(K, C, M))
@@ -142,7 +143,7 @@ def main() -> None:
                 return f"found at {sum(g is not None for g in sweep['max_real_eigenvalue'])}"
             return f"found at {int(np.isfinite(sweep.max_real_eigenvalue).sum())}"
 
-        new, got = best(lambda p=params, w=w: found(current.stability_sweep(p, w)))
+        new, got = best(lambda p=params, w=w: found(current_branch.stability_sweep(p, w)))
         base, was = best(lambda p=params, w=w: found(old.stability_sweep(p, w)), repeat=1)
         print(
             f"200-speed stability sweep, {name}: {new:.3f} s ({got}); baseline {base:.2f} s "

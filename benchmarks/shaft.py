@@ -15,7 +15,8 @@ import time
 import numpy as np
 
 from autobalancer.presets import load
-from autobalancer.shaft.equilibria import balanced_equilibrium, stability_map, stability_sweep
+from autobalancer.shaft.branch import stability_map, stability_sweep
+from autobalancer.shaft.equilibria import balanced_equilibrium
 
 
 def main() -> None:

@@ -103,7 +103,7 @@ def cmd_equilibria(args: argparse.Namespace) -> Result:
 def cmd_stability(args: argparse.Namespace) -> Result:
     import numpy as np
 
-    from autobalancer.shaft.equilibria import stability_sweep
+    from autobalancer.shaft.branch import stability_sweep
 
     start, stop, count = args.omega
     if start <= 0 or stop <= 0:

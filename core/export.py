@@ -139,7 +139,7 @@ def _check_speeds(start: float, stop: float) -> None:
 
 
 def _shaft_stability(params, omega_range: tuple[float, float, int]) -> tuple[Any, Table]:
-    from autobalancer.shaft.equilibria import stability_sweep
+    from autobalancer.shaft.branch import stability_sweep
 
     _check_speeds(omega_range[0], omega_range[1])
     sweep = stability_sweep(params, np.linspace(*omega_range))
@@ -150,7 +150,7 @@ def _shaft_stability(params, omega_range: tuple[float, float, int]) -> tuple[Any
 def _shaft_stability_map(
     params, omega_range: tuple[float, float, int], damping_range: tuple[float, float, int]
 ) -> tuple[Any, Table]:
-    from autobalancer.shaft.equilibria import stability_map
+    from autobalancer.shaft.branch import stability_map
 
     _check_speeds(omega_range[0], omega_range[1])
     if min(damping_range[0], damping_range[1]) < 0:

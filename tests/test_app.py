@@ -541,7 +541,8 @@ def test_shaft_section_updates_and_reports_bad_positions(shaft):
 
 def test_shaft_diagrams_follow_speed_and_drag_in_the_callback_and_in_place(shaft):
     from autobalancer.app.cache import SHAFT_SPEEDS
-    from autobalancer.shaft.equilibria import balanced_equilibrium, stability_sweep
+    from autobalancer.shaft.branch import stability_sweep
+    from autobalancer.shaft.equilibria import balanced_equilibrium
 
     speeds = np.linspace(*SHAFT_SPEEDS)
 
@@ -659,7 +660,7 @@ def _bokeh_stability_data(fig) -> dict:
 
 def test_live_stability_plots_show_the_same_data_as_the_holoviews_figures():
     from autobalancer.app.live_stability import LiveStability, LiveStabilityMap
-    from autobalancer.shaft.equilibria import linearised_branch, stability_map
+    from autobalancer.shaft.branch import linearised_branch, stability_map
 
     shaft = load("flexible-shaft").params
     sweep = linearised_branch(shaft, np.linspace(10.0, 330.0, 41)).sweep()
@@ -926,7 +927,7 @@ def test_a_new_balancer_position_shows_a_quick_diagram_then_the_full_one(shaft):
     from the branch shown) agrees with the full one at its speeds, which follows."""
     from autobalancer.app.cache import SHAFT_SPEEDS
     from autobalancer.app.shaft_section import QUICK_STEP
-    from autobalancer.shaft.equilibria import stability_sweep
+    from autobalancer.shaft.branch import stability_sweep
 
     shown = []
     show = shaft.job.on_partial

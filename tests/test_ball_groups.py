@@ -14,13 +14,8 @@ from scipy.optimize import root
 from autobalancer.shaft import compiled
 from autobalancer.shaft.balancing import linear_balancing
 from autobalancer.shaft.ball_groups import BallTorque, ball_torques, group_solutions
-from autobalancer.shaft.equilibria import (
-    balanced_branch,
-    balanced_equilibrium,
-    equilibria,
-    stability_sweep,
-    station_amplitudes,
-)
+from autobalancer.shaft.branch import balanced_branch, stability_sweep
+from autobalancer.shaft.equilibria import balanced_equilibrium, equilibria, station_amplitudes
 from autobalancer.shaft.model import ShaftModel
 
 

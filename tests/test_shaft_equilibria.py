@@ -6,14 +6,8 @@ import pytest
 from autobalancer.friction.params import FrictionParams
 from autobalancer.friction.viscous import viscous_equilibria
 from autobalancer.presets import load
-from autobalancer.shaft.equilibria import (
-    balanced_equilibrium,
-    capacity_exceeded,
-    equilibria,
-    linearised_branch,
-    stability_map,
-    stability_sweep,
-)
+from autobalancer.shaft.branch import linearised_branch, stability_map, stability_sweep
+from autobalancer.shaft.equilibria import balanced_equilibrium, capacity_exceeded, equilibria
 from autobalancer.shaft.linearisation import linearise
 from autobalancer.shaft.modal import natural_frequencies
 from autobalancer.shaft.model import ShaftModel
@@ -240,10 +234,10 @@ def test_a_branch_followed_without_searches_equals_the_full_one_where_found(shaf
     speed, nothing else (with balancer 1 at 0.33 m the balanced state ends below about
     210 rad/s, and the full procedure follows it there from its neighbours): the same
     states where it found them, and the full branch finds more."""
-    import autobalancer.shaft.equilibria as module
+    import autobalancer.shaft.branch as module
 
     calls = []
-    for name in ("_continued", "_by_unbalance_continuation", "balanced_equilibrium"):
+    for name in ("_continued", "by_unbalance_continuation", "balanced_equilibrium"):
         original = getattr(module, name)
         monkeypatch.setattr(
             module, name, lambda *a, _f=original, _n=name, **k: (calls.append(_n), _f(*a, **k))[1]

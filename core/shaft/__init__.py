@@ -15,8 +15,9 @@ The analyses (each returns a :class:`~autobalancer.results.Result`):
 Modules: :mod:`.params` (parameters), :mod:`.beam` (assembled, condensed shaft
 stiffness), :mod:`.layout` (nodes and coordinates), :mod:`.modal` (natural frequencies at
 rest), :mod:`.model` (nonlinear equations of motion in the rotating frame),
-:mod:`.linearisation` (linearisation and the stability rule), :mod:`.equilibria`
-(equilibria, stability sweeps and maps), :mod:`.response` (time responses).
+:mod:`.linearisation` (linearisation at rest), :mod:`.equilibria` (equilibria at one speed),
+:mod:`.branch` (the balanced branch over speeds, stability sweeps and maps),
+:mod:`.response` (time responses).
 """
 
 from __future__ import annotations
@@ -38,8 +39,8 @@ __all__ = [
 _API = {
     "frequencies": ("modal", "frequencies"),
     "find_equilibria": ("equilibria", "find_equilibria"),
-    "stability": ("equilibria", "stability_sweep"),
-    "stability_map": ("equilibria", "stability_map"),
+    "stability": ("branch", "stability_sweep"),
+    "stability_map": ("branch", "stability_map"),
     "simulate": ("response", "simulate"),
     "simulate_to_rest": ("response", "simulate_to_rest"),
     "compare_responses": ("response", "compare_responses"),

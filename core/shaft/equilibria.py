@@ -1,4 +1,5 @@
-r"""Equilibria of the flexible shaft in the rotating frame, and their stability.
+r"""Equilibria of the flexible shaft in the rotating frame, and their stability (over
+drive speeds: :mod:`.branch`).
 
 An equilibrium is a state at rest in the frame turning with the shaft:
 :math:`R(q^*, 0, 0) = 0` (:meth:`ShaftModel.static_residual`). They are found without
@@ -13,8 +14,9 @@ random starts (docs/shaft-model.md, Sec. 3):
 2. Newton's method, scaled so that it does not depend on units or scale
    (:mod:`.newton`), refines every start; solutions equal up to the order of identical
    balls in a balancer are merged;
-3. each is linearised exactly and its stability decided by the rule of
-   :mod:`.linearisation`, with a warning where the verdict is within round-off.
+3. each is linearised exactly (:mod:`.linearisation`) and its stability decided by the
+   rule of :mod:`autobalancer.numerics.stability`, with a warning where the verdict is
+   within round-off.
 
 *Kinds.* An equilibrium is **balanced** when every balancer is still: its balls are not
 all on one line (:math:`1 - |\frac1p\sum_l e^{2i\varphi_{jl}}| > 10^{-3}`, i.e. they are
@@ -29,40 +31,35 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 from typing import ClassVar
 
 import numpy as np
 from numpy.typing import NDArray
 
-from autobalancer.errors import Cancelled, ConvergenceError, ParameterError
+from autobalancer.errors import ConvergenceError
 from autobalancer.naming import ball_column, station_names, target_function_mm2
-from autobalancer.numerics.stability import growth_and_stability, verdict
+from autobalancer.numerics.stability import verdict
 from autobalancer.results import Result, Table
 from autobalancer.shaft.balancing import collinear_starts, linear_balancing
 from autobalancer.shaft.ball_groups import ball_torques, grouped_starts, own_station
 from autobalancer.shaft.linearisation import eigenvalues, linearise
-from autobalancer.shaft.modal import natural_frequencies
 from autobalancer.shaft.model import ShaftModel
 from autobalancer.shaft.newton import mass_centre_offset, newton
 from autobalancer.shaft.params import ShaftParams
 
 __all__ = [
     "EquilibriumSet",
-    "LinearisedBranch",
     "ShaftEquilibrium",
-    "StabilityMap",
-    "StabilitySweep",
     "balanced_equilibrium",
-    "branch_stability_map",
+    "by_unbalance_continuation",
     "capacity_exceeded",
     "equilibria",
     "equilibrium_kind",
     "find_equilibria",
-    "linearised_branch",
-    "stability_map",
-    "stability_sweep",
+    "kinds_of",
+    "slopes",
+    "still",
 ]
 
 #: 1 − |mean of e^{2iφ}| of a balancer's balls above which they are spread (not collinear).
@@ -216,26 +213,26 @@ def capacity_exceeded(params: ShaftParams) -> bool:
     return total > capacity * (1 + 1e-12)
 
 
-def _still(model: ShaftModel, q: NDArray) -> NDArray:
+def still(model: ShaftModel, q: NDArray) -> NDArray:
     """Whether each balancer's balls are spread (B, balancers), for states q (B, ndof)."""
     p = model.params
     phi = q[:, model.ball_slice()].reshape(q.shape[0], p.balancers, p.balls_per_balancer)
     return 1.0 - np.abs(np.exp(2j * phi).mean(axis=2)) > SPREAD
 
 
-def _kinds(model: ShaftModel, q: NDArray) -> NDArray:
+def kinds_of(model: ShaftModel, q: NDArray) -> NDArray:
     """ "balanced" or "unbalanced" (B,) for states at rest q (B, ndof): the module rule."""
     if not model.n_balls:
         return np.full(q.shape[0], "unbalanced")
     whirl = np.stack(list(station_whirl(model, q).values()), -1).max(axis=1)
     perfect = whirl <= 1e-9 * mass_centre_offset(model)
-    spread = _still(model, q).all(axis=1) if model.params.balls_per_balancer > 1 else False
+    spread = still(model, q).all(axis=1) if model.params.balls_per_balancer > 1 else False
     return np.where(perfect | spread, "balanced", "unbalanced")
 
 
 def equilibrium_kind(params: ShaftParams, q: NDArray, *, balls: bool = True) -> str:
     """The kind (module docstring) of a state at rest ``q`` (ndof,)."""
-    return str(_kinds(ShaftModel(params, balls=balls), np.asarray(q, float)[None])[0])
+    return str(kinds_of(ShaftModel(params, balls=balls), np.asarray(q, float)[None])[0])
 
 
 def _unbroken(model: ShaftModel, q: NDArray) -> NDArray:
@@ -246,7 +243,7 @@ def _unbroken(model: ShaftModel, q: NDArray) -> NDArray:
     out = np.zeros((q.shape[0], p.balancers), dtype=bool)
     if not model.n_balls or p.balls_per_balancer < 3:
         return out
-    out[:] = _still(model, q)
+    out[:] = still(model, q)
     pairs = [(b, j) for b, j in np.argwhere(out & own_station(model))]
     torques = ball_torques(model, q[[b for b, _ in pairs]], [int(j) for _, j in pairs])
     for (b, j), torque in zip(pairs, torques, strict=True):
@@ -367,7 +364,7 @@ def _merge(model: ShaftModel, solved, found: list[tuple[NDArray, float]]) -> Non
             found.append((solved.q[k], float(solved.error[k])))
 
 
-def _slopes(model: ShaftModel, q: NDArray) -> NDArray:
+def slopes(model: ShaftModel, q: NDArray) -> NDArray:
     """The largest shaft slope (rad) at any node of each state q (B, ndof): (B,)."""
     S = model.layout.beam.slope_map
     m = model.plane
@@ -376,7 +373,7 @@ def _slopes(model: ShaftModel, q: NDArray) -> NDArray:
 
 def _largest_slope(model: ShaftModel, q: NDArray) -> float:
     """The largest shaft slope (rad) at any node of states q (B, ndof)."""
-    return float(_slopes(model, q).max())
+    return float(slopes(model, q).max())
 
 
 def _grid_starts(model: ShaftModel) -> NDArray:
@@ -410,7 +407,7 @@ def find_equilibria(params: ShaftParams, *, balls: bool = True) -> EquilibriumSe
     else:
         lin = linear_balancing(model, np.array([params.omega]))
         starts = np.concatenate([lin.state, collinear_starts(model, params.omega)])
-        starts, _ = grouped_starts(model, starts, _still(model, starts))
+        starts, _ = grouped_starts(model, starts, still(model, starts))
         reason = _no_balance_reason(model, lin.feasible[0], lin.correction[0])
     solved = newton(model, starts)
     found: list[tuple[NDArray, float]] = []
@@ -425,13 +422,13 @@ def find_equilibria(params: ShaftParams, *, balls: bool = True) -> EquilibriumSe
             f"no equilibrium found: Newton's method converged from none of {len(starts)} "
             f"starts ({'; '.join(why)})"
         )
-    kinds = _kinds(model, np.array([q for q, _ in found]))
+    kinds = kinds_of(model, np.array([q for q, _ in found]))
     out = _equilibria_at(
         model, np.array([q for q, _ in found]), np.array([e for _, e in found]), kinds
     )
     out.sort(key=lambda e: (e.kind != "balanced", sum(a * a for a in e.amplitudes.values())))
     if model.n_balls and params.balls_per_balancer > 1 and out[0].kind != "balanced":
-        continued = _by_unbalance_continuation(params)
+        continued = by_unbalance_continuation(params)
         if continued is not None:
             out = [continued, *out]
         else:
@@ -493,18 +490,18 @@ def balanced_equilibrium(
         return found
     if found is not None:  # large slopes: several balanced states, the least whirl
         return next((e for e in equilibria(params) if e.kind == "balanced"), None)
-    return _by_unbalance_continuation(params)
+    return by_unbalance_continuation(params)
 
 
 def _balanced_from(model: ShaftModel, start: NDArray) -> ShaftEquilibrium | None:
     solved = newton(model, start)
     q = solved.q[0]
-    if solved.converged[0] and _kinds(model, q[None])[0] == "balanced":
+    if solved.converged[0] and kinds_of(model, q[None])[0] == "balanced":
         return _equilibria_at(model, q[None], solved.error[:1], np.array(["balanced"]))[0]
     return None
 
 
-def _by_unbalance_continuation(params: ShaftParams) -> ShaftEquilibrium | None:
+def by_unbalance_continuation(params: ShaftParams) -> ShaftEquilibrium | None:
     """The balanced state followed from the unbalances scaled by 0.1 up to 1 (halving the
     steps where Newton's method fails)."""
 
@@ -528,362 +525,3 @@ def _by_unbalance_continuation(params: ShaftParams) -> ShaftEquilibrium | None:
             continue
         here, t = trial, nxt
     return here if t >= 1.0 else None
-
-
-def balanced_branch(
-    params: ShaftParams,
-    omegas: NDArray,
-    *,
-    search: bool = True,
-    cancelled: Callable[[], bool] | None = None,
-    start: NDArray | None = None,
-) -> NDArray:
-    """States (len(ω), ndof) of the balanced equilibrium at the speeds ``omegas`` (rad/s);
-    NaN rows where it does not exist or was not found.
-
-    At every speed at once, Newton's method from the linear balancing solution (with three
-    balls or more per balancer, from its groups: :func:`_grouped_branch`); then, with
-    ``search``, at the speeds where that failed but the balls can balance, Newton's method
-    from the states found at the neighbouring speeds, and :func:`balanced_equilibrium`'s
-    continuation in the unbalance. ``start`` (a state near the balanced one at the speed
-    nearest ``params.omega``, e.g. of a branch of nearby parameters) is tried there when
-    the linear start fails. ``cancelled()``, if given, is polled before each stage and
-    each speed searched again; True raises :class:`~autobalancer.errors.Cancelled`.
-    """
-
-    def check() -> None:
-        if cancelled is not None and cancelled():
-            raise Cancelled("balanced branch cancelled")
-
-    omegas = np.asarray(omegas, dtype=float)
-    model = ShaftModel(params)
-    out = np.full((omegas.size, model.ndof), np.nan)
-    if omegas.size == 0 or not model.n_balls or params.balls_per_balancer < 2:
-        return out
-    check()
-    lin = linear_balancing(model, omegas)
-    if params.balls_per_balancer >= 3:
-        out = _grouped_branch(model, omegas, lin.state)
-        good = ~np.isnan(out[:, 0])
-    else:
-        solved = newton(model, lin.state, omega=omegas)
-        good = solved.converged & (_kinds(model, solved.q) == "balanced")
-        out[good] = solved.q[good]
-    k0 = int(np.argmin(np.abs(omegas - params.omega)))
-    if not good[k0] and start is not None and np.shape(start) == (model.ndof,):
-        again = newton(model, np.asarray(start, float)[None], omega=omegas[k0 : k0 + 1])
-        if again.converged[0] and _kinds(model, again.q)[0] == "balanced":
-            out[k0] = again.q[0]
-    if not search:
-        return out
-    # large slopes: several balanced states; the least-whirl one of the full search
-    for k in np.flatnonzero(good & (_slopes(model, np.nan_to_num(out)) > LARGE_SLOPE)):
-        check()
-        found = balanced_equilibrium(params.replace(omega=float(omegas[k])))
-        out[k] = np.nan if found is None else found.q
-    # then along the speeds from the states found, outwards, halving the steps
-    for order in (np.arange(omegas.size), np.arange(omegas.size)[::-1]):
-        for i, k in itertools.pairwise(order):
-            if np.isnan(out[k, 0]) and not np.isnan(out[i, 0]):
-                check()
-                q = _continued(model, out[i], omegas[i], omegas[k])
-                if q is not None and _kinds(model, q[None])[0] == "balanced":
-                    out[k] = q
-    # last, where the linear solution says the balls can balance: by continuation in the
-    # size of the unbalance
-    for k in np.flatnonzero(np.isnan(out[:, 0]) & lin.feasible.all(axis=1)):
-        check()
-        found = _by_unbalance_continuation(params.replace(omega=float(omegas[k])))
-        if found is not None:
-            out[k] = found.q
-    return out
-
-
-def _grouped_branch(model: ShaftModel, omegas: NDArray, linear: NDArray) -> NDArray:
-    """With three balls or more per balancer, states (len(ω), ndof) at the speeds
-    ``omegas`` of the balanced state among the groups of balls (:mod:`.ball_groups`) from
-    the linear balancing solutions ``linear`` (len(ω), ndof): the stable one that whirls
-    least, else the one that whirls least; NaN rows where none converged."""
-    out = np.full(linear.shape, np.nan)
-    starts, origin = grouped_starts(model, linear, _still(model, linear), omegas)
-    solved = newton(model, starts, omega=omegas[origin])
-    idx = np.flatnonzero(solved.converged & (_kinds(model, solved.q) == "balanced"))
-    if idx.size == 0:
-        return out
-    q, w = solved.q[idx], omegas[origin[idx]]
-    _, stable = growth_and_stability(eigenvalues(*linearise(model, q, w)))
-    whirl = np.stack(list(station_whirl(model, q).values()), -1).max(axis=1)
-    for k in np.unique(origin[idx]):
-        here = np.flatnonzero(origin[idx] == k)
-        best = min(here, key=lambda i: (not stable[i], whirl[i]))
-        out[k] = q[best]
-    return out
-
-
-def _continued(model: ShaftModel, q: NDArray, w_from: float, w_to: float, depth: int = 0):
-    """Newton at ``w_to`` from the solution ``q`` at ``w_from``, halving the step on failure."""
-    solved = newton(model, q[None], iters=12, omega=np.array([w_to]))
-    if solved.converged[0]:
-        return solved.q[0]
-    if depth >= 4:
-        return None
-    w_mid = 0.5 * (w_from + w_to)
-    q_mid = _continued(model, q, w_from, w_mid, depth + 1)
-    return None if q_mid is None else _continued(model, q_mid, w_mid, w_to, depth + 1)
-
-
-@dataclass(frozen=True)
-class LinearisedBranch:
-    r"""The balanced branch over drive speeds, linearised at every speed where it was found.
-
-    :math:`M\,\Delta\ddot q + C\,\Delta\dot q + K\,\Delta q = 0` with ``stiffness`` K,
-    ``damping`` C (with the ball drag ``drag`` of the parameters it was computed for) and
-    ``mass`` M, each (found speeds, ndof, ndof). The equilibria do not depend on the ball
-    drag D (it acts on velocities only), and C is linear in it (the term :math:`D\dot\varphi`),
-    so :meth:`growth` gives the stability for any other D without solving again.
-
-    Attributes
-    ----------
-    omega : NDArray
-        Drive speeds (S,), rad/s.
-    states : NDArray
-        Balanced states (S, ndof); NaN rows where the branch was not found.
-    stiffness, damping, mass : NDArray
-        K, C, M at the speeds where it was found, (F, ndof, ndof).
-    balls : slice
-        The ball coordinates among the ndof.
-    drag : NDArray
-        Fluid drag D of every ball coordinate in ``damping``, N m s.
-    natural_frequency : float
-        The rotor's first natural frequency at rest (balls removed), rad/s.
-    """
-
-    omega: NDArray
-    states: NDArray
-    stiffness: NDArray
-    damping: NDArray
-    mass: NDArray
-    balls: slice
-    drag: NDArray
-    natural_frequency: float
-
-    @property
-    def found(self) -> NDArray:
-        """Where the balanced state was found (S,) bool."""
-        return ~np.isnan(self.states[:, 0])
-
-    def state_at(self, omega: float) -> NDArray | None:
-        """A start for Newton's method at speed ``omega`` (rad/s; the speeds ascending): the
-        branch interpolated linearly between the two speeds around it, or None outside the
-        speeds or where it was not found at either."""
-        w = self.omega
-        if w.size < 2 or not w[0] <= omega <= w[-1]:
-            return None
-        hi = int(np.clip(np.searchsorted(w, omega), 1, w.size - 1))
-        lo = hi - 1
-        if not (self.found[lo] and self.found[hi]):
-            return None
-        t = (omega - w[lo]) / (w[hi] - w[lo])
-        return (1.0 - t) * self.states[lo] + t * self.states[hi]
-
-    def thinned(self, step: int) -> LinearisedBranch:
-        """The branch at every ``step``-th speed (the first and every step-th after it)."""
-        chosen = np.arange(self.omega.size)[::step]
-        rows = np.searchsorted(np.flatnonzero(self.found), chosen[self.found[chosen]])
-        return LinearisedBranch(
-            self.omega[::step],
-            self.states[::step],
-            self.stiffness[rows],
-            self.damping[rows],
-            self.mass[rows],
-            self.balls,
-            self.drag,
-            self.natural_frequency,
-        )
-
-    def growth(self, ball_damping: float | NDArray | None = None) -> tuple[NDArray, NDArray]:
-        """max Re(λ) (S,), 1/s, NaN where no balanced state, and stability (S,) bool, with
-        the ball drag ``ball_damping`` (N m s: one value for every ball, or one per ball
-        coordinate; None: the drag it was computed with)."""
-        growth = np.full(self.omega.size, np.nan)
-        stable = np.zeros(self.omega.size, dtype=bool)
-        if not self.found.any():
-            return growth, stable
-        C = self.damping
-        if ball_damping is not None:
-            C = C.copy()
-            idx = np.arange(self.balls.start, self.balls.stop)
-            C[:, idx, idx] += (
-                np.broadcast_to(np.asarray(ball_damping, float), idx.shape) - self.drag
-            )
-        growth[self.found], stable[self.found] = growth_and_stability(
-            eigenvalues(self.stiffness, C, self.mass)
-        )
-        return growth, stable
-
-    def sweep(
-        self, ball_damping: float | NDArray | None = None, speed: float = math.nan
-    ) -> StabilitySweep:
-        """:meth:`growth` as a :class:`StabilitySweep` (``speed``: the operating speed to
-        mark, rad/s)."""
-        growth, stable = self.growth(ball_damping)
-        return StabilitySweep(self.omega, growth, stable, self.natural_frequency, speed)
-
-
-@dataclass(frozen=True)
-class StabilitySweep(Result):
-    """Stability of the balanced state over drive speeds (paper 000, Fig. 5a).
-
-    ``max_real_eigenvalue`` (S,) 1/s, NaN where the balanced state does not exist or could
-    not be followed; ``stable`` (S,) bool; at the speeds ``omega`` (S,) rad/s. Also the
-    rotor's first ``natural_frequency`` at rest and the ``operating_speed`` (rad/s), which
-    the figure marks.
-    """
-
-    FIELDS: ClassVar[dict[str, str]] = {
-        "omega": "drive speeds, rad/s",
-        "max_real_eigenvalue": (
-            "largest real part of the balanced state's eigenvalues at each speed, 1/s "
-            "(null where there is no balanced state); negative: stable"
-        ),
-        "stable": "whether the balanced state is stable at each speed",
-        "natural_frequency": "the rotor's first natural frequency at rest without balls, rad/s",
-        "operating_speed": "the drive speed of the parameters, rad/s (null if none)",
-    }
-
-    omega: NDArray
-    max_real_eigenvalue: NDArray
-    stable: NDArray
-    natural_frequency: float
-    operating_speed: float = math.nan
-
-    def _dict(self) -> dict:
-        return {
-            "omega": self.omega,
-            "max_real_eigenvalue": self.max_real_eigenvalue,
-            "stable": self.stable,
-            "natural_frequency": self.natural_frequency,
-            "operating_speed": self.operating_speed,
-        }
-
-    def columns(self) -> Table:
-        """omega (rad/s), max_real_eigenvalue (1/s, NaN where none), stable (0/1)."""
-        return {
-            "omega": self.omega,
-            "max_real_eigenvalue": self.max_real_eigenvalue,
-            "stable": self.stable.astype(int),
-        }
-
-
-@dataclass(frozen=True)
-class StabilityMap(Result):
-    """Stability of the balanced state over drive speeds and ball drags (Fig. 5b).
-
-    ``max_real_eigenvalue`` and ``stable`` are (len(ball_damping), len(omega)): rows the
-    ball drags D (N m s, applied to every balancer), columns the speeds (rad/s); NaN where
-    there is no balanced state. ``operating_speed`` and ``operating_damping``: the point of
-    the parameters (the figure's star).
-    """
-
-    FIELDS: ClassVar[dict[str, str]] = {
-        "omega": "drive speeds, rad/s",
-        "ball_damping": "ball drags D applied to every balancer, N m s",
-        "max_real_eigenvalue": (
-            "rows per ball drag, columns per speed: largest real part of the balanced "
-            "state's eigenvalues, 1/s (null where there is no balanced state)"
-        ),
-        "stable": "rows per ball drag, columns per speed: whether the balanced state is stable",
-        "operating_speed": "the drive speed of the parameters, rad/s",
-        "operating_damping": "the ball drag of the parameters' first balancer, N m s",
-    }
-
-    omega: NDArray
-    ball_damping: NDArray
-    max_real_eigenvalue: NDArray
-    stable: NDArray
-    operating_speed: float = math.nan
-    operating_damping: float = math.nan
-
-    def _dict(self) -> dict:
-        return {name: getattr(self, name) for name in self.FIELDS}
-
-    def columns(self) -> Table:
-        """One row per (ω, D) cell: omega (rad/s), ball_damping (N m s),
-        max_real_eigenvalue (1/s, NaN where no balanced state), stable (0/1)."""
-        w, d = np.meshgrid(self.omega, self.ball_damping)  # shape (len(D), len(ω))
-        return {
-            "omega": w.ravel(),
-            "ball_damping": d.ravel(),
-            "max_real_eigenvalue": self.max_real_eigenvalue.ravel(),
-            "stable": self.stable.ravel().astype(int),
-        }
-
-
-def linearised_branch(
-    params: ShaftParams,
-    omegas: NDArray,
-    *,
-    search: bool = True,
-    cancelled: Callable[[], bool] | None = None,
-    start: NDArray | None = None,
-) -> LinearisedBranch:
-    """:func:`balanced_branch` over ``omegas`` (rad/s), linearised where it was found
-    (``search``, ``cancelled`` and ``start`` as there)."""
-    omegas = np.asarray(omegas, dtype=float)
-    model = ShaftModel(params)
-    states = balanced_branch(params, omegas, search=search, cancelled=cancelled, start=start)
-    found = ~np.isnan(states[:, 0])
-    if cancelled is not None and cancelled():
-        raise Cancelled("balanced branch cancelled")
-    if found.any():
-        K, C, M = linearise(model, states[found], omegas[found])
-    else:
-        K = C = M = np.zeros((0, model.ndof, model.ndof))
-    first = float(natural_frequencies(params)[0])
-    return LinearisedBranch(omegas, states, K, C, M, model.ball_slice(), model.ball_drag(), first)
-
-
-def stability_sweep(params: ShaftParams, omegas: NDArray) -> StabilitySweep:
-    """Stability of the balanced equilibrium over drive speeds ``omegas`` (rad/s, > 0):
-    paper 000, Fig. 5a.
-
-    The balanced branch is followed by :func:`balanced_branch` and linearised at all
-    speeds at once (:func:`linearised_branch`).
-    """
-    omegas = _speeds(omegas)
-    return linearised_branch(params, omegas).sweep(speed=params.omega)
-
-
-def stability_map(params: ShaftParams, omegas: NDArray, dampings: NDArray) -> StabilityMap:
-    """Stability of the balanced state over speeds ``omegas`` (rad/s, > 0) and ball drags
-    ``dampings`` (N m s, >= 0, applied to every balancer): paper 000, Fig. 5b."""
-    branch = linearised_branch(params, _speeds(omegas))
-    return branch_stability_map(branch, dampings, params)
-
-
-def branch_stability_map(
-    branch: LinearisedBranch, dampings: NDArray, params: ShaftParams | None = None
-) -> StabilityMap:
-    """:func:`stability_map` of an already linearised branch over ball drags ``dampings``
-    (N m s; ``params``: the operating point to mark)."""
-    dampings = np.asarray(dampings, dtype=float)
-    if dampings.ndim != 1 or not np.all(np.isfinite(dampings)) or np.any(dampings < 0):
-        raise ParameterError(f"ball drags must be finite and >= 0 N m s (got {dampings})")
-    rows = [branch.growth(d) for d in dampings]
-    shape = (dampings.size, branch.omega.size)
-    return StabilityMap(
-        branch.omega,
-        dampings,
-        np.array([g for g, _ in rows]).reshape(shape),
-        np.array([s for _, s in rows]).reshape(shape),
-        math.nan if params is None else params.omega,
-        math.nan if params is None else float(params.ball_damping[0]),
-    )
-
-
-def _speeds(omegas: NDArray) -> NDArray:
-    """Drive speeds as a 1-D array, checked: finite and > 0 rad/s."""
-    omegas = np.atleast_1d(np.asarray(omegas, dtype=float))
-    if omegas.ndim != 1 or not omegas.size or not np.all(np.isfinite(omegas) & (omegas > 0)):
-        raise ParameterError(f"drive speeds must be finite and > 0 rad/s (got {omegas})")
-    return omegas

@@ -39,7 +39,7 @@ def figure(result: Result, **options: Any):
     from autobalancer.friction.equilibrium_set import EquilibriumSetMap, SetFractionSweep
     from autobalancer.friction.simulation import StickSlipResult
     from autobalancer.friction.startup import StartupComparison
-    from autobalancer.shaft.equilibria import StabilityMap, StabilitySweep
+    from autobalancer.shaft.branch import StabilityMap, StabilitySweep
     from autobalancer.shaft.response import ResponsePair, ShaftResponse
 
     from . import figures

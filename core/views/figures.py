@@ -30,7 +30,7 @@ from autobalancer.friction.startup import StartupComparison
 from autobalancer.friction.viscous import ViscousEquilibrium
 from autobalancer.naming import TARGET_STATIONS
 from autobalancer.naming import target_function_mm2 as target_of
-from autobalancer.shaft.equilibria import StabilityMap, StabilitySweep
+from autobalancer.shaft.branch import StabilityMap, StabilitySweep
 
 __all__ = [
     "AMPLITUDE",
@@ -422,7 +422,7 @@ def stability_figure(
 ) -> hv.Overlay:
     """max Re(λ) (1/s) of the balanced state against the drive speed ω (rad/s), Fig. 5a.
 
-    ``sweep`` is a :class:`~autobalancer.shaft.equilibria.StabilitySweep` (NaN entries,
+    ``sweep`` is a :class:`~autobalancer.shaft.branch.StabilitySweep` (NaN entries,
     where the balanced state does not exist, leave gaps). A solid line marks
     max Re λ = 0 (stable below), a dotted vertical line the first natural frequency
     ``natural_frequency`` (rad/s) and a dashed one the current speed ``omega`` (rad/s);
@@ -463,7 +463,7 @@ STAR_STYLE = {"marker": "star", "size": 18, "color": "gold", "line_color": "blac
 
 def stability_map_field(result: StabilityMap) -> tuple[NDArray, NDArray, NDArray, float]:
     """Speeds ω (rad/s), drags D (N m s), max Re λ (len(D), len(ω); 1/s) of a
-    :func:`~autobalancer.shaft.equilibria.stability_map` result and the half-width of its
+    :func:`~autobalancer.shaft.branch.stability_map` result and the half-width of its
     colour range: the largest |max Re λ| of the stable side (so the boundary stands out;
     of all values if none is stable, 1 if there are none)."""
     w = np.asarray(result.omega, dtype=float)
@@ -493,7 +493,7 @@ def stability_map_figure(
 ) -> hv.Overlay:
     """max Re(λ) (1/s) of the balanced state over the (ω, D) plane, Fig. 5b.
 
-    ``result`` is a :class:`~autobalancer.shaft.equilibria.StabilityMap`. The
+    ``result`` is a :class:`~autobalancer.shaft.branch.StabilityMap`. The
     colour scale is diverging and centred on zero: blue is stable, red unstable (clipped at
     the largest |max Re λ| of the stable side so the boundary stands out), grey where no
     balanced state exists. A star marks the current point (``omega`` rad/s, ``damping``
