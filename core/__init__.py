@@ -34,7 +34,6 @@ from autobalancer.errors import (
     ParameterError,
     PresetError,
 )
-from autobalancer.presets import available, load
 
 __version__ = "0.1.0"
 
@@ -52,10 +51,16 @@ __all__ = [
 ]
 
 _SUBPACKAGES = ("friction", "shaft", "views")
+#: Functions of :mod:`autobalancer.presets` offered here.
+_PRESETS = ("available", "load")
 
 
 def __getattr__(name: str) -> Any:
-    """Import a subpackage on first access (``autobalancer.shaft`` and the others)."""
+    """Import a subpackage, or the presets, on first access (``autobalancer.shaft``,
+    ``autobalancer.load``): ``import autobalancer`` loads no numerics (the command line's
+    ``--help`` stays fast)."""
     if name in _SUBPACKAGES:
         return importlib.import_module(f"autobalancer.{name}")
+    if name in _PRESETS:
+        return getattr(importlib.import_module("autobalancer.presets"), name)
     raise AttributeError(f"module 'autobalancer' has no attribute {name!r}")

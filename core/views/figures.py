@@ -625,6 +625,13 @@ def shaft_whirl_figure(
             if suffix in runs
         )
         title += f": at t = {t[-1]:.3g} s, rs1² + rb1² + rim1² = {targets}"
+    return _over_time(curves, title, width, height, t_end)
+
+
+def _over_time(
+    curves: list[hv.Curve], title: str, width: int, height: int, t_end: float
+) -> hv.Overlay:
+    """Curves against time, the time axis [0, ``t_end``] s, the legend on the right."""
     return (
         _overlay(curves, title, width, height, legend="top_right", mpl_legend="right")
         .opts(xlim=(0.0, t_end), backend="bokeh")
@@ -656,11 +663,7 @@ def ball_angle_figure(
             f"φ{n[3:]} = {math.degrees(_wrapped(np.asarray(table[n])[-1])):.0f}°" for n in names
         )
         title += f": at the end {final}"
-    return (
-        _overlay(curves, title, width, height, legend="top_right", mpl_legend="right")
-        .opts(xlim=(0.0, t_end), backend="bokeh")
-        .opts(xlim=(0.0, t_end), backend="matplotlib")
-    )
+    return _over_time(curves, title, width, height, t_end)
 
 
 def shaft_response_figure(
