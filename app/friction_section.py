@@ -15,7 +15,6 @@ from typing import Any, ClassVar
 import panel as pn
 from panel.io import hold
 
-from autobalancer.errors import AutobalancerError
 from autobalancer.friction.equilibrium_set import EquilibriumSetMap
 from autobalancer.friction.params import FrictionParams
 from autobalancer.friction.simulation import StickSlipResult
@@ -23,7 +22,7 @@ from autobalancer.friction.startup import StartupComparison
 from autobalancer.friction.viscous import ViscousEquilibrium
 from autobalancer.parameters import ParameterSet
 from autobalancer.presets import DEFAULTS, views
-from autobalancer.views.figures import startup_figure, stick_slip_figure, stick_slip_title
+from autobalancer.views.figures import startup_figure
 
 from .background import Job
 from .cache import cached_equilibria, cached_map, cached_rests, cached_startup, cached_stick_slip
@@ -209,13 +208,15 @@ class FrictionSection(Section):
     def run_stick_slip(self) -> bool:
         """Simulate one stick-slip run at the current Ω, μ off the event loop (the button);
         False (alert shown) if the seed or t_end is invalid."""
-        try:
-            seed = checked_int(self.seed.value, "seed", 0, 2**32 - 1)
-            t_end = checked_time(self.sim_t_end.value, "t_end", MAX_STICK_SLIP_T_END)
-        except AutobalancerError as exc:
-            self._invalid(exc)
+        inputs = self.checked(
+            lambda: (
+                checked_int(self.seed.value, "seed", 0, 2**32 - 1),
+                checked_time(self.sim_t_end.value, "t_end", MAX_STICK_SLIP_T_END),
+            )
+        )
+        if inputs is None:
             return False
-        self.alert.visible = False
+        seed, t_end = inputs
         params = self.params
         self.sim_job.start(
             lambda _emit, cancelled: self._stick_slip(params, seed, t_end, cancelled)
@@ -224,10 +225,7 @@ class FrictionSection(Section):
 
     def _stick_slip(self, params: FrictionParams, seed: int, t_end: float, cancelled) -> tuple:
         result = cached_stick_slip(params, seed, t_end, cancelled)
-        title = stick_slip_title(result)
-        return result, stick_slip_figure(
-            result.trajectory, result.amplitude_without_abb, title=title
-        )
+        return result, result.plot()  # the recorded run, titled (autobalancer.views)
 
     def _show_stick_slip(self, computed: tuple) -> None:
         self.sim_result, self.sim_plot.object = computed
@@ -237,12 +235,11 @@ class FrictionSection(Section):
         """Simulate runs from random initial states at the current parameters off the event
         loop (the button) and mark where they rest on the map; False (alert shown) if the
         number of runs is invalid."""
-        try:
-            runs = checked_int(self.rest_runs.value, "random starts", 1, MAX_REST_RUNS)
-        except AutobalancerError as exc:
-            self._invalid(exc)
+        runs = self.checked(
+            lambda: checked_int(self.rest_runs.value, "random starts", 1, MAX_REST_RUNS)
+        )
+        if runs is None:
             return False
-        self.alert.visible = False
         params = self.params
         self.rest_job.start(
             lambda _emit, cancelled: (params, cached_rests(params, runs, cancelled))
@@ -258,12 +255,9 @@ class FrictionSection(Section):
     def run_startup(self) -> bool:
         """Compare the direct and the staged start-up at the current parameters (Ω is the
         final speed) off the event loop (the button); False (alert shown) if runs is invalid."""
-        try:
-            runs = checked_int(self.runs.value, "runs", 1, MAX_STARTUP_RUNS)
-        except AutobalancerError as exc:
-            self._invalid(exc)
+        runs = self.checked(lambda: checked_int(self.runs.value, "runs", 1, MAX_STARTUP_RUNS))
+        if runs is None:
             return False
-        self.alert.visible = False
         params = self.params
         self.startup_summary.object = (
             f"Simulating {2 * runs} start-ups (about {STARTUP_SECONDS_PER_RUN * runs:.0f} s) …"

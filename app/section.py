@@ -6,9 +6,10 @@ from __future__ import annotations
 import io
 import math
 from abc import ABC, abstractmethod
+from collections.abc import Callable
 from functools import cache
 from importlib import resources
-from typing import Any, ClassVar
+from typing import Any, ClassVar, TypeVar
 
 import panel as pn
 import param
@@ -22,6 +23,8 @@ from .state import Inputs
 from .widgets import ParameterPanel, PromptFloatSlider, label, preset_names
 
 __all__ = ["Section", "checked_int", "checked_time", "help_text"]
+
+T = TypeVar("T")
 
 
 @cache
@@ -190,6 +193,17 @@ class Section(ABC):
     def _new_range(self, event: param.parameterized.Event) -> None:
         start, end = event.new
         self.sliders[event.name].param.update(start=start, end=end)
+
+    def checked(self, read: Callable[[], T]) -> T | None:
+        """``read()`` (the checked value of inputs that are not model parameters) with the
+        alert hidden; or None with the alert showing why, if it raises."""
+        try:
+            value = read()
+        except AutobalancerError as exc:
+            self._invalid(exc)
+            return None
+        self.alert.visible = False
+        return value
 
     def _invalid(self, exc: AutobalancerError) -> None:
         self.alert.object = f"**Invalid input:** {exc}.{self.kept}"

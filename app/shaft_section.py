@@ -21,7 +21,6 @@ import pandas as pd
 import panel as pn
 from panel.io import hold
 
-from autobalancer.errors import AutobalancerError
 from autobalancer.parameters import ParameterSet
 from autobalancer.presets import DEFAULTS, views
 from autobalancer.results import Table
@@ -210,12 +209,9 @@ class ShaftSection(Section):
     def _restart_responses(self) -> bool:
         if not self.responses_on:
             return True
-        try:
-            t_end = _checked_t_end(self.t_end.value)
-        except AutobalancerError as exc:
-            self._invalid(exc)
+        t_end = self.checked(lambda: _checked_t_end(self.t_end.value))
+        if t_end is None:
             return False
-        self.alert.visible = False
         self._start_response(self.requested, t_end)
         return True
 

@@ -13,7 +13,6 @@ __all__ = [
     "STATION_KINDS",
     "TARGET_STATIONS",
     "ball_column",
-    "ball_columns",
     "station_names",
     "target_function_mm2",
 ]
@@ -38,11 +37,6 @@ def ball_column(balancer: int, ball: int) -> str:
     """``phi11``, ``phi12``, ..: the column of ball ``ball`` of balancer ``balancer``
     (both counted from 0)."""
     return f"phi{balancer + 1}{ball + 1}"
-
-
-def ball_columns(balancers: int, balls: int) -> list[str]:
-    """Every :func:`ball_column`, balancer by balancer."""
-    return [ball_column(j, k) for j in range(balancers) for k in range(balls)]
 
 
 def target_function_mm2(

@@ -137,9 +137,7 @@ class Result:
         """:meth:`columns` as a pandas DataFrame (pandas is imported here)."""
         import pandas as pd
 
-        return pd.DataFrame(
-            {k: list(v) if isinstance(v, list) else v for k, v in self.columns().items()}
-        )
+        return pd.DataFrame(self.columns())
 
     def to_csv(self, path: str | os.PathLike | None = None) -> str | None:
         """:meth:`columns` as CSV at ``path`` (or returned as text without one)."""

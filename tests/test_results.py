@@ -236,3 +236,18 @@ def test_the_csv_writer_keeps_ten_digits_integers_and_text():
     text = write_csv({"x": [math.pi, 1e-300], "n": [np.int64(2), True], "s": ["a", "b"]})
     assert text.splitlines() == ["x,n,s", "3.141592654,2,a", "1e-300,1,b"]
     assert list(csv.reader(io.StringIO(text)))[1] == ["3.141592654", "2", "a"]
+
+
+def test_the_pair_of_responses_is_the_two_runs_side_by_side(results):
+    """The page's responses with and without balls (one time grid) are the CLI's runs of
+    each, column for column."""
+    shaft = ab.load("flexible-shaft").params
+    pair = results["compare_responses"].table
+    for balls, suffix in ((True, ""), (False, "_free")):
+        run = ab.shaft.simulate(shaft, 0.01, balls=balls).columns()
+        np.testing.assert_array_equal(pair["t"], run["t"])
+        for name in ("rs1", "rb2", "rim1", "rb1_min", "rs2_max"):
+            column = name.replace("_", suffix + "_") if "_" in name else name + suffix
+            np.testing.assert_array_equal(pair[column], run[name])
+        if balls:
+            np.testing.assert_array_equal(pair["phi12"], run["phi12"])

@@ -24,6 +24,7 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import ClassVar
 
 import numpy as np
@@ -35,7 +36,7 @@ from autobalancer.friction.equilibrium_set import damped_eigenfrequency, recepta
 from autobalancer.friction.model import BalancerModel
 from autobalancer.friction.params import FrictionParams
 from autobalancer.numerics.complex_step import jacobian as complex_step_jacobian
-from autobalancer.numerics.stability import verdict
+from autobalancer.numerics.stability import Verdict, verdict
 from autobalancer.results import Result, Table
 
 __all__ = [
@@ -68,15 +69,19 @@ class ViscousEquilibrium:
     def amplitude(self) -> float:
         return math.hypot(self.x, self.y)
 
+    @cached_property
+    def _verdict(self) -> Verdict:
+        return verdict(self.eigenvalues)
+
     @property
     def max_real_eigenvalue(self) -> float:
         """The growth rate of :func:`~autobalancer.numerics.stability.verdict`, 1/s."""
-        return verdict(self.eigenvalues).growth
+        return self._verdict.growth
 
     @property
     def stable(self) -> bool:
         """The verdict of :func:`~autobalancer.numerics.stability.verdict`."""
-        return verdict(self.eigenvalues).stable
+        return self._verdict.stable
 
     def to_dict(self) -> dict:
         out = {"kind": self.kind}

@@ -362,22 +362,20 @@ def _overlay(
     *,
     legend: str | None,
     mpl_legend: str | None = None,
+    colorbar: bool = False,
 ) -> hv.Overlay:
     """An overlay of ``layers`` sized ``width`` x ``height`` pixels (Bokeh; the same at
     100 dpi for matplotlib) with a title and the legend at ``legend`` (None: no legend;
-    ``mpl_legend`` overrides the position for matplotlib)."""
+    ``mpl_legend`` overrides the position for matplotlib). With a ``colorbar`` matplotlib
+    sizes the axes itself (a fixed aspect would draw the colour bar over the data)."""
     bokeh = {"legend_position": legend} if legend else {}
     mpl = {"legend_position": mpl_legend or legend} if legend else {"show_legend": False}
+    if not colorbar:
+        mpl["aspect"] = width / height
     return (
         hv.Overlay(list(layers))
         .opts(title=title, width=width, height=height, **bokeh, backend="bokeh")
-        .opts(
-            title=title,
-            fig_inches=(width / 100, height / 100),
-            aspect=width / height,
-            **mpl,
-            backend="matplotlib",
-        )
+        .opts(title=title, fig_inches=(width / 100, height / 100), **mpl, backend="matplotlib")
     )
 
 
@@ -518,7 +516,8 @@ def stability_map_figure(
             .opts(**star, backend="bokeh")
             .opts(marker="*", s=250, color=star["color"], edgecolors="black", backend="matplotlib")
         )
-    return _overlay(layers, stability_map_title(omega, damping), width, height, legend=None)
+    title = stability_map_title(omega, damping)
+    return _overlay(layers, title, width, height, legend=None, colorbar=True)
 
 
 def set_fraction_figure(
