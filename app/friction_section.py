@@ -3,7 +3,7 @@ set, a stick-slip run, where random starts come to rest and the start-up strateg
 
 The map of a new input takes a few milliseconds (1.5 ms + 3 ms for the viscous equilibria
 on the 256² grid, cached): it is computed in the input's callback and drawn by
-:class:`~autobalancer.app.live_map.LiveMap`, patched in place. The simulations run on
+:class:`~autobalancer.app.live_plot.LiveMap`, patched in place. The simulations run on
 worker threads (:class:`~autobalancer.app.background.Job`).
 """
 
@@ -26,7 +26,7 @@ from autobalancer.views.figures import startup_figure
 
 from .background import Job
 from .cache import cached_equilibria, cached_map, cached_rests, cached_startup, cached_stick_slip
-from .live_map import LiveMap
+from .live_plot import LiveMap
 from .section import Section, checked_int, checked_time, help_text
 from .state import FrictionInputs
 from .summaries import startup_markdown, summary_markdown

@@ -11,8 +11,8 @@ and the start-up strategies) and the shaft's
 positions, the stability diagram and (ω, D) map, the time responses with and without
 balls); both extend :class:`~autobalancer.app.section.Section`. Results follow a released
 slider or a typed value (``value_throttled``). The quick results are computed in the
-input's callback and drawn as Bokeh models patched in place
-(:mod:`autobalancer.app.live_map`, :mod:`autobalancer.app.live_stability`); the longer
+input's callback and drawn in the views' figures rendered once and patched in place
+(:mod:`autobalancer.app.live_plot`); the longer
 computations run on worker threads (:mod:`autobalancer.app.background`: a progress bar
 shows while they run, a newer input supersedes them). Results are cached on the
 (hashable) parameter sets (:mod:`autobalancer.app.cache`). An invalid value shows an alert

@@ -44,7 +44,7 @@ from .cache import (
     cached_sweep,
     first_natural_frequency,
 )
-from .live_stability import LiveStability, LiveStabilityMap
+from .live_plot import LiveStability, LiveStabilityMap
 from .section import Section, checked_time, help_text
 from .state import ShaftInputs
 from .summaries import response_summary, shaft_summary

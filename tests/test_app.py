@@ -18,7 +18,8 @@ import pytest
 from bokeh.client import pull_session
 from bokeh.core.validation import check_integrity
 from bokeh.document import Document
-from bokeh.models import ColorBar, Image, ImageRGBA, MultiLine, Scatter, Span, Tabs
+from bokeh.models import ColorBar, Image, MultiLine, Scatter, Span, Tabs
+from bokeh.models import Model as BokehModel
 from bokeh.plotting import figure
 
 from autobalancer.app.cache import cached_equilibria, cached_map
@@ -124,12 +125,17 @@ def test_figure_masks_points_outside_the_set_and_uses_degrees_and_micrometres(pa
 
 
 def test_figure_contour_is_at_the_amplitude_without_balancer(params):
+    from scipy.interpolate import RegularGridInterpolator
+
     result = equilibrium_set_map(params, grid=128)
-    line = figures.no_balancer_contour(result)
+    (xs,), (ys,) = figures.no_balancer_lines(result)
+    points = np.column_stack([xs, ys])[np.isfinite(xs)]
+    assert len(points) > 20
+    x, y, z, _span = figures.amplitude_field(result, masked=False)
+    amplitude = RegularGridInterpolator((y, x), z)(points[:, ::-1])
     level = 1e6 * result.amplitude_without_abb
-    assert len(line.split()) >= 1
-    np.testing.assert_allclose(line.dimension_values(2), level)
-    assert "a₀" in line.label
+    np.testing.assert_allclose(amplitude, level, rtol=2e-3)  # on the line: a = a0
+    assert "a₀" in figures.CONTOUR_LABEL
     fig = render(figures.equilibrium_set_figure(result))
     lines = [r for r in fig.renderers if isinstance(r.glyph, MultiLine)]
     assert len(lines) == 1 and lines[0].glyph.line_dash == "dashed"
@@ -206,13 +212,13 @@ def test_dashboard_starts_from_the_preset(dash, params):
 
 
 def test_releasing_a_slider_changes_the_map(dash):
-    before = image_of(dash.plot.figure).dimension_values(2)
+    before = dash.plot.frame.layers["Amplitude"]["z"]
     summary = dash.summary.object
     release(dash, dash.sliders["omega"], 400.0)
     assert dash.params.omega == 400.0
-    after = image_of(dash.plot.figure).dimension_values(2)
+    after = dash.plot.frame.layers["Amplitude"]["z"]
     assert not np.array_equal(before, after, equal_nan=True)
-    assert "Ω = 400 rad/s" in render(dash.plot.figure).title.text
+    assert "Ω = 400 rad/s" in dash.plot.bokeh.title.text
     assert dash.summary.object != summary
 
     fraction = dash.result.fraction_in_set
@@ -233,91 +239,108 @@ def test_the_map_updates_in_place_and_keeps_the_zoom(dash):
     assert [m for m in root.references() if isinstance(m, Plot)] == [plot]
     assert plot.title.text.startswith("Equilibrium set at Ω = 410 rad/s")
     assert (plot.x_range.start, plot.x_range.end) == (40.0, 120.0)
-    (image,) = [r for r in plot.renderers if isinstance(r.glyph, ImageRGBA)]
-    z = image.data_source.data["amplitude"][0]
-    np.testing.assert_array_equal(z, image_of(dash.plot.figure).dimension_values(2, flat=False))
+    (image,) = [r for r in plot.renderers if isinstance(r.glyph, Image)]
+    z = image.data_source.data["image"][0]
+    np.testing.assert_array_equal(z, dash.plot.frame.layers["Amplitude"]["z"])
 
 
-def _bokeh_map_data(fig) -> dict:
-    """The data a Bokeh equilibrium-set figure shows: title, labels, colour range, layers
-    (the amplitudes of the image: an ``image`` coloured in the browser, or the ``amplitude``
-    column of an ``image_rgba`` coloured on the server)."""
-    (image,) = [r for r in fig.renderers if isinstance(r.glyph, Image | ImageRGBA)]
-    (line,) = [r for r in fig.renderers if isinstance(r.glyph, MultiLine)]
-    scatters = [r for r in fig.renderers if isinstance(r.glyph, Scatter)]
-    scatter = {r.glyph.marker: r for r in scatters if "kind" in r.data_source.data}
-    rests = [r for r in scatters if "kind" not in r.data_source.data]
-    (bar,) = [r for r in fig.right + fig.center if isinstance(r, ColorBar)]
-    mapper = bar.color_mapper
-    amplitude = "image" if isinstance(image.glyph, Image) else "amplitude"
-    data = {
+def _shown(fig) -> dict:
+    """Everything a Bokeh figure shows, model by model: the title, the axes (labels,
+    ticks), each renderer's glyph (its kind and style) and data, the lines, the colour
+    bars' mappers and the legend's labels (ids and the models' references left out)."""
+
+    def plain(model) -> dict:
+        values = model.properties_with_values(include_defaults=True)
+        skip = {"id", "name", "tags", "js_property_callbacks", "js_event_callbacks"}
+        return {
+            k: plain(v) if isinstance(v, BokehModel) else v
+            for k, v in values.items()
+            if k not in skip and k not in ("data_source", "view", "renderers", "source")
+        }
+
+    def data(source) -> dict:
+        return {
+            k: [np.asarray(v) for v in c]
+            if isinstance(c, list) and c and isinstance(c[0], np.ndarray)
+            else np.asarray(c)
+            for k, c in source.data.items()
+        }
+
+    shown = {
         "title": fig.title.text,
-        "labels": (fig.xaxis[0].axis_label, fig.yaxis[0].axis_label, bar.title),
-        "ticks": (list(fig.xaxis[0].ticker.ticks), list(fig.yaxis[0].ticker.ticks)),
-        "colours": (mapper.low, mapper.high, [c.lower() for c in mapper.palette]),
-        "image": np.asarray(image.data_source.data[amplitude][0]),
-        # where the image sits (its edges, deg), to rounding
-        "bounds": [round(float(image.data_source.data[k][0]), 9) for k in ("x", "y", "dw", "dh")],
-        "line": [np.asarray(v) for k in ("xs", "ys") for v in line.data_source.data[k]],
-        "line style": (line.glyph.line_color, line.glyph.line_width, line.glyph.line_dash),
+        "size": (fig.width, fig.height),
+        "axes": [(a.axis_label, plain(a.ticker)) for a in fig.xaxis + fig.yaxis],
+        "ranges": [(r.start, r.end) for r in (fig.x_range, fig.y_range)],
+        "renderers": [
+            (type(r.glyph).__name__, plain(r.glyph), data(r.data_source))
+            for r in fig.renderers
+            if not isinstance(r, Span)
+        ],
+        "spans": [plain(r) for r in fig.renderers + fig.center if isinstance(r, Span)],
+        "colour bars": [
+            (plain(b.color_mapper), b.title)
+            for b in fig.right + fig.center
+            if isinstance(b, ColorBar)
+        ],
+        "legend": [
+            [getattr(i.label, "value", None) for i in legend.items] for legend in fig.legend
+        ],
     }
-    for marker, r in scatter.items():
-        columns = ("beta1", "beta2", "amplitude")
-        data[marker] = [np.asarray(r.data_source.data[c], dtype=float) for c in columns]
-        data[marker].append(list(r.data_source.data["kind"]))
-        data[marker + " style"] = (r.glyph.size, r.glyph.fill_alpha, r.glyph.line_color)
-    for r in rests:  # simulated resting positions, when there are any
-        if len(r.data_source.data["beta1"]):
-            columns = ("beta1", "beta2", "amplitude")
-            data["rests"] = [np.asarray(r.data_source.data[c], dtype=float) for c in columns]
-            data["rests style"] = (r.glyph.marker, r.glyph.size, r.glyph.fill_color)
-    return data
+    return shown
+
+
+def _assert_same_figure(got, want) -> None:
+    """``got`` (a live plot's Bokeh figure) shows what ``want`` (a fresh render) shows."""
+    _assert_same(_shown(got), _shown(want), "figure")
+
+
+def _assert_same(got, want, where: str) -> None:
+    """Equal, but floating-point numbers only to rounding (1e-12: HoloViews computes an
+    image's edges from its bounds, the live plot from the pixel centres)."""
+    if isinstance(want, dict):
+        assert isinstance(got, dict) and got.keys() == want.keys(), where
+        for key in want:
+            _assert_same(got[key], want[key], f"{where}/{key}")
+    elif isinstance(want, list | tuple):
+        assert isinstance(got, list | tuple) and len(got) == len(want), where
+        for i, (g, w) in enumerate(zip(got, want, strict=True)):
+            _assert_same(g, w, f"{where}/{i}")
+    elif isinstance(want, np.ndarray | float) and np.asarray(want).dtype.kind == "f":
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=0, err_msg=where)
+    else:
+        np.testing.assert_equal(got, want, err_msg=where)
 
 
 @pytest.mark.parametrize(
     ("mu", "rested"), [(0.00275, False), (0.0, False), (0.00275, True)]
 )  # the second: an empty set; the third with resting positions of simulated runs
-def test_live_map_shows_the_same_data_as_the_holoviews_figure(params, mu, rested):
-    from autobalancer.app.live_map import LiveMap
+def test_the_live_map_is_the_views_figure_with_new_data(params, mu, rested):
+    """Shown a first map and then another, the live map is a fresh render of the view's
+    figure of the second, model for model (the live plot only patches data in)."""
+    from autobalancer.app.live_plot import LiveMap
 
+    live = LiveMap()
+    first = params.replace(omega=300.0, mu=0.004)
+    live.show(equilibrium_set_map(first, grid=GRID), viscous_equilibria(first))
     p = params.replace(mu=mu)
     result, equilibria = equilibrium_set_map(p, grid=GRID), viscous_equilibria(p)
     rests = (np.array([[0.5, 7.0], [3.0, -1.0]]), np.array([20e-6, 35e-6])) if rested else None
-    live = LiveMap()
     live.show(result, equilibria, rests)
-    figure = figures.equilibrium_set_figure(result, equilibria, rests=rests)
-    expected = _bokeh_map_data(render(figure))
-    shown = _bokeh_map_data(live.bokeh)
-    assert shown.keys() == expected.keys()
-    for key, value in expected.items():
-        np.testing.assert_equal(shown[key], value, err_msg=key)
-    assert (live.bokeh.width, live.bokeh.height) == (680, 640)
+    none = (np.zeros((0, 2)), np.zeros(0))
+    want = figures.equilibrium_set_figure(
+        result, equilibria, rests=rests or none, width=680, height=720
+    )
+    _assert_same_figure(live.bokeh, render(want))
     assert check_integrity(list(live.bokeh.references())).warning == []
-    # Its HoloViews twin (for export) is the figure of the same map.
-    assert image_of(live.figure).data is not None and live.result is result
-    np.testing.assert_equal(image_of(live.figure).dimension_values(2, flat=False), shown["image"])
-
-
-def test_the_live_map_colours_its_image_as_the_colour_bar_says():
-    """Bokeh's LinearColorMapper rule: the lowest value takes the first colour, the highest
-    the last, the middle of the range colour N/2; outside the range the end colours; NaN
-    transparent."""
-    from autobalancer.app.live_map import PALETTE, rgba_image
-
-    values = np.array([[2.0, 6.0, 4.0], [np.nan, 1.0, 9.0], [4.0 - 1e-9, 2.0 + 4.0 / 256, 5.0]])
-    rgba = rgba_image(values, 2.0, 6.0, PALETTE).view(np.uint8).reshape(3, 3, 4)
-    assert rgba.shape == (3, 3, 4)
-
-    def colour(k):
-        c = PALETTE[k]
-        return [int(c[1:3], 16), int(c[3:5], 16), int(c[5:7], 16), 255]
-
-    expected = [
-        [colour(0), colour(255), colour(128)],
-        [[0, 0, 0, 0], colour(0), colour(255)],
-        [colour(127), colour(1), colour(192)],
-    ]
-    np.testing.assert_array_equal(rgba, np.array(expected, dtype=np.uint8))
+    # The legend names the resting positions only when there are some.
+    (legend,) = live.bokeh.legend
+    visible = {i.label.value: i.visible for i in legend.items}
+    assert visible == {
+        "a = a₀, the whirl without balancer": True,
+        "viscous balancer: stable": True,
+        "viscous balancer: unstable": True,
+        "simulated rest": rested,
+    }
 
 
 def test_dragging_without_release_does_not_recompute(dash, params):
@@ -331,20 +354,21 @@ def test_ball_damping_changes_the_viscous_equilibria(dash):
     release(dash, dash.sliders["ball_damping"], 0.0)
     assert dash.params.ball_damping == (0.0, 0.0)
     assert not any(e.stable for e in dash.equilibria)
-    points = [el for el in dash.plot.figure if isinstance(el, hv.Points)]
-    assert [len(p) for p in points] == [0, len(dash.equilibria)]
+    layers = dash.plot.frame.layers
+    stable, unstable = (layers[f"{k}_equilibria"]["beta1"] for k in ("Stable", "Unstable"))
+    assert (len(stable), len(unstable)) == (0, len(dash.equilibria))
 
 
 def test_invalid_value_shows_alert_and_a_valid_one_clears_it(dash, params):
-    plot, result = dash.plot.figure, dash.result
+    frame, result = dash.plot.frame, dash.result
     release(dash, dash.sliders["omega"], -5.0)
     assert dash.alert.visible
     assert "omega" in dash.alert.object and "> 0" in dash.alert.object
-    assert dash.plot.figure is plot and dash.result is result  # last valid map kept
+    assert dash.plot.frame is frame and dash.result is result  # last valid map kept
 
     release(dash, dash.sliders["omega"], 300.0)
     assert not dash.alert.visible
-    assert dash.params.omega == 300.0 and dash.plot.figure is not plot
+    assert dash.params.omega == 300.0 and dash.plot.frame is not frame
 
 
 def test_empty_or_out_of_range_inputs_are_reported(dash):
@@ -463,7 +487,7 @@ def test_random_starts_rest_on_the_map_and_leave_it_with_other_parameters(dash, 
     wait_for(dash.rest_job)
     rests = RESTS.get((params, 3))
     assert rests is not None and rests.beta.shape == (3, 2)
-    shown = dash.plot.rest_source.data
+    shown = dash.plot.source("Rests").data
     settled = rests.beta[rests.settled]
     assert len(settled) >= 1
     np.testing.assert_allclose(shown["beta1"], np.degrees(settled[:, 0]))
@@ -472,10 +496,10 @@ def test_random_starts_rest_on_the_map_and_leave_it_with_other_parameters(dash, 
     # Where a run rests, dry friction can hold both balls: in the equilibrium set.
     assert all(in_equilibrium_set(params, beta) for beta in settled)
     release(dash, dash.sliders["omega"], 260.0)  # other parameters: the dots belong to the old ones
-    assert len(dash.plot.rest_source.data["beta1"]) == 0
+    assert len(dash.plot.source("Rests").data["beta1"]) == 0
     assert "random starts" not in dash.summary.object
     release(dash, dash.sliders["omega"], params.omega)  # back: shown again
-    assert len(dash.plot.rest_source.data["beta1"]) == int(rests.settled.sum())
+    assert len(dash.plot.source("Rests").data["beta1"]) == int(rests.settled.sum())
     dash.rest_runs.value = 0
     assert not dash.run_rests() and "random starts" in dash.alert.object
 
@@ -524,12 +548,12 @@ def shaft():
 
 def test_shaft_section_updates_and_reports_bad_positions(shaft):
     section = shaft
-    first = section.plot.figure
+    first = section.plot.frame
     assert "stable" in section.summary.object
     # No fluid drag: never stable.
     section.inputs.param.update(omega=300.0, ball_damping=0.0, z1=0.5, z2=1.5)
     wait_for(section.job)
-    assert section.plot.figure is not first
+    assert section.plot.frame is not first
     assert "unstable" in section.summary.object or "No balanced" in section.summary.object
     section.inputs.param.update(ball_damping=3.6, z2=2.5)
     assert section.alert.visible and "must lie on the shaft" in section.alert.object
@@ -549,15 +573,17 @@ def test_shaft_diagrams_follow_speed_and_drag_in_the_callback_and_in_place(shaft
     shaft.reset_inputs()  # the preset's inputs (the test above moved them)
     wait_for(shaft.job)
     plot, stability = shaft.plot, shaft.map_plot
-    curve, image = plot.curve_source.data, stability.image_source.data
+    curve, image = plot.source("Growth").data, stability.source("Growth_map").data
     plot.bokeh.x_range.update(start=100.0, end=200.0)  # the user zooms in
     # A new speed: drawn before the callback returns (no worker), only the marks move.
     with param.edit_constant(shaft.sliders["omega"]):
         shaft.sliders["omega"].param.update(value=280.0, value_throttled=280.0)
-    assert plot.speed_line.location == 280.0 and "ω = 280 rad/s (dashed)" in plot.bokeh.title.text
-    assert list(stability.star_source.data["omega"]) == [280.0]
+    assert (
+        plot.line("Speed").location == 280.0 and "ω = 280 rad/s (dashed)" in plot.bokeh.title.text
+    )
+    assert list(stability.source("Current").data["omega"]) == [280.0]
     assert "ω = 280 rad/s, D = 3.6 N m s" in stability.bokeh.title.text
-    assert plot.curve_source.data is curve and stability.image_source.data is image
+    assert plot.source("Growth").data is curve and stability.source("Growth_map").data is image
     assert (plot.bokeh.x_range.start, plot.bokeh.x_range.end) == (100.0, 200.0)
     # The balanced state too (Newton's method from the branch): the full search's.
     assert not shaft.job.running
@@ -566,14 +592,14 @@ def test_shaft_diagrams_follow_speed_and_drag_in_the_callback_and_in_place(shaft
     # A new drag: a new curve, also in the callback; the same (ω, D) map, the star moves.
     with param.edit_constant(shaft.sliders["ball_damping"]):
         shaft.sliders["ball_damping"].param.update(value=5.0, value_throttled=5.0)
-    assert plot.curve_source.data is not curve and stability.image_source.data is image
-    assert list(stability.star_source.data["ball_damping"]) == [5.0]
+    assert plot.source("Growth").data is not curve and stability.source("Growth_map").data is image
+    assert list(stability.source("Current").data["ball_damping"]) == [5.0]
     # ... and it is the sweep solved and linearised at that drag from scratch.
     direct = stability_sweep(
         shaft.params.replace(omega=shaft.base.omega), np.linspace(*SHAFT_SPEEDS)
     )
     np.testing.assert_allclose(
-        plot.curve_source.data["max_real_eigenvalue"],
+        plot.source("Growth").data["max_real_eigenvalue"],
         direct.max_real_eigenvalue,
         rtol=1e-7,
         atol=1e-9,
@@ -582,9 +608,9 @@ def test_shaft_diagrams_follow_speed_and_drag_in_the_callback_and_in_place(shaft
     # New balancer positions: a new branch, on a worker thread; then both plots are new.
     with param.edit_constant(shaft.sliders["z1"]):
         shaft.sliders["z1"].param.update(value=0.6, value_throttled=0.6)
-    assert shaft.job.running and plot.curve_source.data is not curve
+    assert shaft.job.running and plot.source("Growth").data is not curve
     wait_for(shaft.job)
-    assert stability.image_source.data is not image
+    assert stability.source("Growth_map").data is not image
     assert shaft.params.balancer_z == (0.6, shaft.sliders["z2"].value)
     assert (plot.bokeh.x_range.start, plot.bokeh.x_range.end) == (100.0, 200.0)  # still zoomed
     release(shaft, shaft.sliders["z1"], shaft.base.balancer_z[0])
@@ -599,91 +625,44 @@ def test_shaft_diagrams_follow_speed_and_drag_in_the_callback_and_in_place(shaft
     assert len(lines) == 1 + len(speeds)
 
 
-def _bokeh_stability_data(fig) -> dict:
-    """What a Bokeh stability diagram or (ω, D) map shows: title, labels, lines, points,
-    marked speeds, colours, the field of max Re λ."""
-    data = {
-        "title": fig.title.text,
-        "labels": (fig.xaxis[0].axis_label, fig.yaxis[0].axis_label),
-        "spans": sorted(
-            (r.dimension, r.location, r.line_dash, r.line_color)
-            for r in fig.renderers + fig.center
-            if isinstance(r, Span) and r.location is not None
-        ),
-    }
-    for r in fig.renderers:
-        if isinstance(r, Span):
-            continue
-        glyph, columns = r.glyph, r.data_source.data
-        name = type(glyph).__name__
-        if name == "Line":
-            data["curve"] = (
-                np.asarray(columns["omega"]),
-                np.asarray(columns["max_real_eigenvalue"]),
-            )
-            data["curve style"] = (glyph.line_color, glyph.line_width)
-        elif name == "Scatter" and "max_real_eigenvalue" in columns:
-            data["stable"] = (
-                np.asarray(columns["omega"]),
-                np.asarray(columns["max_real_eigenvalue"]),
-            )
-            data["stable style"] = (glyph.fill_color, glyph.size)
-        elif name == "Scatter":
-            data["star"] = (list(columns["omega"]), list(columns["ball_damping"]))
-            data["star style"] = (glyph.marker, glyph.size, glyph.fill_color, glyph.line_color)
-        elif name in ("Image", "Quad"):
-            mapper = glyph.color_mapper if name == "Image" else glyph.fill_color.transform
-            data["colours"] = (mapper.low, mapper.high, list(mapper.palette), mapper.nan_color)
-            if name == "Image":
-                field = np.asarray(columns["image"][0])
-                x, dw = columns["x"][0], columns["dw"][0]
-                y, dh = columns["y"][0], columns["dh"][0]
-                rows, cols = field.shape
-                centres = (
-                    x + dw * (np.arange(cols) + 0.5) / cols,
-                    y + dh * (np.arange(rows) + 0.5) / rows,
-                )
-            else:  # HoloViews' QuadMesh: one quad per cell, cell centres in the columns
-                w, d = np.unique(columns["omega"]), np.unique(columns["ball_damping"])
-                field = np.full((d.size, w.size), np.nan)
-                field[
-                    np.searchsorted(d, columns["ball_damping"]),
-                    np.searchsorted(w, columns["omega"]),
-                ] = columns["max_real_eigenvalue"]
-                centres = (w, d)
-            data["field"] = field
-            data["centres"] = tuple(np.round(c, 9) for c in centres)
-    items = fig.legend[0].items if fig.legend else []
-    data["legend"] = [getattr(i.label, "value", None) or i.label["value"] for i in items]
-    return data
-
-
-def test_live_stability_plots_show_the_same_data_as_the_holoviews_figures():
-    from autobalancer.app.live_stability import LiveStability, LiveStabilityMap
+def test_the_live_stability_plots_are_the_views_figures_with_new_data():
+    """Shown a first result and then another, the live stability diagram and (ω, D) map
+    are fresh renders of the view's figures of the second (the growth axis of the live
+    diagram follows the data); marks that are not given are hidden."""
+    from autobalancer.app.live_plot import LiveStability, LiveStabilityMap
     from autobalancer.shaft.branch import linearised_branch, stability_map
 
     shaft = load("flexible-shaft").params
-    sweep = linearised_branch(shaft, np.linspace(10.0, 330.0, 41)).sweep()
+    branch = linearised_branch(shaft, np.linspace(10.0, 330.0, 41))
+    other = linearised_branch(shaft.replace(ball_damping=8.0), np.linspace(20.0, 300.0, 31))
+    sweep, first_sweep = branch.sweep(), other.sweep()
     result = stability_map(shaft, np.linspace(20.0, 330.0, 12), np.linspace(0.0, 10.0, 6))
-    for live, expected in (
-        (LiveStability(), figures.stability_figure(sweep, 52.5, 250.0)),
-        (LiveStabilityMap(), figures.stability_map_figure(result, 250.0, 3.6)),
-    ):
-        if isinstance(live, LiveStability):
-            live.show(sweep, 52.5, 250.0)
-        else:
-            live.show(result, 250.0, 3.6)
-        want, got = _bokeh_stability_data(render(expected)), _bokeh_stability_data(live.bokeh)
-        assert got.keys() == want.keys()
-        for key, value in want.items():
-            np.testing.assert_equal(got[key], value, err_msg=key)
-        assert check_integrity(list(live.bokeh.references())).warning == []
-        assert isinstance(live.figure, hv.Overlay)  # its HoloViews twin, for export
-    # Marks that are not given are hidden.
+    first = stability_map(shaft, np.linspace(40.0, 300.0, 8), np.linspace(1.0, 8.0, 4))
+
     diagram = LiveStability()
+    diagram.show(first_sweep, None, 100.0)
+    diagram.show(sweep, 52.5, 250.0)
+    want = render(figures.stability_figure(sweep, 52.5, 250.0))
+    assert type(diagram.bokeh.y_range).__name__ == "DataRange1d"
+    diagram.bokeh.y_range = want.y_range  # the one difference: the live growth axis
+    _assert_same_figure(diagram.bokeh, want)
+
+    stability = LiveStabilityMap()
+    stability.show(first, None, None)
+    stability.show(result, 250.0, 3.6)
+    _assert_same_figure(stability.bokeh, render(figures.stability_map_figure(result, 250.0, 3.6)))
+    for live in (diagram, stability):
+        assert check_integrity(list(live.bokeh.references())).warning == []
+
+    # A new speed sends the marks and the title, not the curve again.
+    curve = diagram.source("Growth").data
     diagram.show(sweep, None, float("nan"))
+    assert diagram.source("Growth").data is curve
     assert diagram.bokeh.title.text == "Stability of the balanced state"
-    assert diagram.speed_line.location is None and diagram.natural_frequency_line.location is None
+    assert diagram.line("Speed").location is None
+    assert diagram.line("Natural_frequency").location is None
+    stability.show(result, None, 2.0)
+    assert stability.source("Current").data["omega"].size == 0
 
 
 def test_shaft_time_responses_stream_and_end_with_the_target_function(shaft):

@@ -291,10 +291,10 @@ def test_a_time_response_appears_and_grows(server, browser):
 
 def test_a_long_run_in_one_session_does_not_block_another(server, browser):
     busy, busy_errors = _open(browser, server)
+    page, errors = _open(browser, server)  # open before the run starts: the run is brief
     _shaft_tab(busy)
     _set_t_end(busy, 20)  # seconds of computation on a worker thread
     _run_responses(busy)
-    page, errors = _open(browser, server)
     try:
         field = page.locator("input").first
         start = time.monotonic()

@@ -16,6 +16,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
 
 import contourpy
 import holoviews as hv
@@ -32,6 +34,12 @@ from autobalancer.naming import TARGET_STATIONS
 from autobalancer.naming import target_function_mm2 as target_of
 from autobalancer.shaft.branch import StabilityMap, StabilitySweep
 
+# Bokeh draws the figures on a 2D canvas, not with WebGL (HoloViews' default): a WebGL
+# plot is copied to the page's canvas on every redraw, which without a GPU (software GL,
+# a headless browser) cost about 0.2 s per update of the equilibrium-set map, and a
+# browser keeps only a few WebGL contexts per page.
+hv.renderer("bokeh").webgl = False
+
 __all__ = [
     "AMPLITUDE",
     "BETA1",
@@ -41,15 +49,16 @@ __all__ = [
     "EQUILIBRIA_LABELS",
     "MAP_TICKS",
     "MARKER_STYLES",
+    "Frame",
     "amplitude_field",
     "ball_angle_figure",
-    "equilibria_points",
     "equilibria_rows",
     "equilibrium_set_figure",
+    "equilibrium_set_frame",
     "equilibrium_set_layout",
+    "equilibrium_set_overlay",
     "equilibrium_set_title",
     "format_mu",
-    "no_balancer_contour",
     "no_balancer_lines",
     "response_cases_figure",
     "resting_points",
@@ -57,7 +66,11 @@ __all__ = [
     "shaft_response_figure",
     "shaft_whirl_figure",
     "stability_figure",
+    "stability_frame",
     "stability_map_figure",
+    "stability_map_frame",
+    "stability_map_overlay",
+    "stability_overlay",
     "startup_figure",
     "stick_slip_figure",
     "stick_slip_title",
@@ -66,6 +79,49 @@ __all__ = [
 
 #: Micrometres per metre.
 UM_PER_M = 1e6
+
+
+@dataclass(frozen=True)
+class Frame:
+    """What a figure shows of one result: the data that change when the dashboard's live
+    plot (:mod:`autobalancer.app.live_plot`) shows a new result in the same figure.
+
+    A figure with a frame is built by its ``*_overlay(frame)`` function, the one definition
+    of its layers, styles and labels; its ``*_figure(result, ...)`` is
+    ``*_overlay(*_frame(result, ...))``. Each layer is a HoloViews element whose ``group``
+    is its key in :attr:`layers` (or :attr:`lines`), so the live plot finds the Bokeh data
+    source that HoloViews made of it.
+
+    Attributes
+    ----------
+    title : str
+    layers : dict[str, dict[str, Any]]
+        Layer name → its columns, named as the element's dimensions (points and curves:
+        one array per dimension; an image: ``x`` and ``y``, equally spaced pixel centres,
+        and ``z`` (len(y), len(x)); a path: ``xs`` and ``ys``, lists of arrays). A layer
+        given empty is drawn empty (it stays in the figure for the next frame).
+    lines : dict[str, float | None]
+        Vertical line name → its position on the horizontal axis (None: not drawn).
+    color_range : tuple[float, float] or None
+        The colour scale's (low, high) of the image layer.
+    extent : tuple[float, float] or None
+        The horizontal axis' range; None: the range HoloViews gives the data.
+    """
+
+    title: str
+    layers: dict[str, dict[str, Any]]
+    lines: dict[str, float | None] = field(default_factory=dict)
+    color_range: tuple[float, float] | None = None
+    extent: tuple[float, float] | None = None
+
+
+def _points(columns: dict[str, Any], kdims: list, vdims: list, *, group: str, label: str = ""):
+    """A HoloViews Points layer of a frame's columns (named as ``kdims`` + ``vdims``)."""
+    names = [d.name for d in kdims + vdims]
+    return hv.Points(
+        {n: columns[n] for n in names}, kdims=kdims, vdims=vdims, group=group, label=label
+    )
+
 
 BETA1 = hv.Dimension("beta1", label="β₁, ball 1 from the unbalance", unit="deg", range=(0, 360))
 BETA2 = hv.Dimension("beta2", label="β₂, ball 2 from the unbalance", unit="deg", range=(0, 360))
@@ -100,9 +156,8 @@ def amplitude_field(
     colour range; NaN outside the set when ``masked``.
 
     The colour range is that of the amplitudes in the set when ``masked`` (of the whole plane
-    when the set is empty: an all-NaN image has no range), else of the whole plane. The
-    HoloViews figure and the dashboard's live map (:mod:`autobalancer.app.live_map`) both
-    draw this.
+    when the set is empty: an all-NaN image has no range), else of the whole plane
+    (:func:`equilibrium_set_frame` draws this).
     """
     x = np.degrees(result.beta1)
     y = np.degrees(result.beta2)
@@ -117,12 +172,11 @@ def amplitude_field(
     return x, y, z, (float(np.nanmin(shown)), float(np.nanmax(shown)))
 
 
-def _amplitude_image(result: EquilibriumSetMap, masked: bool) -> hv.Image:
-    """Whirl amplitude (µm) on the (β1, β2) grid (:func:`amplitude_field`); the masked image
-    carries its colour range on the amplitude dimension."""
-    x, y, z, span = amplitude_field(result, masked)
-    vdim = AMPLITUDE.clone(range=span) if masked else AMPLITUDE
-    return hv.Image((x, y, z), kdims=[BETA1, BETA2], vdims=[vdim])
+def colour_range(span: tuple[float, float]) -> tuple[float, float]:
+    """A colour scale's range of data spanning ``span``: the span, widened by 1 either side
+    when it has no width (a constant image still needs a range)."""
+    low, high = span
+    return (low, high) if high > low else (low - 0.5, high + 0.5)
 
 
 #: Label of the no-balancer contour (the same for every map: a plot updated in place keeps
@@ -139,7 +193,7 @@ def no_balancer_lines(result: EquilibriumSetMap) -> tuple[list[NDArray], list[ND
     """The line a(β1, β2) = a₀, the amplitude without balancer, over the whole plane, as
     Bokeh ``MultiLine`` columns: one path of β1 and β2 (deg) whose pieces are separated by
     NaN (empty lists when the amplitude never crosses a₀). The HoloViews figure
-    (:func:`no_balancer_contour`) and the dashboard's live map both draw it."""
+    (:func:`equilibrium_set_overlay`) draws it."""
     level = result.amplitude_without_abb * UM_PER_M
     x, y, z, _span = amplitude_field(result, masked=False)
     if not (math.isfinite(level) and np.nanmin(z) < level < np.nanmax(z)):
@@ -150,15 +204,6 @@ def no_balancer_lines(result: EquilibriumSetMap) -> tuple[list[NDArray], list[ND
     gap = np.full((1, 2), np.nan)
     path = np.concatenate([part for piece in pieces for part in (gap, piece)][1:])
     return [path[:, 0].copy()], [path[:, 1].copy()]
-
-
-def no_balancer_contour(result: EquilibriumSetMap) -> hv.Contours:
-    """:func:`no_balancer_lines` as a HoloViews path of constant amplitude a₀ (µm; may be
-    empty). The label is :data:`CONTOUR_LABEL` for every map."""
-    level = result.amplitude_without_abb * UM_PER_M
-    xs, ys = no_balancer_lines(result)
-    paths = [{"beta1": x, "beta2": y, "amplitude": level} for x, y in zip(xs, ys, strict=True)]
-    return hv.Contours(paths, kdims=[BETA1, BETA2], vdims=[AMPLITUDE], label=CONTOUR_LABEL)
 
 
 def equilibria_rows(
@@ -197,11 +242,126 @@ MARKER_STYLES = {
 MAP_TICKS = list(range(0, 361, 60))
 
 
-def equilibria_points(equilibria: Iterable[ViscousEquilibrium], stable: bool) -> hv.Points:
-    """Ball angles (deg) of the stable or the unstable viscous equilibria, as points."""
-    rows = equilibria_rows(equilibria, stable)
-    return hv.Points(
-        rows, kdims=[BETA1, BETA2], vdims=[AMPLITUDE, KIND], label=EQUILIBRIA_LABELS[stable]
+def _rows_columns(rows, names: Sequence[str]) -> dict[str, Any]:
+    """Rows of values as columns ``names`` (float arrays; a column ``kind``: a list)."""
+    columns = list(zip(*rows, strict=True)) if len(rows) else [()] * len(names)
+    return {
+        n: list(c) if n == "kind" else np.asarray(c, dtype=float)
+        for n, c in zip(names, columns, strict=True)
+    }
+
+
+#: The layers of the equilibrium-set map: the stable and unstable viscous equilibria.
+EQUILIBRIA_LAYERS = {True: "Stable_equilibria", False: "Unstable_equilibria"}
+
+
+def equilibrium_set_frame(
+    result: EquilibriumSetMap,
+    equilibria: Iterable[ViscousEquilibrium] | None = None,
+    rests: tuple[NDArray, NDArray] | None = None,
+) -> Frame:
+    """The data of an equilibrium-set map (:func:`equilibrium_set_overlay`): the amplitude
+    (µm) in the set (:func:`amplitude_field`), the line a = a₀ (:func:`no_balancer_lines`),
+    the viscous ``equilibria`` (layers only when given) and the resting positions ``rests``
+    (ball angles (runs, 2) rad, amplitudes (runs,) m; a layer only when given)."""
+    x, y, z, span = amplitude_field(result, masked=True)
+    xs, ys = no_balancer_lines(result)
+    layers: dict[str, dict[str, Any]] = {
+        "Amplitude": {"x": x, "y": y, "z": z},
+        "No_balancer": {"xs": xs, "ys": ys},
+    }
+    names = ("beta1", "beta2", "amplitude", "kind")
+    if equilibria is not None:
+        equilibria = list(equilibria)
+        for stable, layer in EQUILIBRIA_LAYERS.items():
+            layers[layer] = _rows_columns(equilibria_rows(equilibria, stable), names)
+    if rests is not None:
+        layers["Rests"] = _rows_columns(resting_rows(*rests), names[:3])
+    return Frame(equilibrium_set_title(result), layers, color_range=colour_range(span))
+
+
+def equilibrium_set_overlay(
+    frame: Frame, *, width: int = 680, height: int = 640, legend: str | None = "bottom"
+) -> hv.Overlay:
+    """The equilibrium-set map of ``frame`` (:func:`equilibrium_set_frame`); see
+    :func:`equilibrium_set_figure`."""
+    layers = frame.layers
+    image = layers["Amplitude"]
+    colours = {"cmap": "viridis", "colorbar": True, "clim": frame.color_range}
+    axes = {"xticks": MAP_TICKS, "yticks": MAP_TICKS}
+    amplitude = (
+        hv.Image(
+            (image["x"], image["y"], image["z"]),
+            kdims=[BETA1, BETA2],
+            # The range given: HoloViews' own of an all-NaN image (an empty set) warns.
+            vdims=[AMPLITUDE.clone(range=frame.color_range)],
+            group="Amplitude",
+        )
+        .opts(
+            **colours,
+            **axes,
+            clipping_colors={"NaN": "transparent"},
+            tools=["hover"],
+            width=width,
+            height=height,
+            backend="bokeh",
+        )
+        .opts(**colours, **axes, clipping_colors={"NaN": "white"}, backend="matplotlib")
+    )
+    paths = layers["No_balancer"]
+    line = (
+        hv.Contours(
+            [{"beta1": x, "beta2": y} for x, y in zip(paths["xs"], paths["ys"], strict=True)],
+            kdims=[BETA1, BETA2],
+            group="No_balancer",
+            label=CONTOUR_LABEL,
+        )
+        .opts(**CONTOUR_STYLE, backend="bokeh")
+        .opts(color="black", linewidth=1.5, linestyle="dashed", backend="matplotlib")
+    )
+    elements: list[hv.Element] = [amplitude, line]
+    mpl_markers = {
+        True: {"marker": "*", "s": 220, "color": MARKER_COLOR, "edgecolors": "white"},
+        False: {
+            "marker": "o",
+            "s": 90,
+            "facecolors": "none",
+            "edgecolors": MARKER_COLOR,
+            "linewidth": 2,
+        },
+    }
+    dims = [BETA1, BETA2], [AMPLITUDE, KIND]
+    for stable, layer in EQUILIBRIA_LAYERS.items():
+        if layer in layers:
+            points = _points(layers[layer], *dims, group=layer, label=EQUILIBRIA_LABELS[stable])
+            elements.append(
+                points.opts(**MARKER_STYLES[stable], tools=["hover"], backend="bokeh").opts(
+                    **mpl_markers[stable], backend="matplotlib"
+                )
+            )
+    if "Rests" in layers:
+        points = _points(layers["Rests"], [BETA1, BETA2], [AMPLITUDE], group="Rests")
+        elements.append(_resting_style(points.relabel(RESTING_LABEL)))
+    return (
+        hv.Overlay(elements)
+        .opts(
+            title=frame.title,
+            legend_position=legend or "bottom",
+            legend_cols=2,  # the four entries in two rows: within the map's width
+            # a grey ground: the white line a = a0 shows in the legend
+            legend_opts={"background_fill_color": "#a8a8a8", "background_fill_alpha": 1.0},
+            show_legend=legend is not None,
+            backend="bokeh",
+        )
+        .opts(
+            title=frame.title,
+            legend_position="bottom",
+            legend_cols=1,
+            show_legend=True,
+            fig_inches=(width / 100, height / 100),
+            aspect="square",
+            backend="matplotlib",
+        )
     )
 
 
@@ -222,74 +382,10 @@ def equilibrium_set_figure(
     ``rests`` is given (ball angles (runs, 2) rad, amplitudes (runs,) m), where simulated
     runs came to rest (:func:`resting_points`). The title gives Ω and μ. ``width`` and
     ``height`` (pixels) include the axes, colour bar and legend; ``legend`` is its Bokeh
-    position (None: no legend, which a plot updated in place needs: Bokeh re-attaches a
-    legend outside the axes on every update).
+    position (None: no legend).
     """
-    image = _amplitude_image(result, masked=True).opts(
-        cmap="viridis",
-        colorbar=True,
-        clipping_colors={"NaN": "transparent"},
-        tools=["hover"],
-        width=width,
-        height=height,
-        xticks=MAP_TICKS,
-        yticks=MAP_TICKS,
-        backend="bokeh",
-    )
-    image = image.opts(
-        cmap="viridis",
-        colorbar=True,
-        clipping_colors={"NaN": "white"},
-        xticks=MAP_TICKS,
-        yticks=MAP_TICKS,
-        backend="matplotlib",
-    )
-    line = (
-        no_balancer_contour(result)
-        .opts(**CONTOUR_STYLE, backend="bokeh")
-        .opts(color="black", linewidth=1.5, linestyle="dashed", backend="matplotlib")
-    )
-    layers: list[hv.Element] = [image, line]
-    if equilibria is not None:
-        equilibria = list(equilibria)
-        layers.append(
-            equilibria_points(equilibria, stable=True)
-            .opts(**MARKER_STYLES[True], tools=["hover"], backend="bokeh")
-            .opts(marker="*", s=220, color=MARKER_COLOR, edgecolors="white", backend="matplotlib")
-        )
-        layers.append(
-            equilibria_points(equilibria, stable=False)
-            .opts(**MARKER_STYLES[False], tools=["hover"], backend="bokeh")
-            .opts(
-                marker="o",
-                s=90,
-                facecolors="none",
-                edgecolors=MARKER_COLOR,
-                linewidth=2,
-                backend="matplotlib",
-            )
-        )
-    if rests is not None:
-        layers.append(resting_points(*rests))
-    title = equilibrium_set_title(result)
-    return (
-        hv.Overlay(layers)
-        .opts(
-            title=title,
-            legend_position=legend or "bottom",
-            show_legend=legend is not None,
-            backend="bokeh",
-        )
-        .opts(
-            title=title,
-            legend_position="bottom",
-            legend_cols=1,
-            show_legend=True,
-            fig_inches=(width / 100, height / 100),
-            aspect="square",
-            backend="matplotlib",
-        )
-    )
+    frame = equilibrium_set_frame(result, equilibria, rests)
+    return equilibrium_set_overlay(frame, width=width, height=height, legend=legend)
 
 
 def equilibrium_set_layout(
@@ -336,19 +432,23 @@ def resting_rows(beta: NDArray, amplitude: NDArray) -> NDArray:
     )
 
 
-def resting_points(beta: NDArray, amplitude: NDArray) -> hv.Points:
-    """Where simulated runs came to rest: ball angles ``beta`` (runs, 2) in rad, amplitude m."""
-    points = hv.Points(
-        resting_rows(beta, amplitude), kdims=[BETA1, BETA2], vdims=[AMPLITUDE], label=RESTING_LABEL
-    )
+def _resting_style(points: hv.Points) -> hv.Points:
     return points.opts(**RESTING_STYLE, tools=["hover"], backend="bokeh").opts(
         marker="o", s=16, color="black", edgecolors="white", linewidth=0.5, backend="matplotlib"
     )
 
 
-def _vline(x: float, dash: str, color: str) -> hv.VLine:
+def resting_points(beta: NDArray, amplitude: NDArray) -> hv.Points:
+    """Where simulated runs came to rest: ball angles ``beta`` (runs, 2) in rad, amplitude m."""
+    points = hv.Points(
+        resting_rows(beta, amplitude), kdims=[BETA1, BETA2], vdims=[AMPLITUDE], label=RESTING_LABEL
+    )
+    return _resting_style(points)
+
+
+def _vline(x: float, dash: str, color: str, group: str = "VLine") -> hv.VLine:
     return (
-        hv.VLine(x)
+        hv.VLine(x, group=group)
         .opts(color=color, line_dash=dash, line_width=1.5, backend="bokeh")
         .opts(color=color, linestyle=dash, linewidth=1.2, backend="matplotlib")
     )
@@ -378,6 +478,9 @@ def _overlay(
         .opts(title=title, fig_inches=(width / 100, height / 100), **mpl, backend="matplotlib")
     )
 
+
+#: Bokeh font size of the titles that name the marked values (long ones).
+LONG_TITLE = {"title": "12px"}
 
 #: Colours and line styles of the stability diagram (shared with the live dashboard's).
 STABILITY_COLORS = {"curve": "#1f77b4", "stable": "#2ca02c"}
@@ -410,6 +513,72 @@ def stability_title(natural_frequency: float | None, omega: float | None) -> str
     return "Stability of the balanced state" + (": " + ", ".join(notes) if notes else "")
 
 
+def stability_frame(
+    sweep: StabilitySweep, natural_frequency: float | None, omega: float | None
+) -> Frame:
+    """The data of a stability diagram (:func:`stability_overlay`): the curve, its stable
+    speeds, the marked speeds (rad/s; None or NaN: not marked), and the speed axis: the
+    sweep's speeds and 2 % either side."""
+    w, growth, stable = stability_columns(sweep)
+    low, high = (float(w.min()), float(w.max())) if w.size else (0.0, 1.0)
+    pad = 0.02 * (high - low) or 1.0
+    return Frame(
+        stability_title(natural_frequency, omega),
+        {
+            "Growth": {"omega": w, "max_real_eigenvalue": growth},
+            "Stable": {"omega": w[stable], "max_real_eigenvalue": growth[stable]},
+        },
+        lines={
+            "Natural_frequency": natural_frequency if _finite(natural_frequency) else None,
+            "Speed": omega if _finite(omega) else None,
+        },
+        extent=(low - pad, high + pad),
+    )
+
+
+#: Styles of the vertical lines of the stability diagram: (dash, colour).
+STABILITY_LINES = {"Natural_frequency": NATURAL_FREQUENCY_LINE, "Speed": CURRENT_SPEED_LINE}
+
+
+def stability_overlay(frame: Frame, *, width: int = 720, height: int = 420) -> hv.Overlay:
+    """The stability diagram of ``frame`` (:func:`stability_frame`); see
+    :func:`stability_figure`."""
+    growth, stable = frame.layers["Growth"], frame.layers["Stable"]
+    curve = (
+        hv.Curve(
+            (growth["omega"], growth["max_real_eigenvalue"]),
+            kdims=[OMEGA],
+            vdims=[MAX_RE],
+            group="Growth",
+            label=STABILITY_LABELS["curve"],
+        )
+        .opts(color=STABILITY_COLORS["curve"], line_width=2, tools=["hover"], backend="bokeh")
+        .opts(color=STABILITY_COLORS["curve"], linewidth=1.8, backend="matplotlib")
+    )
+    marks = (
+        hv.Points(
+            (stable["omega"], stable["max_real_eigenvalue"]),
+            kdims=[OMEGA, MAX_RE],
+            group="Stable",
+            label=STABILITY_LABELS["stable"],
+        )
+        .opts(color=STABILITY_COLORS["stable"], size=5, backend="bokeh")
+        .opts(color=STABILITY_COLORS["stable"], s=12, backend="matplotlib")
+    )
+    zero = (
+        hv.HLine(0.0)
+        .opts(color="black", line_width=1, backend="bokeh")
+        .opts(color="black", linewidth=0.8, backend="matplotlib")
+    )
+    layers: list[hv.Element] = [curve, marks, zero]  # the curve first: its axes name the plot
+    for name, location in frame.lines.items():
+        if location is not None:
+            layers.append(_vline(location, *STABILITY_LINES[name], group=name))
+    figure = _overlay(layers, frame.title, width, height, legend="top_right")
+    figure = figure.opts(fontsize=LONG_TITLE, backend="bokeh")
+    return figure.redim.range(omega=frame.extent) if frame.extent else figure
+
+
 def stability_figure(
     sweep: StabilitySweep,
     natural_frequency: float | None,
@@ -426,31 +595,8 @@ def stability_figure(
     ``natural_frequency`` (rad/s) and a dashed one the current speed ``omega`` (rad/s);
     either may be None.
     """
-    w, growth, stable = stability_columns(sweep)
-    curve = (
-        hv.Curve((w, growth), kdims=[OMEGA], vdims=[MAX_RE], label=STABILITY_LABELS["curve"])
-        .opts(color=STABILITY_COLORS["curve"], line_width=2, tools=["hover"], backend="bokeh")
-        .opts(color=STABILITY_COLORS["curve"], linewidth=1.8, backend="matplotlib")
-    )
-    marks = (
-        hv.Points(
-            (w[stable], growth[stable]), kdims=[OMEGA, MAX_RE], label=STABILITY_LABELS["stable"]
-        )
-        .opts(color=STABILITY_COLORS["stable"], size=5, backend="bokeh")
-        .opts(color=STABILITY_COLORS["stable"], s=12, backend="matplotlib")
-    )
-    zero = (
-        hv.HLine(0.0)
-        .opts(color="black", line_width=1, backend="bokeh")
-        .opts(color="black", linewidth=0.8, backend="matplotlib")
-    )
-    layers: list[hv.Element] = [curve, marks, zero]  # the curve first: its axes name the plot
-    if _finite(natural_frequency):
-        layers.append(_vline(natural_frequency, *NATURAL_FREQUENCY_LINE))
-    if _finite(omega):
-        layers.append(_vline(omega, *CURRENT_SPEED_LINE))
-    title = stability_title(natural_frequency, omega)
-    return _overlay(layers, title, width, height, legend="top_right")
+    frame = stability_frame(sweep, natural_frequency, omega)
+    return stability_overlay(frame, width=width, height=height)
 
 
 #: Colours of the (ω, D) stability map: diverging about zero, grey where no balanced state.
@@ -481,6 +627,64 @@ def stability_map_title(omega: float | None, damping: float | None) -> str:
     return title
 
 
+def evenly_spaced(values: NDArray) -> bool:
+    """Whether ``values`` are equally spaced (to a relative 1e-6 of the step)."""
+    values = np.asarray(values, dtype=float)
+    return values.size < 3 or bool(np.allclose(np.diff(values), values[1] - values[0], rtol=1e-6))
+
+
+def stability_map_frame(
+    result: StabilityMap, omega: float | None = None, damping: float | None = None
+) -> Frame:
+    """The data of an (ω, D) stability map (:func:`stability_map_overlay`): max Re λ over
+    the speeds and drags, its colour range and the starred point (empty
+    unless both ``omega`` and ``damping`` are given)."""
+    w, d, growth, span = stability_map_field(result)
+    marked = _finite(omega) and _finite(damping)
+    star = {"omega": [omega] if marked else [], "ball_damping": [damping] if marked else []}
+    return Frame(
+        stability_map_title(omega, damping),
+        {
+            "Growth_map": {"x": w, "y": d, "z": growth},
+            "Current": {k: np.asarray(v, dtype=float) for k, v in star.items()},
+        },
+        color_range=(-span, span),
+    )
+
+
+def stability_map_overlay(frame: Frame, *, width: int = 720, height: int = 520) -> hv.Overlay:
+    """The (ω, D) map of ``frame`` (:func:`stability_map_frame`); see
+    :func:`stability_map_figure`."""
+    field = frame.layers["Growth_map"]
+    # An image on equally spaced speeds and drags (the CLI's and the page's grids), else a
+    # cell around each point.
+    cells = hv.Image if evenly_spaced(field["x"]) and evenly_spaced(field["y"]) else hv.QuadMesh
+    image = cells(
+        (field["x"], field["y"], field["z"]),
+        kdims=[OMEGA, BALL_DAMPING],
+        vdims=[MAX_RE.clone(range=frame.color_range)],  # as for the equilibrium set
+        group="Growth_map",
+    )
+    colours = {
+        "cmap": STABILITY_MAP_CMAP,
+        "clim": frame.color_range,
+        "colorbar": True,
+        "clipping_colors": {"NaN": NO_BALANCED_STATE_COLOR},
+    }
+    image = image.opts(tools=["hover"], **colours, backend="bokeh").opts(
+        **colours, aspect="auto", backend="matplotlib"
+    )
+    star = dict(STAR_STYLE)
+    current = (
+        _points(frame.layers["Current"], [OMEGA, BALL_DAMPING], [], group="Current")
+        .relabel("current")
+        .opts(**star, backend="bokeh")
+        .opts(marker="*", s=250, color=star["color"], edgecolors="black", backend="matplotlib")
+    )
+    figure = _overlay([image, current], frame.title, width, height, legend=None, colorbar=True)
+    return figure.opts(fontsize=LONG_TITLE, backend="bokeh")
+
+
 def stability_map_figure(
     result: StabilityMap,
     omega: float | None = None,
@@ -491,33 +695,15 @@ def stability_map_figure(
 ) -> hv.Overlay:
     """max Re(λ) (1/s) of the balanced state over the (ω, D) plane, Fig. 5b.
 
-    ``result`` is a :class:`~autobalancer.shaft.branch.StabilityMap`. The
-    colour scale is diverging and centred on zero: blue is stable, red unstable (clipped at
-    the largest |max Re λ| of the stable side so the boundary stands out), grey where no
-    balanced state exists. A star marks the current point (``omega`` rad/s, ``damping``
-    N m s) when both are given.
+    ``result`` is a :class:`~autobalancer.shaft.branch.StabilityMap` (an image on
+    equally spaced speeds and drags, a cell about each point on others). The colour scale
+    is diverging and centred on zero: blue is stable, red unstable (clipped at the largest
+    |max Re λ| of the stable side so the boundary stands out), grey where no balanced
+    state exists. A star marks the current point
+    (``omega`` rad/s, ``damping`` N m s) when both are given.
     """
-    w, d, growth, span = stability_map_field(result)
-    mesh = hv.QuadMesh((w, d, growth), kdims=[OMEGA, BALL_DAMPING], vdims=[MAX_RE])
-    colours = {
-        "cmap": STABILITY_MAP_CMAP,
-        "clim": (-span, span),
-        "colorbar": True,
-        "clipping_colors": {"NaN": NO_BALANCED_STATE_COLOR},
-    }
-    mesh = mesh.opts(tools=["hover"], **colours, backend="bokeh").opts(
-        **colours, backend="matplotlib"
-    )
-    layers: list[hv.Element] = [mesh]
-    if _finite(omega) and _finite(damping):
-        star = dict(STAR_STYLE)
-        layers.append(
-            hv.Points([(omega, damping)], kdims=[OMEGA, BALL_DAMPING], label="current")
-            .opts(**star, backend="bokeh")
-            .opts(marker="*", s=250, color=star["color"], edgecolors="black", backend="matplotlib")
-        )
-    title = stability_map_title(omega, damping)
-    return _overlay(layers, title, width, height, legend=None, colorbar=True)
+    frame = stability_map_frame(result, omega, damping)
+    return stability_map_overlay(frame, width=width, height=height)
 
 
 def set_fraction_figure(

@@ -1,0 +1,288 @@
+"""The page's plots: a view's figure rendered to Bokeh once, its data then replaced in place.
+
+The equilibrium-set map, the stability diagram and the (ω, D) stability map of the page
+are the figures of :mod:`autobalancer.views.figures`, the one definition of each plot
+(layers, styles, labels, legend, hover tools) that the export uses too. A
+:class:`LivePlot` renders the figure of the first :class:`~autobalancer.views.figures.Frame`
+it is shown (HoloViews to Bokeh), and shows every later frame by replacing, in that Bokeh
+figure, the data of the source HoloViews made of each layer, the positions of the vertical
+lines, the colour range and the title. The browser receives only the new data in one
+message; no HoloViews update runs (100–150 ms on the page: it re-indexes the whole
+document), and the figure keeps the user's zoom.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+from collections.abc import Callable, Iterable
+from typing import Any
+
+import holoviews as hv
+import numpy as np
+import panel as pn
+from bokeh.models import DataRange1d
+
+from autobalancer.friction.equilibrium_set import EquilibriumSetMap
+from autobalancer.friction.viscous import ViscousEquilibrium
+from autobalancer.shaft.branch import StabilityMap, StabilitySweep
+from autobalancer.views.figures import (
+    Frame,
+    equilibrium_set_frame,
+    equilibrium_set_overlay,
+    stability_frame,
+    stability_map_frame,
+    stability_map_overlay,
+    stability_overlay,
+)
+
+__all__ = ["LiveMap", "LivePlot", "LiveStability", "LiveStabilityMap", "image_columns"]
+
+
+def image_columns(layer: dict[str, Any]) -> dict[str, list]:
+    """The Bokeh ``image`` columns of an image layer (equally spaced pixel centres ``x``,
+    ``y`` and values ``z`` (len(y), len(x))): the values and the image's edges, as
+    HoloViews makes them."""
+    edges = []
+    for centres in (np.asarray(layer["x"], float), np.asarray(layer["y"], float)):
+        step = float(centres[1] - centres[0]) if centres.size > 1 else 1.0
+        edges.append((float(centres[0]) - step / 2, float(centres[-1] - centres[0]) + step))
+    (x0, dw), (y0, dh) = edges
+    return {"image": [layer["z"]], "x": [x0], "y": [y0], "dw": [dw], "dh": [dh]}
+
+
+def _edges(image: dict[str, list]) -> dict[str, tuple[float, float]]:
+    """The ranges of the axes that an image's columns (:func:`image_columns`) cover."""
+    return {
+        "x_range": (image["x"][0], image["x"][0] + image["dw"][0]),
+        "y_range": (image["y"][0], image["y"][0] + image["dh"][0]),
+    }
+
+
+def _empty(columns: dict[str, Any]) -> bool:
+    return all(len(v) == 0 for v in columns.values())
+
+
+def _unchanged(new: dict[str, Any], old: dict[str, Any]) -> bool:
+    """Whether a layer need not be sent again: the same data, or empty before and now (a
+    legend re-renders its items whenever their data change)."""
+    return new is old or (_empty(new) and _empty(old))
+
+
+class LivePlot:
+    """A figure of :mod:`autobalancer.views.figures` in the page, updated in place.
+
+    Parameters
+    ----------
+    overlay : callable
+        The figure's ``*_overlay(frame, width=, height=)`` function.
+    width, height : int
+        The figure's size (pixels).
+    y_follows : tuple of str
+        Layers whose data the vertical axis follows on each new frame (until the user
+        zooms); otherwise the vertical axis stays as first drawn, or follows the image.
+
+    Attributes
+    ----------
+    pane : pn.pane.Bokeh
+        What the page shows (empty until the first :meth:`show`).
+    bokeh : bokeh.plotting.figure or None
+        The rendered figure (None before the first :meth:`show`).
+    frame : Frame or None
+        The frame shown last.
+    """
+
+    def __init__(
+        self,
+        overlay: Callable[..., hv.Overlay],
+        *,
+        width: int,
+        height: int,
+        y_follows: tuple[str, ...] = (),
+    ) -> None:
+        self._overlay = functools.partial(overlay, width=width, height=height)
+        self._y_follows = y_follows
+        self.frame: Frame | None = None
+        self.bokeh = None
+        self._handles: dict[str, dict[str, Any]] = {}
+        self._image_kind: dict[str, bool] = {}
+        self._legend: list[tuple[Any, list[str]]] = []
+        self.pane = pn.pane.Bokeh(None, width=width, height=height)
+
+    def show(self, frame: Frame) -> None:
+        """Show ``frame``: its layers' data, lines, colour range and title in the figure.
+
+        In a server session the models change on the session's event loop (at once in a
+        callback that holds the document, else on its next tick)."""
+        if self.bokeh is None:
+            self._render(frame)
+        previous, self.frame = self.frame, frame
+        columns = {
+            name: self._columns(name, data)
+            for name, data in frame.layers.items()
+            if previous is None or not _unchanged(data, previous.layers[name])
+        }
+        ranges = {} if previous is None else self._ranges(frame, columns, previous)
+        # The browser colours the image again for each end of a new colour range.
+        recolour = previous is None or frame.color_range != previous.color_range
+
+        def apply() -> None:
+            if recolour and frame.color_range is not None:
+                low, high = frame.color_range
+                self._handles[self._image]["color_mapper"].update(low=low, high=high)
+            for name, data in columns.items():
+                self.source(name).data = data
+            for name, location in frame.lines.items():
+                self.line(name).location = location
+            for axis, (start, end) in ranges.items():
+                getattr(self.bokeh, axis).update(start=start, end=end)
+            for item, names in self._legend:  # an empty layer's entry is hidden
+                item.visible = not all(_empty(frame.layers[n]) for n in names)
+            self.bokeh.title.text = frame.title
+
+        pn.state.execute(apply, schedule="auto")
+
+    def source(self, layer: str):
+        """The Bokeh data source of ``layer`` (after the first :meth:`show`)."""
+        return self._handles[layer]["source"]
+
+    def line(self, name: str):
+        """The Bokeh ``Span`` of the vertical line ``name`` (after the first :meth:`show`)."""
+        return self._handles[name]["glyph"]
+
+    # -- the rendered figure -------------------------------------------------------------
+
+    def _render(self, frame: Frame) -> None:
+        """Render the figure of ``frame`` (lines not drawn at first are drawn somewhere,
+        then hidden by :meth:`show`, so that every line has its Bokeh model)."""
+        drawn = dataclasses.replace(
+            frame, lines={k: 0.0 if v is None else v for k, v in frame.lines.items()}
+        )
+        plot = hv.renderer("bokeh").get_plot(self._overlay(drawn))
+        layers = {**frame.layers, **frame.lines}
+        for subplot in plot.subplots.values():
+            element = subplot.current_frame
+            if element.group in layers:
+                self._handles[element.group] = subplot.handles
+                self._image_kind[element.group] = isinstance(element, hv.Image)
+        missing = set(layers) - set(self._handles)
+        if missing:
+            raise RuntimeError(f"the figure has no layer {sorted(missing)}")
+        self._image = next((n for n, image in self._image_kind.items() if image), None)
+        figure = plot.state
+        renderers = {h.get("glyph_renderer"): n for n, h in self._handles.items()}
+        self._legend = [
+            (item, [renderers[r] for r in item.renderers if r in renderers])
+            for legend in figure.legend
+            for item in legend.items
+        ]
+        if self._y_follows:
+            renderers = [self._handles[n]["glyph_renderer"] for n in self._y_follows]
+            figure.y_range = DataRange1d(renderers=renderers)
+        self.bokeh = figure
+        self.pane.object = figure
+
+    def _columns(self, name: str, data: dict[str, Any]) -> dict[str, Any]:
+        return image_columns(data) if self._image_kind[name] else data
+
+    def _ranges(
+        self, frame: Frame, columns: dict[str, Any], previous: Frame
+    ) -> dict[str, tuple[float, float]]:
+        """The axes to set: to the frame's extent and the image's edges where these
+        changed (else the axes keep the user's zoom)."""
+        ranges = {}
+        if frame.extent and frame.extent != previous.extent:
+            ranges["x_range"] = frame.extent
+        if self._image in columns:
+            old = _edges(image_columns(previous.layers[self._image]))
+            for axis, edges in _edges(columns[self._image]).items():
+                if edges != old[axis]:
+                    ranges[axis] = edges
+        return ranges
+
+
+class LiveMap(LivePlot):
+    """The equilibrium-set map (:func:`~autobalancer.views.figures.equilibrium_set_figure`).
+
+    Attributes
+    ----------
+    result, equilibria, rests
+        The map shown last (None and () before the first :meth:`show`) and the resting
+        positions on it (ball angles (runs, 2) rad, amplitudes (runs,) m; or None).
+    """
+
+    def __init__(self, width: int = 680, height: int = 720) -> None:
+        super().__init__(equilibrium_set_overlay, width=width, height=height)
+        self.result: EquilibriumSetMap | None = None
+        self.equilibria: tuple[ViscousEquilibrium, ...] = ()
+        self.rests: tuple[np.ndarray, np.ndarray] | None = None
+
+    def show(  # type: ignore[override]
+        self,
+        result: EquilibriumSetMap,
+        equilibria: Iterable[ViscousEquilibrium],
+        rests: tuple[np.ndarray, np.ndarray] | None = None,
+    ) -> None:
+        """Show ``result``, ``equilibria`` and the resting positions ``rests`` of simulated
+        runs at the same parameters (None: none; the layer stays, empty)."""
+        self.result, self.equilibria, self.rests = result, tuple(equilibria), rests
+        none = (np.zeros((0, 2)), np.zeros(0))
+        super().show(equilibrium_set_frame(result, self.equilibria, rests or none))
+
+
+class LiveStability(LivePlot):
+    """The stability diagram (:func:`~autobalancer.views.figures.stability_figure`); the
+    growth axis follows the data until the user zooms.
+
+    Attributes
+    ----------
+    sweep, natural_frequency, omega
+        What was shown last (None before the first :meth:`show`).
+    """
+
+    def __init__(self, width: int = 720, height: int = 420) -> None:
+        super().__init__(
+            stability_overlay, width=width, height=height, y_follows=("Growth", "Stable")
+        )
+        self.sweep: StabilitySweep | None = None
+        self.natural_frequency: float | None = None
+        self.omega: float | None = None
+
+    def show(  # type: ignore[override]
+        self, sweep: StabilitySweep, natural_frequency: float | None, omega: float | None
+    ) -> None:
+        """Show ``sweep`` with the speeds ``natural_frequency`` and ``omega`` (rad/s) marked
+        (None or NaN: not marked). A new speed sends two numbers and a title."""
+        frame = stability_frame(sweep, natural_frequency, omega)
+        if sweep is self.sweep:  # only the marks move: the curve is not sent again
+            frame = dataclasses.replace(frame, layers=self.frame.layers)
+        self.sweep, self.natural_frequency, self.omega = sweep, natural_frequency, omega
+        super().show(frame)
+
+
+class LiveStabilityMap(LivePlot):
+    """The (ω, D) stability map (:func:`~autobalancer.views.figures.stability_map_figure`)
+    with the current point starred.
+
+    Attributes
+    ----------
+    result, omega, damping
+        What was shown last (None before the first :meth:`show`).
+    """
+
+    def __init__(self, width: int = 720, height: int = 520) -> None:
+        super().__init__(stability_map_overlay, width=width, height=height)
+        self.result: StabilityMap | None = None
+        self.omega: float | None = None
+        self.damping: float | None = None
+
+    def show(  # type: ignore[override]
+        self, result: StabilityMap, omega: float | None, damping: float | None
+    ) -> None:
+        """Show ``result`` with the point (``omega`` rad/s, ``damping`` N m s) starred."""
+        frame = stability_map_frame(result, omega, damping)
+        if result is self.result:  # only the star moves: the image is not sent again
+            kept = {"Growth_map": self.frame.layers["Growth_map"]}
+            frame = dataclasses.replace(frame, layers={**frame.layers, **kept})
+        self.result, self.omega, self.damping = result, omega, damping
+        super().show(frame)
