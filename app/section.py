@@ -16,7 +16,7 @@ import param
 
 from autobalancer.errors import AutobalancerError, ParameterError
 from autobalancer.parameters import ParameterSet
-from autobalancer.presets import load
+from autobalancer.presets import load, parse
 
 from .background import Job
 from .state import Inputs
@@ -76,6 +76,9 @@ class Section(ABC):
         Visible only while an input is invalid.
     download_parameters : pn.widgets.FileDownload
         The parameters shown, as a preset file (TOML).
+    upload : pn.widgets.FileInput
+        A preset file to start from (:meth:`load_file`): what :attr:`download_parameters`
+        wrote, or one written by hand.
     """
 
     #: The section's model and the class of its sliders' values.
@@ -128,6 +131,12 @@ class Section(ABC):
             label="Download parameters (TOML)",
             sizing_mode="stretch_width",
         )
+        self.upload = pn.widgets.FileInput(
+            accept=".toml", multiple=False, sizing_mode="stretch_width"
+        )
+        self.upload.param.watch(
+            lambda event: self.load_file(self.upload.filename or "the file", event.new), "value"
+        )
         names = list(self.sliders)
         # Every setting recomputes, also of an unchanged value (reset with only typed
         # parameters changed); a setting of several inputs at once recomputes once.
@@ -155,6 +164,8 @@ class Section(ABC):
             self.parameters.card,
             self.reset,
             self.download_parameters,
+            pn.pane.Markdown("Start from a parameter file (TOML):", margin=(5, 10, 0, 10)),
+            self.upload,
             self.download_data,
         ]
 
@@ -178,6 +189,27 @@ class Section(ABC):
             return
         self.base = base
         self.reset_inputs()
+
+    def load_file(self, filename: str, content: bytes | None) -> bool:
+        """Start from the preset file ``filename`` with ``content`` (its values in every
+        input, recomputing the section); False (and the alert shown) if it is not a valid
+        preset of this section."""
+        if content is None:
+            return False
+        try:
+            try:
+                text = content.decode("utf-8")
+            except UnicodeDecodeError:
+                raise ParameterError(f"'{filename}' is not a UTF-8 text file") from None
+            params = parse(text, filename).params
+            if not self.accepts(params):
+                raise ParameterError(f"'{filename}' is not a {self.kind} preset")
+        except AutobalancerError as exc:
+            self._invalid(exc)
+            return False
+        self.base = params
+        self.reset_inputs()
+        return True
 
     def reset_inputs(self) -> None:
         """Put every input back to the preset value (recomputes the section)."""

@@ -1,17 +1,24 @@
-"""Parameter presets: TOML files in ``assets/presets/``, installed as ``autobalancer.preset_files``.
+"""Parameter presets: TOML files in ``assets/presets/``, installed as ``autobalancer.preset_files``,
+and the user's own preset files.
 
-A preset file names its ``model``, a ``title``, a ``[parameters]`` table and may carry
-further tables (such as ``[initial]`` conditions) that analyses read by name. The default
-preset of each model (:data:`DEFAULTS`) also has a ``[views]`` table: the grids and ranges
-the plots show unless told otherwise (:func:`views`), for the dashboard and the export.
+A preset file names its ``model``, a ``title``, a ``[parameters]`` table and may carry an
+``[initial]`` table (initial conditions, as data). The default preset of each model
+(:data:`DEFAULTS`) also has a ``[views]`` table: the grids and ranges the plots show unless
+told otherwise (:func:`views`), for the dashboard and the export. :func:`load` takes a
+shipped preset's name or the path of a file (what the dashboard's *Download parameters*
+writes, or one written by hand; see docs/presets.md); an error in a file names the file,
+the key and its line.
 """
 
 from __future__ import annotations
 
+import os
+import re
 import tomllib
 from dataclasses import dataclass, field
 from functools import cache
 from importlib import resources
+from pathlib import Path
 from typing import Any
 
 from autobalancer.errors import PresetError
@@ -19,7 +26,7 @@ from autobalancer.friction.params import FrictionParams
 from autobalancer.parameters import ParameterSet
 from autobalancer.shaft.params import ShaftParams
 
-__all__ = ["DEFAULTS", "MODELS", "Preset", "available", "load", "parse", "views"]
+__all__ = ["DEFAULTS", "MODELS", "Preset", "available", "is_path", "load", "parse", "views"]
 
 #: Parameter class of each model name a preset may give.
 MODELS: dict[str, type[ParameterSet]] = {
@@ -29,6 +36,9 @@ MODELS: dict[str, type[ParameterSet]] = {
 
 #: The preset every analysis, view and page of a model starts from.
 DEFAULTS: dict[str, str] = {FrictionParams.model: "cd-drive", ShaftParams.model: "flexible-shaft"}
+
+#: The keys and tables a preset file may have at its top level.
+TOP_LEVEL = ("model", "title", "parameters", "initial", "views")
 
 
 @dataclass(frozen=True)
@@ -51,25 +61,52 @@ def available() -> list[str]:
     return sorted(p.name[: -len(".toml")] for p in folder.iterdir() if p.name.endswith(".toml"))
 
 
-def load(name: str) -> Preset:
-    """Load and validate a shipped preset by name."""
+def is_path(name: str | os.PathLike) -> bool:
+    """Whether ``name`` is the path of a preset file, not a shipped preset's name: it ends
+    in ``.toml`` or has a directory part."""
+    text = os.fspath(name)
+    return text.endswith(".toml") or os.sep in text or "/" in text
+
+
+def load(name: str | os.PathLike) -> Preset:
+    """Load and validate a shipped preset by name, or a preset file by its path
+    (:func:`is_path`)."""
+    if is_path(name):
+        path = Path(name)
+        try:
+            text = path.read_text("utf-8")
+        except UnicodeDecodeError:
+            raise PresetError(f"preset file '{path}' is not UTF-8 text") from None
+        except OSError as exc:
+            raise PresetError(f"cannot read preset file '{path}': {exc.strerror}") from None
+        return parse(text, str(path))
     names = available()
     if name not in names:
-        raise PresetError(f"unknown preset '{name}'; available: {', '.join(names)}")
+        raise PresetError(
+            f"unknown preset '{name}'; available: {', '.join(names)} (or a file: PATH.toml)"
+        )
     text = resources.files("autobalancer.preset_files").joinpath(f"{name}.toml").read_text("utf-8")
     return parse(text, name)
 
 
 def parse(text: str, name: str = "<string>") -> Preset:
-    """Parse preset TOML text; malformed content raises :class:`PresetError`."""
+    """Parse preset TOML text; malformed content raises :class:`PresetError` naming
+    ``name``, the key and the line where it can."""
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise PresetError(f"preset '{name}' is not valid TOML: {exc}") from None
+    for key in data:
+        if key not in TOP_LEVEL:
+            raise PresetError(
+                f"preset '{name}'{_at(text, None, key)}: unknown key or table '{key}'; "
+                f"a preset has {', '.join(TOP_LEVEL)}"
+            )
     model = data.pop("model", None)
     if model not in MODELS:
         raise PresetError(
-            f"preset '{name}' must set model to one of {', '.join(MODELS)} (got {model!r})"
+            f"preset '{name}'{_at(text, None, 'model')} must set model to one of "
+            f"{', '.join(MODELS)} (got {model!r})"
         )
     title = data.pop("title", name)
     values = data.pop("parameters", None)
@@ -78,8 +115,26 @@ def parse(text: str, name: str = "<string>") -> Preset:
     try:
         params = MODELS[model].from_mapping(values)
     except ValueError as exc:
-        raise PresetError(f"preset '{name}': {exc}") from None
+        named = re.search(r"parameter '(\w+)'", str(exc))
+        where = _at(text, "parameters", named.group(1)) if named else ""
+        raise PresetError(f"preset '{name}'{where}: {exc}") from None
     return Preset(name=name, title=str(title), params=params, extra=data)
+
+
+def _at(text: str, table: str | None, key: str) -> str:
+    """``", line N"`` of ``key`` in ``table`` (None: the top level) of preset ``text``, or
+    ``""`` if it is not written there as ``key = ...`` (or as the table ``[key]``)."""
+    current = None
+    for number, line in enumerate(text.splitlines(), start=1):
+        stripped = line.strip()
+        header = re.fullmatch(r"\[\s*([\w.-]+)\s*\]\s*(#.*)?", stripped)
+        if header:
+            current = header.group(1)
+            if table is None and current == key:
+                return f", line {number}"
+        elif current == table and re.match(rf"{re.escape(key)}\s*=", stripped):
+            return f", line {number}"
+    return ""
 
 
 @cache

@@ -359,6 +359,31 @@ def test_ball_damping_changes_the_viscous_equilibria(dash):
     assert (len(stable), len(unstable)) == (0, len(dash.equilibria))
 
 
+def test_the_downloaded_parameters_load_back_into_a_new_page(dash):
+    """Download parameters (TOML) -> upload in another session: the same parameters and
+    the same map; a file that is not a valid preset of the section shows why."""
+    release(dash, dash.sliders["omega"], 250.5)
+    dash.parameters.inputs["table_mass"].value = "0.4"
+    wait_for(dash.job)
+    assert dash.params.table_mass == 0.4
+    text = dash.download_parameters.callback().getvalue()
+    other = FrictionSection(grid=GRID)
+    assert other.params != dash.params
+    assert other.load_file("friction-parameters.toml", text.encode("utf-8"))
+    wait_for(other.job)
+    assert other.params == dash.params and other.base == dash.params
+    np.testing.assert_array_equal(other.result.amplitude, dash.result.amplitude)
+    assert other.sliders["omega"].value == 250.5 and not other.alert.visible
+    for content, message in (
+        (load("flexible-shaft").params.to_toml().encode(), "is not a two-ball friction preset"),
+        (text.replace("table_mass = 0.4", "table_mass = -1").encode(), "line "),
+        (b"\xff\xfe", "not a UTF-8 text file"),
+    ):
+        assert not other.load_file("mine.toml", content)
+        assert other.alert.visible and message in other.alert.object, other.alert.object
+        assert other.params == dash.params  # the last valid parameters stay
+
+
 def test_invalid_value_shows_alert_and_a_valid_one_clears_it(dash, params):
     frame, result = dash.plot.frame, dash.result
     release(dash, dash.sliders["omega"], -5.0)

@@ -225,7 +225,7 @@ def test_a_bad_value_shows_a_message_and_the_page_keeps_working(server, browser)
     page.close()
 
 
-def test_downloads_give_the_parameters_and_the_map_data(server, browser, tmp_path):
+def test_downloads_give_the_parameters_and_the_map_data_and_load_back(server, browser, tmp_path):
     import tomllib
 
     page, errors = _open(browser, server)
@@ -242,6 +242,15 @@ def test_downloads_give_the_parameters_and_the_map_data(server, browser, tmp_pat
     info.value.save_as(csv_path)
     lines = csv_path.read_text().splitlines()
     assert lines[0] == "beta1,beta2,in_set,amplitude" and len(lines) == 1 + 256 * 256
+    # The downloaded file, edited, loads back: the map of its speed; a broken one says why.
+    toml_path.write_text(toml_path.read_text().replace("omega = 216.4", "omega = 251.5"))
+    page.locator("input[type=file]").first.set_input_files(toml_path)
+    _wait_for_title(page, "Equilibrium set at Ω = 251.5 rad/s")
+    assert page.locator("input").first.input_value() == "251.5"
+    broken = tmp_path / "broken.toml"  # (the same file chosen again is no change)
+    broken.write_text(toml_path.read_text().replace("omega = 251.5", "omega = -1.0"))
+    page.locator("input[type=file]").first.set_input_files(broken)
+    page.wait_for_selector("text=parameter 'omega' must be > 0", timeout=30000)
     assert errors == []
     page.close()
 

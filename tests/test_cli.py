@@ -213,3 +213,24 @@ def test_equilibria_of_a_laboratory_rig_on_a_stiff_shaft(capsys):
     )
     for e in bare["equilibria"]:
         assert e["stable"] == (e["max_real_eigenvalue"] < 0)
+
+
+def test_a_preset_file_gives_the_results_of_the_same_parameters(capsys, tmp_path):
+    """--preset PATH.toml (a file the dashboard downloads) against --set on the default
+    preset: the same results; a bad file: one line naming the key and its line."""
+    from autobalancer.presets import load
+
+    changed = load("flexible-shaft").params.replace(ball_damping=5.0, balancer_z=[0.4, 1.3])
+    path = tmp_path / "rotor.toml"
+    path.write_text(changed.to_toml("mine"), encoding="utf-8")
+    args = ("stability", "--omega", "100:300:5")
+    from_file = run_json(capsys, *args, "--preset", str(path))
+    overrides = ("--set", "ball_damping=5", "--set", "balancer_z=0.4,1.3")
+    assert from_file == run_json(capsys, *args, *overrides)
+    path.write_text(
+        changed.to_toml().replace("ball_damping = [5.0, 5.0]", "ball_damping = [5.0, -5.0]")
+    )
+    done = run_process("frequencies", "--preset", str(path))
+    assert done.returncode == 2 and done.stdout == ""
+    (line,) = done.stderr.strip().splitlines()
+    assert "line 19: parameter 'ball_damping' must be >= 0" in line, line

@@ -43,3 +43,65 @@ def test_a_bad_preset_file_says_what_is_wrong():
         parse('model = "friction"\n', "x")
     with pytest.raises(PresetError, match="must set model"):
         parse('model = "rotor"\n[parameters]\n', "x")
+
+
+# -- preset files ------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("model", sorted(DEFAULTS))
+def test_a_preset_file_loads_back_exactly_what_was_written(model, tmp_path):
+    """to_toml (the dashboard's download) then load(PATH): the same parameters, to the bit,
+    also for values that are not round in decimal and for changed counts."""
+    params = load(DEFAULTS[model]).params
+    changes = {"omega": 123.456789012345678}
+    if model == "flexible-shaft":
+        changes |= {"balancers": 3, "balancer_z": [0.3, 1.1 / 3, 1.7], "ball_mass": 1 / 3}
+    else:
+        changes |= {"mu": [1 / 3 * 1e-2, 2.5e-3]}
+    for p in (params, params.replace(**changes)):
+        path = tmp_path / "mine.toml"
+        path.write_text(p.to_toml("my rotor"), encoding="utf-8")
+        preset = load(path)
+        assert preset.params == p and preset.title == "my rotor" and preset.name == str(path)
+        assert load(str(path)).params == p
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        (
+            'model = "flexible-shaft"\n[parameters]\nomega = 300.0\nshaft_length = -1\n',
+            "line 4: parameter 'shaft_length' must be > 0 m",
+        ),
+        (
+            'model = "friction"\ntitle = "t"\n\n[parameters]\nmu = "abc"\n',
+            "line 5: parameter 'mu' must be a number",
+        ),
+        (
+            'model = "friction"\n[paramters]\nmu = 0.001\n',
+            "line 2: unknown key or table 'paramters'",
+        ),
+        ('model = "friction"\ncolour = 3\n[parameters]\n', "line 2: unknown key or table 'colour'"),
+        ('model = "rotor"\n[parameters]\n', "line 1 must set model"),
+        ('model = "friction"\n[parameters]\nmu = 0.001\nomega = 3 00\n', "at line 4"),
+        ('model = "friction"\n[parameters]\nspeed = 1\n', "unknown parameter 'speed'"),
+    ],
+)
+def test_a_bad_preset_file_names_the_key_and_its_line(tmp_path, text, message):
+    path = tmp_path / "bad.toml"
+    path.write_text(text, encoding="utf-8")
+    with pytest.raises(PresetError) as info:
+        load(path)
+    assert message in str(info.value) and str(path) in str(info.value)
+    assert "\n" not in str(info.value)
+
+
+def test_a_missing_or_unreadable_preset_file_is_a_clear_error(tmp_path):
+    with pytest.raises(PresetError, match=r"cannot read preset file .*No such file"):
+        load(tmp_path / "none.toml")
+    binary = tmp_path / "binary.toml"
+    binary.write_bytes(b"\xff\xfe\x00model")
+    with pytest.raises(PresetError, match="not UTF-8 text"):
+        load(binary)
+    with pytest.raises(PresetError, match=r"or a file: PATH\.toml"):
+        load("no-such-preset")
