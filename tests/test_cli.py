@@ -227,10 +227,10 @@ def test_a_preset_file_gives_the_results_of_the_same_parameters(capsys, tmp_path
     from_file = run_json(capsys, *args, "--preset", str(path))
     overrides = ("--set", "ball_damping=5", "--set", "balancer_z=0.4,1.3")
     assert from_file == run_json(capsys, *args, *overrides)
-    path.write_text(
-        changed.to_toml().replace("ball_damping = [5.0, 5.0]", "ball_damping = [5.0, -5.0]")
-    )
+    text = changed.to_toml().replace("ball_damping = [5.0, 5.0]", "ball_damping = [5.0, -5.0]")
+    path.write_text(text)
+    number = next(i for i, t in enumerate(text.splitlines(), 1) if t.startswith("ball_damping"))
     done = run_process("frequencies", "--preset", str(path))
     assert done.returncode == 2 and done.stdout == ""
     (line,) = done.stderr.strip().splitlines()
-    assert "line 19: parameter 'ball_damping' must be >= 0" in line, line
+    assert f"line {number}: parameter 'ball_damping' must be >= 0" in line, line

@@ -28,6 +28,7 @@ LAYOUTS = [
         "balancer_rotational_damping": 2.0,
     },
     {"balancer_z": (1.0, 1.0), "balancer_eccentricity": 0.01, "support_damping": (30.0, 0.0)},
+    {"shaft_density": 7850.0, "shaft_elements": 3},  # a steel shaft of 12 beam elements
 ]
 
 
@@ -53,7 +54,7 @@ def test_residual_equals_the_numpy_model_under_a_speed_profile(overrides, t, bal
     np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
 
 
-@pytest.mark.parametrize("overrides", LAYOUTS[:2])
+@pytest.mark.parametrize("overrides", [LAYOUTS[0], LAYOUTS[1], LAYOUTS[3]])
 def test_iteration_matrix_is_the_combination_of_the_three_jacobians(overrides):
     model = ShaftModel(load("flexible-shaft").params.replace(**overrides))
     data = compiled.pack(model)
@@ -67,6 +68,21 @@ def test_iteration_matrix_is_the_combination_of_the_three_jacobians(overrides):
     want = M + 0.3 * C + 0.02 * K
     got = compiled.iteration_matrix(q, v, a, 0.0, data, 0.02, 0.3)
     np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
+
+
+@pytest.mark.parametrize("overrides", LAYOUTS)
+def test_static_jacobians_are_the_derivatives_of_the_numpy_model_at_rest(overrides):
+    model = ShaftModel(load("flexible-shaft").params.replace(**overrides))
+    data = compiled.pack(model)
+    q, _v, _a = _state(model, 9)
+    d, h, w = model.ndof, 1e-30, 250.0
+    E = 1j * h * np.eye(d)
+    Q, zero = np.broadcast_to(q, (d, d)), np.zeros((d, d))
+    omega = np.full(d, w)
+    for rates, (dq, dv, da) in enumerate(((E, zero, zero), (zero, E, zero), (zero, zero, E))):
+        want = model.residual(Q + dq, zero + dv, zero + da, omega).imag.T / h
+        got = compiled.static_jacobians(q[None], np.array([w]), data, rates)[0]
+        np.testing.assert_allclose(got, want, rtol=1e-12, atol=1e-12 * np.abs(want).max())
 
 
 def test_compiled_stepping_loop_equals_the_python_loop():

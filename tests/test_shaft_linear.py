@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from rotor_family import scaled
 from scipy.linalg import eigh
 
 from autobalancer.presets import load
@@ -196,32 +197,6 @@ def _rigid_limit(p: ShaftParams, *, balls: bool = False) -> np.ndarray:
     return np.sqrt(eigh(K, M, eigvals_only=True))
 
 
-def _rescaled(p: ShaftParams, mass: float, length: float, time: float) -> ShaftParams:
-    """The similar rotor with every mass × ``mass``, length × ``length``, time × ``time``:
-    each parameter scaled by its unit, kg^a m^b s^c → mass^a length^b time^c."""
-    scale = {
-        "": 1.0,
-        "rad": 1.0,
-        "rad/s": 1 / time,
-        "kg": mass,
-        "m": length,
-        "Pa": mass / (length * time**2),
-        "N/m": mass / time**2,
-        "N s/m": mass / time,
-        "N m s": mass * length**2 / time,
-    }
-    values = {}
-    for name, spec in ShaftParams.specs().items():
-        value = getattr(p, name)
-        if spec.integer:
-            values[name] = value
-        elif isinstance(value, tuple):
-            values[name] = [v * scale[spec.unit] for v in value]
-        else:
-            values[name] = value * scale[spec.unit]
-    return ShaftParams(**values)
-
-
 def _relative_distance(rigid: np.ndarray, w: np.ndarray) -> np.ndarray:
     return (rigid - w[:4]) / rigid
 
@@ -316,10 +291,10 @@ def test_frequencies_are_invariant_under_a_change_of_units():
         for E in (1e11, 1e16):
             q = p.replace(youngs_modulus=E)
             k, m, t = rng.integers(-3, 4), rng.integers(-2, 3), rng.integers(-2, 3)
-            scaled = _rescaled(q, 10.0**k, 10.0**m, 10.0**t)
+            other = scaled(q, mass=10.0**k, length=10.0**m, time=10.0**t)
             for balls in (False, True):
                 np.testing.assert_allclose(
-                    natural_frequencies(scaled, balls=balls) * 10.0**t,
+                    natural_frequencies(other, balls=balls) * 10.0**t,
                     natural_frequencies(q, balls=balls),
                     rtol=1e-10,
                     err_msg=f"{seed=} {E=} {k=} {m=} {t=}",

@@ -44,8 +44,18 @@ class ShaftData(NamedTuple):
     sine of its fixed ``angle``; ``ball`` is a point's ball coordinate or -1; disks have a
     ``disk_node``, ``inertia`` (n, 3) = (J_d, J_d, J_p) and ``rotational_damping``;
     ``dampers`` are the nodes of the translational dampers with coefficients ``damping``;
-    ``drag`` the ball drag D; the drive speed is ``speeds`` (rad/s) at ``times`` (s),
-    linear in between and constant outside.
+    ``drag`` the ball drag D; ``translational_mass`` and ``rotary_mass`` (m, m) the
+    shaft's own inertia over one plane's masters (zero, and ``massive`` False, for the
+    massless shaft); the drive speed is ``speeds`` (rad/s) at ``times`` (s), linear in
+    between and constant outside.
+
+    The loops of :func:`residual_at` visit only the nonzero entries (a shaft of many
+    elements has banded matrices and node maps that pick one master each): node k's
+    masters are ``map_index[map_start[k]:map_start[k + 1]]`` with the entries ``map_d``
+    of ``deflection`` and ``map_s`` of ``slope``; row k of the stiffness and of the two
+    mass matrices (one pattern) is ``band_index[band_start[k]:band_start[k + 1]]`` with
+    ``band_k``, ``band_t``, ``band_r``. ``tilted`` marks the nodes whose tilt matters
+    (a disk or a point off the axis): only theirs are evaluated.
     """
 
     plane: int
@@ -64,8 +74,38 @@ class ShaftData(NamedTuple):
     dampers: NDArray
     damping: NDArray
     drag: NDArray
+    massive: bool
+    translational_mass: NDArray
+    rotary_mass: NDArray
+    map_start: NDArray
+    map_index: NDArray
+    map_d: NDArray
+    map_s: NDArray
+    band_start: NDArray
+    band_index: NDArray
+    band_k: NDArray
+    band_t: NDArray
+    band_r: NDArray
+    tilted: NDArray
     times: NDArray
     speeds: NDArray
+
+
+def _rows(*matrices: NDArray) -> tuple[NDArray, NDArray, list[NDArray]]:
+    """The nonzero pattern of ``matrices`` (the same shape), row by row: row starts,
+    column indices, and each matrix's entries there."""
+    nonzero = np.any([a != 0.0 for a in matrices], axis=0)
+    start = np.concatenate([[0], np.cumsum(nonzero.sum(axis=1))]).astype(np.int64)
+    rows, cols = np.nonzero(nonzero)
+    return start, cols.astype(np.int64), [np.ascontiguousarray(a[rows, cols]) for a in matrices]
+
+
+def _tilted(model: ShaftModel) -> NDArray:
+    """Nodes (bool, N) with a disk or a point mass off the axis."""
+    out = np.zeros(model.layout.nodes, dtype=np.bool_)
+    out[[pt.node for pt in model.points if pt.radius != 0.0]] = True
+    out[[d.node for d in model.disks]] = True
+    return out
 
 
 def pack(model: ShaftModel, times=(0.0,), speeds: tuple[float, ...] | None = None) -> ShaftData:
@@ -75,6 +115,11 @@ def pack(model: ShaftModel, times=(0.0,), speeds: tuple[float, ...] | None = Non
     dampers = model._translational_dampers()
     speeds = (model.params.omega,) if speeds is None else speeds
     angle = np.array([pt.angle for pt in points], dtype=float)
+    lay = model.layout
+    map_start, map_index, (map_d, map_s) = _rows(beam.deflection_map, beam.slope_map)
+    band_start, band_index, (band_k, band_t, band_r) = _rows(
+        beam.stiffness, lay.translational_mass, lay.rotary_mass
+    )
     return ShaftData(
         plane=model.plane,
         deflection=np.ascontiguousarray(beam.deflection_map, dtype=float),
@@ -92,6 +137,19 @@ def pack(model: ShaftModel, times=(0.0,), speeds: tuple[float, ...] | None = Non
         dampers=np.array([k for k, _ in dampers], dtype=np.int64),
         damping=np.array([c for _, c in dampers], dtype=float),
         drag=np.asarray(model.ball_drag() if model.n_balls else (), dtype=float).reshape(-1),
+        massive=bool(model.params.shaft_density > 0),
+        translational_mass=np.ascontiguousarray(model.layout.translational_mass, dtype=float),
+        rotary_mass=np.ascontiguousarray(model.layout.rotary_mass, dtype=float),
+        map_start=map_start,
+        map_index=map_index,
+        map_d=map_d,
+        map_s=map_s,
+        band_start=band_start,
+        band_index=band_index,
+        band_k=band_k,
+        band_t=band_t,
+        band_r=band_r,
+        tilted=_tilted(model),
         times=np.asarray(times, dtype=float),
         speeds=np.asarray(speeds, dtype=float),
     )
@@ -112,7 +170,8 @@ def speed(t: float, times: NDArray, speeds: NDArray) -> tuple[float, float]:
 @numba.njit(cache=True)
 def _nodes(q, v, a, data):
     """Per node: deflection x, y (0, 1), slopes β = s_x, α = -s_y (2, 3), each with its first
-    and second rates (+4, +8), and cos α, sin α, cos β, sin β (12-15); shape (N, 16)."""
+    and second rates (+4, +8), and cos α, sin α, cos β, sin β (12-15; at ``tilted`` nodes
+    only, else 0); shape (N, 16)."""
     N = data.deflection.shape[0]
     out = np.zeros((N, 16), dtype=q.dtype)
     for k in range(N):
@@ -126,19 +185,19 @@ def _node_row(k, q, v, a, data, out, rate, plane):
     one ``rate`` (0 q, 1 v, 2 a; -1 all) in one ``plane`` (0 x and β, 1 y and α; -1 both),
     with the cosine and sine of that plane's slope where the rate is 0."""
     m = data.plane
-    D, S = data.deflection, data.slope
-    for i in range(m):
+    for c in range(data.map_start[k], data.map_start[k + 1]):
+        i, d, s = data.map_index[c], data.map_d[c], data.map_s[c]
         for r, x in ((0, q[i]), (1, v[i]), (2, a[i])):
             if (rate < 0 or r == rate) and plane != 1:
-                out[k, 4 * r] += D[k, i] * x
-                out[k, 4 * r + 2] += S[k, i] * x
+                out[k, 4 * r] += d * x
+                out[k, 4 * r + 2] += s * x
         for r, y in ((0, q[m + i]), (1, v[m + i]), (2, a[m + i])):
             if (rate < 0 or r == rate) and plane != 0:
-                out[k, 4 * r + 1] += D[k, i] * y
-                out[k, 4 * r + 3] -= S[k, i] * y
-    if rate <= 0 and plane != 0:
+                out[k, 4 * r + 1] += d * y
+                out[k, 4 * r + 3] -= s * y
+    if rate <= 0 and plane != 0 and data.tilted[k]:
         out[k, 12], out[k, 13] = np.cos(out[k, 3]), np.sin(out[k, 3])
-    if rate <= 0 and plane != 1:
+    if rate <= 0 and plane != 1 and data.tilted[k]:
         out[k, 14], out[k, 15] = np.cos(out[k, 2]), np.sin(out[k, 2])
 
 
@@ -176,18 +235,37 @@ def residual_at(q, v, a, w, wd, data):
     out = np.zeros(q.size, dtype=q.dtype)
     _add_node_forces(nodes, q, v, a, w, wd, data, -1, force, out)
     for k in range(nodes.shape[0]):
-        D, S = data.deflection[k], data.slope[k]
-        for i in range(m):
-            out[i] += force[k, 0] * D[i] + force[k, 2] * S[i]
-            out[m + i] += force[k, 1] * D[i] + force[k, 3] * S[i]
-    K = data.stiffness
-    for i in range(m):
-        for k in range(m):
-            out[i] += q[k] * K[k, i]
-            out[m + i] += q[m + k] * K[k, i]
+        for c in range(data.map_start[k], data.map_start[k + 1]):
+            i, d, s = data.map_index[c], data.map_d[c], data.map_s[c]
+            out[i] += force[k, 0] * d + force[k, 2] * s
+            out[m + i] += force[k, 1] * d + force[k, 3] * s
+    for k in range(m):
+        for c in range(data.band_start[k], data.band_start[k + 1]):
+            i, stiffness = data.band_index[c], data.band_k[c]
+            out[i] += q[k] * stiffness
+            out[m + i] += q[m + k] * stiffness
+    if data.massive:
+        _add_shaft_inertia(q, v, a, w, wd, data, out)
     for b in range(data.drag.size):
         out[2 * m + b] += data.drag[b] * v[2 * m + b]
     return out
+
+
+@numba.njit(cache=True, inline="always")
+def _add_shaft_inertia(q, v, a, w, wd, data, out):
+    """Add the inertia forces of the shaft's own mass
+    (:meth:`~autobalancer.shaft.model.ShaftModel._shaft_inertia`) to ``out``."""
+    m = data.plane
+    w2 = w * w
+    for k in range(m):
+        x, y, vx, vy, ax, ay = q[k], q[m + k], v[k], v[m + k], a[k], a[m + k]
+        tx = ax - 2.0 * w * vy - w2 * x - wd * y
+        ty = ay + 2.0 * w * vx - w2 * y + wd * x
+        rx, ry = ax + w2 * x - wd * y, ay + w2 * y - wd * x
+        for c in range(data.band_start[k], data.band_start[k + 1]):
+            i, mt, mr = data.band_index[c], data.band_t[c], data.band_r[c]
+            out[i] += tx * mt + rx * mr
+            out[m + i] += ty * mt + ry * mr
 
 
 @numba.njit(cache=True, inline="always")
@@ -297,6 +375,24 @@ def static_residuals(Q, W, data):
     return out
 
 
+@numba.njit(cache=True, inline="always")
+def _shaft_inertia_column(j, rates, w, data, res):
+    """Add column j (a master of plane x for j < m, of y below 2m) of the derivative of
+    :func:`_add_shaft_inertia` at rest (ω̇ = 0) by q (``rates`` 0), q' (1) or q'' (2),
+    times the complex step, to ``res``."""
+    m = data.plane
+    Mt, Mr = data.translational_mass, data.rotary_mass
+    plane, k = j // m, j % m
+    same, other = plane * m, (1 - plane) * m
+    for i in range(m):
+        if rates == 0:
+            res[same + i] += 1j * STEP * w * w * (Mr[k, i] - Mt[k, i])
+        elif rates == 1:  # Coriolis: +2ω Mt ẋ on the y rows, -2ω Mt ẏ on the x rows
+            res[other + i] += 1j * STEP * (2.0 * w if plane == 0 else -2.0 * w) * Mt[k, i]
+        else:
+            res[same + i] += 1j * STEP * (Mt[k, i] + Mr[k, i])
+
+
 @numba.njit(cache=True)
 def static_jacobians(Q, W, data, rates):
     r"""Exact derivatives of R at rest for states Q (B, ndof) at speeds W (B,), one complex
@@ -369,6 +465,8 @@ def static_jacobians(Q, W, data, rates):
                     res[m + i] += q[j] * K[j - m, i]
             elif rates == 1 and j >= 2 * m:
                 res[j] += data.drag[j - 2 * m] * v[j]
+            if data.massive and j < 2 * m:
+                _shaft_inertia_column(j, rates, W[b], data, res)
             for i in range(d):
                 out[b, i, j] = res[i].imag / STEP
             q[j], v[j], a[j] = Q[b, j], 0j, 0j

@@ -119,6 +119,7 @@ def rest_mass_matrix(params: ShaftParams, lay: Layout, *, balls: bool = False) -
     for k, mass, cx, cy in offsets:
         g = np.concatenate([cx * S[k], cy * S[k]])
         M += mass * np.outer(g, g)
+    M += _both_planes(lay.translational_mass + lay.rotary_mass)  # the shaft's own
     return 0.5 * (M + M.T)
 
 

@@ -296,6 +296,8 @@ class ShaftModel:
         K = self.layout.beam.stiffness
         out[:, :m] += qx @ K
         out[:, m : 2 * m] += qy @ K
+        if self.params.shaft_density > 0:
+            out[:, : 2 * m] += self._shaft_inertia(q, qd, qdd, w, wd)
         D_map = self.layout.beam.deflection_map
         for node, c in self._translational_dampers():
             Dn = D_map[node]
@@ -305,6 +307,34 @@ class ShaftModel:
         if self.n_balls:
             out[:, 2 * m :] += self.ball_drag() * qd[:, 2 * m :]
         return out
+
+    def _shaft_inertia(self, q, qd, qdd, w, wd) -> NDArray:
+        r"""The inertia forces of the shaft's own mass on both planes' masters, (B, 2m).
+
+        Its translation (consistent mass :math:`M_T`, ρA) moves as the point masses on the
+        axis do, and each cross-section (diametral :math:`M_R`, ρI; polar :math:`2M_R`)
+        as a thin disk does, linearised in the slopes (the disk terms of the module
+        docstring, small angles; the gyroscopic coupling :math:`(2J_d - J_p)\omega`
+        vanishes for :math:`J_p = 2J_d` and leaves the stiffening
+        :math:`(J_p - J_d)\omega^2`):
+
+        .. math::
+
+            x:\; M_T(\ddot x - 2\omega\dot y - \omega^2 x - \dot\omega y)
+                + M_R(\ddot x + \omega^2 x - \dot\omega y),
+
+            y:\; M_T(\ddot y + 2\omega\dot x - \omega^2 y + \dot\omega x)
+                + M_R(\ddot y + \omega^2 y - \dot\omega x).
+        """
+        m = self.plane
+        Mt, Mr = self.layout.translational_mass, self.layout.rotary_mass
+        x, y = q[:, :m], q[:, m : 2 * m]
+        vx, vy = qd[:, :m], qd[:, m : 2 * m]
+        ax, ay = qdd[:, :m], qdd[:, m : 2 * m]
+        w2 = w**2
+        fx = (ax - 2 * w * vy - w2 * x - wd * y) @ Mt + (ax + w2 * x - wd * y) @ Mr
+        fy = (ay + 2 * w * vx - w2 * y + wd * x) @ Mt + (ay + w2 * y - wd * x) @ Mr
+        return np.concatenate([fx, fy], axis=1)
 
     def _translational_dampers(self) -> list[tuple[int, float]]:
         p = self.params

@@ -18,10 +18,13 @@ __all__ = ["ShaftParams"]
 
 @dataclass(frozen=True)
 class ShaftParams(ParameterSet):
-    """Massless Euler-Bernoulli shaft on two elastic supports with balancers and unbalances.
+    """Euler-Bernoulli shaft on two elastic supports with balancers and unbalances: massless
+    (paper 000) or, with a density, of beam elements with consistent translational and
+    rotary inertia (docs/shaft-model.md).
 
-    Defaults: paper 000, Table 1. Per-support parameters take one value or two; per-balancer
-    ones one value or ``balancers``; per-unbalance ones one value or ``unbalances``.
+    Defaults: paper 000, Table 1 (massless). Per-support parameters take one value or two;
+    per-balancer ones one value or ``balancers``; per-unbalance ones one value or
+    ``unbalances``.
     """
 
     model: ClassVar[str] = "flexible-shaft"
@@ -37,6 +40,23 @@ class ShaftParams(ParameterSet):
     )
     shaft_length: float = param(
         2.0, "m", "L: distance between the supports", symbol="L", label="shaft length", gt=0
+    )
+    shaft_density: float = param(
+        0.0,
+        "kg/m³",
+        "ρ: density of the shaft (0: the massless shaft of paper 000)",
+        symbol="ρ",
+        label="shaft density",
+        ge=0,
+    )
+    shaft_elements: int = param(
+        4,
+        "",
+        "beam elements between neighbouring stations (of a shaft with mass)",
+        label="elements per span",
+        ge=1,
+        le=32,
+        integer=True,
     )
     support_mass: tuple[float, ...] = param(
         1.0, "kg", "Ms_i: mass of each support", symbol="Ms", label="support mass", gt=0, per=2
