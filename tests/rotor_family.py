@@ -46,6 +46,11 @@ The groups (dimensionless; "log" means log-uniform):
 * **scales**: masses × :math:`10^k`, :math:`k` uniform in [-3, 3]; lengths ×
   :math:`10^m`, :math:`m = k/3 + [-1, 0]`; times × :math:`10^n`, :math:`n \in [-1, 1]`.
 
+* **shaft mass** (``massive=True`` only; the other draws are then those of the massless
+  family but for this one): the shaft's own mass :data:`SHAFT_SHARE` (log, 5 % to 50 %)
+  of the disks', in two beam elements per span (seeds 0 to 9 of the stream 15: total
+  masses 2.7 g to 1.7 t, shaft lengths 1.7 cm to 4.9 m);
+
 A draw is made again where a supercritical speed has no such window
 (:math:`\omega_{(3)} \le 1.7\,\omega_{(2)}`), falls within 15 % of a natural frequency, or
 where the slowest motion is estimated to decay slower than :data:`SLOWEST` ω
@@ -63,10 +68,13 @@ from autobalancer.shaft.modal import natural_frequencies
 from autobalancer.shaft.params import ShaftParams
 from autobalancer.shaft.response import rest_scales
 
-__all__ = ["SLOWEST", "random_rotor", "scaled"]
+__all__ = ["SHAFT_SHARE", "SLOWEST", "random_rotor", "scaled"]
 
 #: Smallest estimated decay rate of a member's slowest motion, relative to ω.
 SLOWEST = 2e-3
+
+#: Mass of a massive member's shaft over its disks' (log-uniform between).
+SHAFT_SHARE = (0.05, 0.5)
 
 _BASE_UNITS = {
     "": (0, 0, 0),
@@ -111,8 +119,10 @@ def _log_uniform(rng: np.random.Generator, lo: float, hi: float, size=None):
     return np.exp(rng.uniform(math.log(lo), math.log(hi), size))
 
 
-def random_rotor(rng: np.random.Generator) -> ShaftParams:
-    """A rotor of the family (module docstring), drawn with ``rng``; SI units.
+def random_rotor(rng: np.random.Generator, *, massive: bool = False) -> ShaftParams:
+    """A rotor of the family (module docstring), drawn with ``rng``; SI units. ``massive``:
+    the shaft has its own mass (:data:`SHAFT_SHARE` of the disks', log-uniform; two beam
+    elements per span); without it the draws are those of the massless family.
 
     Draws whose slowest motion is estimated to decay slower than :data:`SLOWEST` ω
     (:func:`~autobalancer.shaft.response.rest_scales`) are drawn again: the model has no
@@ -120,7 +130,7 @@ def random_rotor(rng: np.random.Generator) -> ShaftParams:
     tens of thousands of revolutions.
     """
     for _ in range(100):
-        rotor = _draw(rng)
+        rotor = _draw(rng, massive)
         if rotor is not None and rest_scales(rotor).decay >= SLOWEST * rotor.omega:
             k = rng.uniform(-3.0, 3.0)
             return scaled(
@@ -132,7 +142,7 @@ def random_rotor(rng: np.random.Generator) -> ShaftParams:
     raise RuntimeError("no rotor of the family decays fast enough in 100 draws")
 
 
-def _draw(rng: np.random.Generator) -> ShaftParams | None:
+def _draw(rng: np.random.Generator, massive: bool = False) -> ShaftParams | None:
     """A rotor of the family at the unit scale (shaft length 1 m), or None where a
     supercritical draw has no window between its second and third pair of natural
     frequencies or the speed falls within 15 % of a natural frequency."""
@@ -160,11 +170,15 @@ def _draw(rng: np.random.Generator) -> ShaftParams | None:
     kappa = _log_uniform(rng, 1e-3, 10.0 if n == 1 else 1.0)
     EI = float(support_stiffness.mean()) * L**3 / (48 * kappa)
     shaft_radius = rng.uniform(0.005, 0.03) * L
+    shaft = float(_log_uniform(rng, *SHAFT_SHARE)) * disks if massive else 0.0  # kg
+    total += shaft
     zeta = _log_uniform(rng, 0.05, 0.25)
     rotor = load("flexible-shaft").params.replace(
         youngs_modulus=4 * EI / (math.pi * shaft_radius**4),
         shaft_radius=shaft_radius,
         shaft_length=L,
+        shaft_density=shaft / (math.pi * shaft_radius**2 * L),
+        shaft_elements=2,
         support_mass=support_mass.tolist(),
         support_stiffness=support_stiffness.tolist(),
         support_damping=(2 * zeta * np.sqrt(support_stiffness * total / 2)).tolist(),

@@ -17,7 +17,8 @@ largest: where more balls than a plane needs form a continuum, or the tilt break
 weakly, the ball angles are free or drift too slowly to settle) the ball angles must also
 agree within :data:`ANGLE_TOL` (or within what the slowest mode leaves at rest,
 :func:`_angle_tol`), up to the order of the balls within a balancer. The members run in
-two processes.
+two processes. Both (a) and (b) run also on :data:`MASSIVE_MEMBERS` members whose shaft
+has its own mass (beam elements with rotary inertia).
 """
 
 from __future__ import annotations
@@ -53,6 +54,9 @@ from autobalancer.shaft.response import (
 
 #: Members of the family (seeds 0, 1, ...).
 MEMBERS = 50
+#: Members of the family whose shaft has its own mass (seeds [0, MASSIVE_STREAM], ...).
+MASSIVE_MEMBERS = 10
+MASSIVE_STREAM = 15
 #: Longest run to rest, in revolutions (the members that come to rest do so within 1900;
 #: a limit cycle costs all of it).
 REVOLUTIONS = 2500.0
@@ -124,8 +128,9 @@ def _nudged(params: ShaftParams, eq: ShaftEquilibrium, seed: int) -> NDArray:
     return q
 
 
-def _study(seed: int) -> Study:
-    params = random_rotor(np.random.default_rng(seed))
+def _study(seed: int, massive: bool = False) -> Study:
+    rng = np.random.default_rng([seed, MASSIVE_STREAM] if massive else seed)
+    params = random_rotor(rng, massive=massive)
     clock = [time.perf_counter()]
     run = simulate_to_rest(params, initial=_start(params, seed), max_time=_max_time(params))
     clock.append(time.perf_counter())
@@ -158,6 +163,14 @@ def family() -> list[Study]:
         + "; ".join(f"{s.seed} ({sum(s.seconds):.1f} s, {s.run.reason or 'rest'})" for s in slowest)
     )
     return studies
+
+
+@pytest.fixture(scope="module")
+def massive_family() -> list[Study]:
+    """The members with a shaft of their own mass (beam elements), gram to tonne."""
+    workers = min(2, os.cpu_count() or 1)
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        return list(pool.map(_study, range(MASSIVE_MEMBERS), [True] * MASSIVE_MEMBERS))
 
 
 def _residual(params: ShaftParams, q: NDArray) -> float:
@@ -306,6 +319,29 @@ def test_runs_to_rest_end_at_reported_stable_equilibria(family):
     assert len(settled) - len(more) >= 10 and len(more) >= 8
     assert balanced >= 0.3 * len(family)
     assert len(settled) - balanced >= 0.1 * len(family)
+
+
+def test_with_shaft_mass_runs_to_rest_end_at_reported_stable_equilibria(massive_family):
+    """(a) and (b) on the members whose shaft has its own mass: every run that comes to
+    rest is at a stable reported equilibrium of its kind, every perturbed stable one comes
+    back; the members span grams to tonnes and most of them come to rest."""
+    members = massive_family
+    mass = [sum(pt.mass for pt in ShaftModel(s.params).points) for s in members]
+    assert (
+        min(mass) < 0.01 and max(mass) > 1000 and all(s.params.shaft_density > 0 for s in members)
+    )
+    failures = _disagreements(members)
+    returns = [(s, s.equilibria[k], run) for s in members for k, run in s.returns]
+    away = [
+        f"seed {s.seed}: {eq.kind} equilibrium did not come back ({run.reason or 'elsewhere'})"
+        for s, eq, run in returns
+        if not (run.settled and matches(s.params, run, eq))
+    ]
+    settled = sum(s.run.settled for s in members)
+    print(f"\n{settled} of {len(members)} massive members came to rest; {len(returns)} returns")
+    assert not failures, "\n".join(failures)
+    assert not away, "\n".join(away)
+    assert settled >= 0.6 * len(members) and len(returns) >= 0.3 * len(members)
 
 
 def test_reported_stable_equilibria_attract_nearby_states(family):
