@@ -111,6 +111,23 @@ def cmd_stability(args: argparse.Namespace) -> Result:
     return stability_sweep(_shaft_params(args), np.linspace(start, stop, count))
 
 
+def cmd_campbell(args: argparse.Namespace) -> Result:
+    import numpy as np
+
+    from autobalancer.shaft.campbell_diagram import campbell
+
+    start, stop, count = args.omega
+    if start <= 0 or stop <= 0:
+        raise ParameterError(f"--omega speeds must be > 0 rad/s (got {start:g}:{stop:g})")
+    return campbell(
+        _shaft_params(args),
+        np.linspace(start, stop, count),
+        balls=args.balls,
+        damping=args.damping,
+        modes=args.modes,
+    )
+
+
 def cmd_simulate(args: argparse.Namespace) -> Result:
     from autobalancer.profiles import SpeedProfile
     from autobalancer.shaft.response import simulate
@@ -315,6 +332,7 @@ def build_parser() -> argparse.ArgumentParser:
         "frequencies": (cmd_frequencies, "flexible shaft: natural frequencies at rest"),
         "equilibria": (cmd_equilibria, "flexible shaft: equilibria and their stability"),
         "stability": (cmd_stability, "flexible shaft: max Re(eigenvalue) against speed"),
+        "campbell": (cmd_campbell, "flexible shaft: natural frequencies and damping against speed"),
         "simulate": (cmd_simulate, "flexible shaft: time response (generalized-alpha)"),
         "friction-set": (cmd_friction_set, "equilibrium set of the dry-friction balancer"),
         "friction-sweep": (cmd_friction_sweep, "set fractions against Ω or μ (Figs. 11, 12)"),
@@ -353,8 +371,28 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="OMEGA0:DURATION",
         help="run-up: the drive speed rises linearly from OMEGA0 (rad/s) to omega in DURATION s",
     )
-    parsers["stability"].add_argument(
-        "--omega", type=_range, metavar="START:STOP:COUNT", required=True, help="speeds, rad/s"
+    for name in ("stability", "campbell"):
+        parsers[name].add_argument(
+            "--omega", type=_range, metavar="START:STOP:COUNT", required=True, help="speeds, rad/s"
+        )
+    campbell = parsers["campbell"]
+    campbell.add_argument(
+        "--balls",
+        choices=("locked", "free"),
+        default="locked",
+        help="balls locked at rest positions, or free about the balanced state (locked)",
+    )
+    campbell.add_argument(
+        "--damping",
+        choices=("logdec", "ratio"),
+        default="logdec",
+        help="logarithmic decrement or damping ratio (logdec)",
+    )
+    campbell.add_argument(
+        "--modes",
+        type=_positive_int,
+        default=8,
+        help="modes followed, the lowest at the first speed (8)",
     )
     for name in ("friction-set", "friction-sweep"):
         parsers[name].add_argument(

@@ -160,6 +160,14 @@ def _shaft_stability_map(
     return figure, result.columns()
 
 
+def _campbell(params, omega_range: tuple[float, float, int], modes: int) -> tuple[Any, Table]:
+    from autobalancer.shaft.campbell_diagram import campbell
+
+    _check_speeds(omega_range[0], omega_range[1])
+    diagram = campbell(params, np.linspace(*omega_range), modes=modes)
+    return figures.campbell_figure(diagram), diagram.columns()
+
+
 def _shaft_response(params, t_end: float) -> tuple[Any, Table]:
     from autobalancer.shaft.response import compare_responses
 
@@ -304,6 +312,17 @@ FIGURES: dict[str, FigureSpec] = {
             "unstable, grey: no balanced state. Star: the preset's point.",
             _shaft_stability_map,
             {"omega_range": map_speeds(), "damping_range": SHAFT_VIEWS["map_dampings"]},
+        ),
+        FigureSpec(
+            "campbell",
+            "flexible-shaft",
+            "Campbell diagram: the natural frequencies (rad/s) of the rotor with the balls "
+            "locked at their rest positions against the drive speed ω (rad/s), each mode "
+            "followed by its shape (modal assurance criterion); forward whirl solid, "
+            "backward dashed; circles where a forward mode meets the dotted line "
+            "frequency = speed (critical speeds).",
+            _campbell,
+            {"omega_range": SHAFT_VIEWS["speeds"], "modes": 8},
         ),
         FigureSpec(
             "shaft-response",

@@ -81,8 +81,10 @@ def _open(browser, url):
     errors: list[str] = []
     page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
     page.on("pageerror", lambda e: errors.append(str(e)))
-    page.goto(url)
-    page.wait_for_selector("canvas", timeout=60000)
+    # The suite's other process may be busy (a wheel built and installed, numba compiling):
+    # the page's speed is the benchmarks' business, not this one's.
+    page.goto(url, timeout=120000)
+    page.wait_for_selector("canvas", timeout=120000)
     return page, errors
 
 

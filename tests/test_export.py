@@ -48,6 +48,12 @@ CASES = {
         "ball 2 from the unbalance (deg)",
         None,
     ),
+    "campbell": (
+        ["omega_range=20:320:7", "modes=4"],
+        ["omega", "mode", "frequency", "whirl", "log_decrement"],
+        "natural frequency (rad/s)",
+        ("omega", 20.0, 320.0),
+    ),
     "stick-slip": (
         ["seed=2", "t_end=0.2"],
         ["t", "x", "y", "beta1", "beta2", "stick1", "stick2", "omega"],

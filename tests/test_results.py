@@ -33,6 +33,7 @@ def _all_results() -> dict[str, Result]:
         "frequencies": ab.shaft.frequencies(shaft),
         "equilibria": ab.shaft.find_equilibria(shaft),
         "stability": ab.shaft.stability(shaft, np.linspace(60.0, 330.0, 5)),
+        "campbell": ab.shaft.campbell(shaft, np.linspace(60.0, 330.0, 5), modes=4),
         "stability_map": ab.shaft.stability_map(
             shaft, np.linspace(60.0, 330.0, 4), np.array([0.0, 3.6, 10.0])
         ),
@@ -132,6 +133,10 @@ def test_the_cli_prints_the_results_dictionary(tmp_path, capsys):
             ab.shaft.stability(params, [100.0, 200.0, 300.0]).to_dict(),
         ),
         (
+            ["campbell", "--omega", "100:300:3", "--modes", "4"],
+            ab.shaft.campbell(params, [100.0, 200.0, 300.0], modes=4).to_dict(),
+        ),
+        (
             ["friction-equilibria"],
             ab.friction.analyse_viscous(ab.load("cd-drive").params).to_dict(),
         ),
@@ -146,6 +151,7 @@ def test_the_cli_prints_the_results_dictionary(tmp_path, capsys):
 def test_figures_of_results_save_as_real_files(results, tmp_path):
     for name in (
         "stability",
+        "campbell",
         "stability_map",
         "equilibrium_set",
         "set_sweep",

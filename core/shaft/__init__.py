@@ -7,6 +7,7 @@ The analyses (each returns a :class:`~autobalancer.results.Result`):
 :func:`find_equilibria` equilibria at the parameters' speed, with their stability
 :func:`stability`      stability of the balanced state over drive speeds (Fig. 5a)
 :func:`stability_map`  the same over speeds and ball drags (Fig. 5b)
+:func:`campbell`       natural frequencies and damping against speed, modes followed
 :func:`simulate`       a time response by generalized-α integration (Figs. 6-10)
 :func:`simulate_to_rest` the same until the state is at rest in the rotating frame
 :func:`compare_responses` the responses with and without balls, side by side
@@ -14,7 +15,8 @@ The analyses (each returns a :class:`~autobalancer.results.Result`):
 
 Modules: :mod:`.params` (parameters), :mod:`.beam` (assembled, condensed shaft
 stiffness), :mod:`.layout` (nodes and coordinates), :mod:`.modal` (natural frequencies at
-rest), :mod:`.model` (nonlinear equations of motion in the rotating frame),
+rest), :mod:`.elements` (beam elements of a shaft with mass), :mod:`.campbell_diagram` (the
+Campbell diagram), :mod:`.model` (nonlinear equations of motion in the rotating frame),
 :mod:`.linearisation` (linearisation at rest), :mod:`.equilibria` (equilibria at one speed),
 :mod:`.branch` (the balanced branch over speeds, stability sweeps and maps),
 :mod:`.response` (time responses).
@@ -26,6 +28,7 @@ import importlib
 from typing import Any
 
 __all__ = [
+    "campbell",
     "compare_responses",
     "find_equilibria",
     "frequencies",
@@ -41,6 +44,7 @@ _API = {
     "find_equilibria": ("equilibria", "find_equilibria"),
     "stability": ("branch", "stability_sweep"),
     "stability_map": ("branch", "stability_map"),
+    "campbell": ("campbell_diagram", "campbell"),
     "simulate": ("response", "simulate"),
     "simulate_to_rest": ("response", "simulate_to_rest"),
     "compare_responses": ("response", "compare_responses"),

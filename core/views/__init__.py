@@ -40,6 +40,7 @@ def figure(result: Result, **options: Any):
     from autobalancer.friction.simulation import StickSlipResult
     from autobalancer.friction.startup import StartupComparison
     from autobalancer.shaft.branch import StabilityMap, StabilitySweep
+    from autobalancer.shaft.campbell_diagram import CampbellDiagram
     from autobalancer.shaft.response import ResponsePair, ShaftResponse
 
     from . import figures
@@ -56,6 +57,8 @@ def figure(result: Result, **options: Any):
         return figures.stability_map_figure(
             result, result.operating_speed, result.operating_damping, **options
         )
+    if isinstance(result, CampbellDiagram):
+        return figures.campbell_figure(result, **options)
     if isinstance(result, StartupComparison):
         return figures.startup_figure(result, **options)
     if isinstance(result, StickSlipResult) and result.trajectory is not None:

@@ -33,6 +33,7 @@ from autobalancer.friction.viscous import ViscousEquilibrium
 from autobalancer.naming import TARGET_STATIONS
 from autobalancer.naming import target_function_mm2 as target_of
 from autobalancer.shaft.branch import StabilityMap, StabilitySweep
+from autobalancer.shaft.campbell_diagram import CampbellDiagram
 
 # Bokeh draws the figures on a 2D canvas, not with WebGL (HoloViews' default): a WebGL
 # plot is copied to the page's canvas on every redraw, which without a GPU (software GL,
@@ -52,6 +53,7 @@ __all__ = [
     "Frame",
     "amplitude_field",
     "ball_angle_figure",
+    "campbell_figure",
     "equilibria_rows",
     "equilibrium_set_figure",
     "equilibrium_set_frame",
@@ -704,6 +706,58 @@ def stability_map_figure(
     """
     frame = stability_map_frame(result, omega, damping)
     return stability_map_overlay(frame, width=width, height=height)
+
+
+#: Whirl directions of the Campbell diagram: legend label, colour, Bokeh and matplotlib dash.
+WHIRL_STYLES = {
+    True: ("forward whirl", "#1f77b4", "solid", "-"),
+    False: ("backward whirl", "#ff7f0e", "dashed", "--"),
+}
+FREQUENCY = hv.Dimension("frequency", label="natural frequency", unit="rad/s")
+
+
+def campbell_figure(diagram: CampbellDiagram, *, width: int = 720, height: int = 480) -> hv.Overlay:
+    """The Campbell diagram: each followed mode's whirl frequency (rad/s) against the drive
+    speed ω (rad/s), forward whirl solid, backward dashed; the dotted line where the
+    frequency equals the speed, and circles at the critical speeds (a forward mode on it).
+    Hovering a curve gives its mode and damping."""
+    w = np.asarray(diagram.omega, dtype=float)
+    measure = "log decrement" if diagram.measure == "logdec" else "damping ratio"
+    damping = hv.Dimension("damping", label=measure)
+    mode = hv.Dimension("mode")
+    layers: list[hv.Element] = []
+    for forward, (label, colour, dash, mpl_dash) in WHIRL_STYLES.items():
+        for k in range(diagram.frequency.shape[1]):
+            shown = np.where(diagram.forward[:, k] == forward, diagram.frequency[:, k], np.nan)
+            if not np.isfinite(shown).any():
+                continue
+            curve = hv.Curve(
+                (w, shown, diagram.damping[:, k], np.full(w.size, k + 1)),
+                kdims=[OMEGA],
+                vdims=[FREQUENCY, damping, mode],
+                label=label,
+            )
+            layers.append(
+                curve.opts(
+                    color=colour, line_dash=dash, line_width=2, tools=["hover"], backend="bokeh"
+                ).opts(color=colour, linestyle=mpl_dash, linewidth=1.6, backend="matplotlib")
+            )
+    top = float(np.nanmax(diagram.frequency, initial=w.max()))
+    speed = np.array([w.min(), min(w.max(), top)])
+    layers.append(
+        hv.Curve((speed, speed), kdims=[OMEGA], vdims=[FREQUENCY], label="frequency = speed")
+        .opts(color="grey", line_dash="dotted", line_width=1.5, backend="bokeh")
+        .opts(color="grey", linestyle=":", linewidth=1.2, backend="matplotlib")
+    )
+    critical = diagram.critical_speeds
+    layers.append(
+        hv.Points((critical, critical), kdims=[OMEGA, FREQUENCY], label="critical speed")
+        .opts(color="#d62728", size=9, marker="circle", backend="bokeh")
+        .opts(color="#d62728", s=40, marker="o", backend="matplotlib")
+    )
+    state = "balls locked at rest" if diagram.balls == "locked" else "about the balanced state"
+    title = f"Campbell diagram ({state})"
+    return _overlay(layers, title, width, height, legend="right")
 
 
 def set_fraction_figure(
