@@ -37,6 +37,7 @@ from autobalancer.shaft.branch import (
     branch_stability_map,
     linearised_branch,
 )
+from autobalancer.shaft.campbell_diagram import CampbellDiagram, campbell
 from autobalancer.shaft.equilibria import (
     EquilibriumSet,
     ShaftEquilibrium,
@@ -53,6 +54,7 @@ from .background import Emit
 __all__ = [
     "BALANCED",
     "BRANCHES",
+    "CAMPBELLS",
     "EMIT_INTERVAL",
     "RESPONSES",
     "RESTS",
@@ -68,6 +70,7 @@ __all__ = [
     "balanced_state",
     "branch_key",
     "cached_branch",
+    "cached_campbell",
     "cached_equilibria",
     "cached_map",
     "cached_responses",
@@ -235,6 +238,17 @@ def cached_sweep(
     ``params`` with the preset's (``base``) speed: it does not depend on ω."""
     key = params.replace(omega=base.omega)
     return SWEEPS.compute(key, lambda: branch.sweep(ShaftModel(params).ball_drag()))
+
+
+CAMPBELLS = Finished(16)
+
+
+def cached_campbell(key: ShaftParams) -> CampbellDiagram:
+    """The Campbell diagram of the branch key ``key`` (:func:`branch_key`; the balls locked
+    do not feel ω or D) at every :data:`SHAFT_MAP_STEP`-th speed of :data:`SHAFT_SPEEDS`
+    (rad/s), its eight lowest modes, kept."""
+    speeds = np.linspace(*SHAFT_SPEEDS)[::SHAFT_MAP_STEP]
+    return CAMPBELLS.compute(key, lambda: campbell(key, speeds, modes=8))
 
 
 @lru_cache(maxsize=64)

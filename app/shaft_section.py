@@ -25,10 +25,11 @@ from autobalancer.parameters import ParameterSet
 from autobalancer.presets import DEFAULTS, views
 from autobalancer.results import Table
 from autobalancer.shaft.branch import LinearisedBranch, linearised_branch
+from autobalancer.shaft.campbell_diagram import CampbellDiagram
 from autobalancer.shaft.model import ShaftModel
 from autobalancer.shaft.params import ShaftParams
 from autobalancer.shaft.response import pair_columns
-from autobalancer.views.figures import ball_angle_figure, shaft_whirl_figure
+from autobalancer.views.figures import ball_angle_figure, campbell_figure, shaft_whirl_figure
 
 from .background import Emit, Job
 from .cache import (
@@ -39,6 +40,7 @@ from .cache import (
     balanced_state,
     branch_key,
     cached_branch,
+    cached_campbell,
     cached_responses,
     cached_stability_map,
     cached_sweep,
@@ -164,6 +166,14 @@ class ShaftSection(Section):
         self._shown_branch: LinearisedBranch | None = None  # the diagram's, last computed
         self.t_end.param.watch(lambda _event: self._restart_responses(), "value")
         self.job = Job(self._show_summary, self._invalid, self._show_diagrams)
+        self.campbell: CampbellDiagram | None = None
+        self._campbell_key: ShaftParams | None = None
+        self.campbell_plot = pn.pane.HoloViews(None, linked_axes=False)
+        self.campbell_help = pn.pane.Markdown(help_text("shaft-campbell"), **text)
+        self.download_campbell = csv_download(
+            lambda: self.campbell.columns(), "shaft-campbell.csv", "Campbell diagram data"
+        )
+        self.campbell_job = Job(self._show_campbell, self._invalid)
         self.response_job = Job(self._response_done, self._invalid, self._response_partial)
         # Known results at once (with the section), else from a worker thread.
         self.refresh()
@@ -182,7 +192,11 @@ class ShaftSection(Section):
         """Show the diagrams and the balanced state of ``params``: in this callback when
         the branch is known, else from :attr:`job`; restart the time responses once run."""
         self.requested = params
-        branch = BRANCHES.get(branch_key(params, self.base))
+        key = branch_key(params, self.base)
+        if self._campbell_key != key:  # a new rotor: its diagram on a worker thread
+            self._campbell_key = key
+            self.campbell_job.start(lambda _emit, _cancelled: cached_campbell(key))
+        branch = BRANCHES.get(key)
         if branch is not None:
             self._shown_branch = branch
         diagrams = self._cached_diagrams(params, branch)
@@ -278,6 +292,11 @@ class ShaftSection(Section):
             self.map_plot.show(stability, params.omega, float(params.ball_damping[0]))
             self.download_map.disabled = False
 
+    def _show_campbell(self, diagram: CampbellDiagram) -> None:
+        self.campbell = diagram
+        self.campbell_plot.object = campbell_figure(diagram, width=720, height=440)
+        self.download_campbell.disabled = False
+
     def _show_summary(self, computed: tuple) -> None:
         self.summary.object = shaft_summary(*computed)
 
@@ -325,6 +344,12 @@ class ShaftSection(Section):
             pn.FlexBox(
                 self.map_plot.pane,
                 pn.Column(self.map_help, self.download_map, **text),
+                sizing_mode="stretch_width",
+            ),
+            self.campbell_job.progress,
+            pn.FlexBox(
+                self.campbell_plot,
+                pn.Column(self.campbell_help, self.download_campbell, **text),
                 sizing_mode="stretch_width",
             ),
             pn.pane.Markdown("### Time responses"),

@@ -571,6 +571,34 @@ def shaft():
     return section
 
 
+def test_the_shaft_tab_shows_the_campbell_diagram_of_its_rotor(shaft):
+    """The locked-ball Campbell diagram of the rotor shown (not of ω or D), from a worker;
+    a new balancer position gives the new rotor's; the data download is its CSV."""
+    from autobalancer.app.cache import SHAFT_MAP_STEP, SHAFT_SPEEDS
+    from autobalancer.shaft.campbell_diagram import campbell
+
+    wait_for(shaft.campbell_job)
+    speeds = np.linspace(*SHAFT_SPEEDS)[::SHAFT_MAP_STEP]
+    want = campbell(shaft.base, speeds, modes=8)
+    np.testing.assert_array_equal(shaft.campbell.frequency, want.frequency)
+    assert "Campbell diagram" in render(shaft.campbell_plot.object).title.text
+    diagram = shaft.campbell
+    shaft.inputs.param.update(ball_damping=5.0)  # the same rotor: no new diagram
+    assert shaft.campbell is diagram and not shaft.campbell_job.running
+    shaft.inputs.param.update(z1=0.6)
+    wait_for(shaft.campbell_job)
+    moved = shaft.base.replace(balancer_z=[0.6, shaft.base.balancer_z[1]])
+    np.testing.assert_array_equal(
+        shaft.campbell.frequency, campbell(moved, speeds, modes=8).frequency
+    )
+    lines = shaft.download_campbell.callback().getvalue().splitlines()
+    assert lines[0] == "omega,mode,frequency,whirl,log_decrement"
+    assert len(lines) == 1 + 8 * speeds.size
+    shaft.reset_inputs()
+    wait_for(shaft.job)
+    wait_for(shaft.campbell_job)
+
+
 def test_shaft_section_updates_and_reports_bad_positions(shaft):
     section = shaft
     first = section.plot.frame

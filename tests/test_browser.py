@@ -277,6 +277,7 @@ def _run_responses(page) -> None:
 def test_a_time_response_appears_and_grows(server, browser):
     page, errors = _open(browser, server)
     _shaft_tab(page)
+    _wait_for_title(page, "Campbell diagram (balls locked at rest)", timeout=60)
     # A run no other test computes (no cache). 4 s of it stream in a dozen blocks or more
     # here (8 s, once, took half a minute in the server); the rows are 2001 either way.
     _set_t_end(page, 4)
