@@ -310,6 +310,17 @@ def _range(text: str) -> tuple[float, float, int]:
     return start, stop, count
 
 
+def _seed(text: str) -> int:
+    """A seed of NumPy's generator: an integer from 0 to 2³² − 1."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if not 0 <= value < 2**32:
+        raise argparse.ArgumentTypeError(f"expected an integer from 0 to 2^32 - 1, got {text!r}")
+    return value
+
+
 def _finite_float(text: str) -> float:
     try:
         value = float(text)
@@ -406,7 +417,9 @@ def build_parser() -> argparse.ArgumentParser:
     for name in ("friction-sim", "friction-startup"):
         p = parsers[name]
         p.add_argument("--runs", type=_positive_int, default=100, help="number of runs")
-        p.add_argument("--seed", type=int, default=0, help="random seed (reproducible)")
+        p.add_argument(
+            "--seed", type=_seed, default=0, help="random seed, 0 to 2^32 - 1 (reproducible)"
+        )
         p.add_argument(
             "--workers", type=_positive_int, default=None, help="processes (default: up to 2)"
         )

@@ -234,3 +234,22 @@ def test_a_preset_file_gives_the_results_of_the_same_parameters(capsys, tmp_path
     assert done.returncode == 2 and done.stdout == ""
     (line,) = done.stderr.strip().splitlines()
     assert f"line {number}: parameter 'ball_damping' must be >= 0" in line, line
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (("friction-sim", "--runs", "1", "--seed", "-1"), "expected an integer from 0 to 2^32 - 1"),
+        (
+            ("friction-identify", "--omega-dot-slip", "1", "--omega-slip", "1e-300"),
+            "gives no finite friction coefficient",
+        ),
+        (("campbell", "--omega", "1e308:1e308:2"), "the linearised equations overflow"),
+        (("campbell", "--omega", "10:20:3", "--balls", "held"), "invalid choice: 'held'"),
+    ],
+)
+def test_values_that_would_overflow_or_reach_numpy_are_one_clear_line(argv, message):
+    done = run_process(*argv)
+    assert done.returncode == 2 and done.stdout == ""
+    (line,) = done.stderr.strip().splitlines()
+    assert message in line, line

@@ -16,6 +16,7 @@ F_T is counted and drops out of μ.)
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -43,7 +44,14 @@ def friction_from_slip(
             raise ParameterError(f"{name} must be > 0 (got {value!r})")
     friction = (mass * race_radius - 2.0 * inertia / diameter) * omega_dot_slip
     normal = mass * race_radius * omega_slip**2
-    return abs(friction) / normal
+    mu = abs(friction) / normal if normal > 0 else math.inf
+    if not math.isfinite(mu):
+        raise ParameterError(
+            f"the slip at omega_slip = {omega_slip:g} rad/s with omega_dot_slip = "
+            f"{omega_dot_slip:g} rad/s² gives no finite friction coefficient (the normal "
+            f"force m L Ω² = {normal:g} N is too small for the friction force)"
+        )
+    return mu
 
 
 @dataclass(frozen=True)

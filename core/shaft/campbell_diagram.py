@@ -176,6 +176,11 @@ def campbell(
             compiled.static_jacobians(q[None], np.array([w]), data, rates)[0][np.ix_(keep, keep)]
             for rates in (0, 1, 2)
         )
+        if not (np.isfinite(K).all() and np.isfinite(C).all() and np.isfinite(M).all()):
+            raise ParameterError(
+                f"at ω = {w:g} rad/s the linearised equations overflow (ω² times the masses "
+                "exceeds the floating-point range): give smaller speeds"
+            )
         signed, sigma, shapes = _modes(K, C, M, model.plane)
         if previous is None:
             take = np.argsort(np.abs(signed + w))[:modes]
