@@ -114,7 +114,8 @@ class LivePlot:
 
         In a server session the models change on the session's event loop (at once in a
         callback that holds the document, else on its next tick)."""
-        if self.bokeh is None:
+        first = self.bokeh is None
+        if first:
             self._render(frame)
         previous, self.frame = self.frame, frame
         columns = {
@@ -140,7 +141,11 @@ class LivePlot:
                 item.visible = not all(_empty(frame.layers[n]) for n in names)
             self.bokeh.title.text = frame.title
 
-        pn.state.execute(apply, schedule="auto")
+        if first:  # the new figure is in no document yet: complete it, then show it
+            apply()
+            self.pane.object = self.bokeh
+        else:
+            pn.state.execute(apply, schedule="auto")
 
     def source(self, layer: str):
         """The Bokeh data source of ``layer`` (after the first :meth:`show`)."""
@@ -180,7 +185,6 @@ class LivePlot:
             renderers = [self._handles[n]["glyph_renderer"] for n in self._y_follows]
             figure.y_range = DataRange1d(renderers=renderers)
         self.bokeh = figure
-        self.pane.object = figure
 
     def _columns(self, name: str, data: dict[str, Any]) -> dict[str, Any]:
         return image_columns(data) if self._image_kind[name] else data

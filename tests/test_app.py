@@ -899,7 +899,7 @@ def test_the_texts_are_package_data():
     from importlib import resources
 
     names = [p.name for p in (resources.files("autobalancer.app") / "text").iterdir()]
-    assert "friction-map.md" in names and len(names) == 8
+    assert "friction-map.md" in names and "shaft-campbell.md" in names and len(names) == 9
     for name in names:
         assert help_text(name.removesuffix(".md")).strip()
 
