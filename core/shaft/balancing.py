@@ -89,14 +89,6 @@ class BalancingProblem:
         return u, c
 
 
-def _spread_state(model: ShaftModel) -> NDArray:
-    """Zero deflection, every balancer's balls evenly spread (no net correction)."""
-    q = np.zeros(model.ndof)
-    p = model.params.balls_per_balancer
-    q[model.ball_slice()] = np.tile(2 * np.pi * np.arange(p) / p, model.params.balancers)
-    return q
-
-
 def problem(model: ShaftModel, omega: NDArray) -> BalancingProblem:
     """:class:`BalancingProblem` of a model with p ≥ 2 balls per balancer at speeds ω (B,)."""
     p = model.params
@@ -108,7 +100,7 @@ def problem(model: ShaftModel, omega: NDArray) -> BalancingProblem:
     m = model.plane
     held = np.array([[masters.index(("w", k)), m + masters.index(("w", k))] for k in nodes])
     data = compiled.pack(model)
-    base = _spread_state(model)
+    base = model.spread_state()
     first = [node_of.index(k) for k in range(len(nodes))]  # one balancer per node
     states = [base]
     for j in first:

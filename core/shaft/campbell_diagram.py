@@ -209,10 +209,7 @@ def _states(model: ShaftModel, params: ShaftParams, omegas: NDArray, balls: str)
     """The state at rest (speeds, ndof) linearised about at each speed."""
     if balls == "free":
         return balanced_branch(params, omegas)
-    q = np.zeros(model.ndof)
-    p = params.balls_per_balancer
-    q[model.ball_slice()] = np.tile(2 * np.pi * np.arange(p) / p, params.balancers)
-    return np.tile(q, (omegas.size, 1))
+    return np.tile(model.spread_state(), (omegas.size, 1))
 
 
 def _kept(model: ShaftModel, balls: str) -> NDArray:

@@ -147,6 +147,15 @@ class ShaftModel:
     def ball_slice(self) -> slice:
         return slice(2 * self.plane, self.ndof)
 
+    def spread_state(self) -> NDArray:
+        """Zero deflection, the balls of every balancer evenly spread on their race (no net
+        correction), shape (ndof,)."""
+        q = np.zeros(self.ndof)
+        if self.n_balls:
+            p = self.params.balls_per_balancer
+            q[self.ball_slice()] = np.tile(2 * np.pi * np.arange(p) / p, self.params.balancers)
+        return q
+
     # -- equations of motion ----------------------------------------------------------
 
     def _arrays(self) -> dict:

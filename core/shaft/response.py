@@ -125,13 +125,10 @@ def system(model: ShaftModel, times=(0.0,), speeds: tuple[float, ...] | None = N
 def initial_state(model: ShaftModel, deflection: float = 1e-8) -> tuple[NDArray, NDArray]:
     """Table 2: every station displaced by ``deflection`` (m) along x, no tilt, at rest;
     the balls of each balancer at 0 and π (p balls: evenly spread)."""
-    q = np.zeros(model.ndof)
+    q = model.spread_state()
     masters = model.layout.beam.masters
     for k in range(model.layout.nodes):  # every deflection is a master coordinate
         q[masters.index(("w", k))] = deflection
-    if model.n_balls:
-        p = model.params.balls_per_balancer
-        q[model.ball_slice()] = np.tile(2 * np.pi * np.arange(p) / p, model.params.balancers)
     return q, np.zeros(model.ndof)
 
 
