@@ -305,6 +305,9 @@ def test_a_long_run_in_one_session_does_not_block_another(server, browser):
     busy, busy_errors = _open(browser, server)
     page, errors = _open(browser, server)  # open before the run starts: the run is brief
     _shaft_tab(busy)
+    # the tab's own first computations done: only the long run competes with the other page
+    _wait_for_title(busy, "Stability of the balanced state over speed", timeout=60)
+    _wait_for_title(busy, "Campbell diagram", timeout=60)
     _set_t_end(busy, 20)  # seconds of computation on a worker thread
     _run_responses(busy)
     try:
