@@ -1,14 +1,16 @@
 """The page's plots: a view's figure rendered to Bokeh once, its data then replaced in place.
 
-The equilibrium-set map, the stability diagram and the (ω, D) stability map of the page
-are the figures of :mod:`autobalancer.views.figures`, the one definition of each plot
-(layers, styles, labels, legend, hover tools) that the export uses too. A
-:class:`LivePlot` renders the figure of the first :class:`~autobalancer.views.figures.Frame`
+The equilibrium-set map, the stability diagram, the (ω, D) stability map and the time
+responses of the page are the figures of :mod:`autobalancer.views.figures`, the one
+definition of each plot (layers, styles, labels, legend, hover tools) that the export uses
+too. A :class:`LivePlot` renders the figure of the first :class:`~autobalancer.views.figures.Frame`
 it is shown (HoloViews to Bokeh), and shows every later frame by replacing, in that Bokeh
 figure, the data of the source HoloViews made of each layer, the positions of the vertical
 lines, the colour range and the title. The browser receives only the new data in one
 message; no HoloViews update runs (100–150 ms on the page: it re-indexes the whole
-document), and the figure keeps the user's zoom.
+document; 0.4 s for the two streamed time-response figures, which held the event loop that
+all sessions share for most of a long run), and the figure keeps the user's zoom. A
+streamed time response (:class:`LiveResponse`) sends only its new rows.
 """
 
 from __future__ import annotations
@@ -36,7 +38,14 @@ from autobalancer.views.figures import (
     stability_overlay,
 )
 
-__all__ = ["LiveMap", "LivePlot", "LiveStability", "LiveStabilityMap", "image_columns"]
+__all__ = [
+    "LiveMap",
+    "LivePlot",
+    "LiveResponse",
+    "LiveStability",
+    "LiveStabilityMap",
+    "image_columns",
+]
 
 
 def image_columns(layer: dict[str, Any]) -> dict[str, list]:
@@ -78,9 +87,10 @@ class LivePlot:
         The figure's ``*_overlay(frame, width=, height=)`` function.
     width, height : int
         The figure's size (pixels).
-    y_follows : tuple of str
+    y_follows : tuple of str, or True
         Layers whose data the vertical axis follows on each new frame (until the user
-        zooms); otherwise the vertical axis stays as first drawn, or follows the image.
+        zooms; True: all layers); otherwise the vertical axis stays as first drawn, or
+        follows the image.
 
     Attributes
     ----------
@@ -98,7 +108,7 @@ class LivePlot:
         *,
         width: int,
         height: int,
-        y_follows: tuple[str, ...] = (),
+        y_follows: tuple[str, ...] | bool = (),
     ) -> None:
         self._overlay = functools.partial(overlay, width=width, height=height)
         self._y_follows = y_follows
@@ -109,11 +119,18 @@ class LivePlot:
         self._legend: list[tuple[Any, list[str]]] = []
         self.pane = pn.pane.Bokeh(None, width=width, height=height)
 
-    def show(self, frame: Frame) -> None:
-        """Show ``frame``: its layers' data, lines, colour range and title in the figure.
+    def show(self, frame: Frame, *, append: bool = False) -> None:
+        """Show ``frame``: its layers' data, lines, colour range and title in the figure;
+        with ``append`` its layers' rows are added to those shown (the layers' names as
+        before). A frame whose layers have other names than the figure's is drawn in a new
+        figure.
 
-        In a server session the models change on the session's event loop (at once in a
-        callback that holds the document, else on its next tick)."""
+        In a server session the models change on the session's event loop, on its next
+        tick (a new figure at once, before it enters the page)."""
+        if self.frame is not None and set(frame.layers) != set(self.frame.layers):
+            if append:
+                raise ValueError(f"cannot append layers {sorted(frame.layers)} to this figure")
+            self.bokeh, self.frame = None, None
         first = self.bokeh is None
         if first:
             self._render(frame)
@@ -121,8 +138,10 @@ class LivePlot:
         columns = {
             name: self._columns(name, data)
             for name, data in frame.layers.items()
-            if previous is None or not _unchanged(data, previous.layers[name])
+            if append or previous is None or not _unchanged(data, previous.layers[name])
         }
+        if append:
+            columns = {name: data for name, data in columns.items() if not _empty(data)}
         ranges = {} if previous is None else self._ranges(frame, columns, previous)
         # The browser colours the image again for each end of a new colour range.
         recolour = previous is None or frame.color_range != previous.color_range
@@ -132,20 +151,26 @@ class LivePlot:
                 low, high = frame.color_range
                 self._handles[self._image]["color_mapper"].update(low=low, high=high)
             for name, data in columns.items():
-                self.source(name).data = data
+                if append:
+                    self.source(name).stream(data)
+                else:
+                    self.source(name).data = data
             for name, location in frame.lines.items():
                 self.line(name).location = location
             for axis, (start, end) in ranges.items():
                 getattr(self.bokeh, axis).update(start=start, end=end)
             for item, names in self._legend:  # an empty layer's entry is hidden
-                item.visible = not all(_empty(frame.layers[n]) for n in names)
+                filled = not all(_empty(frame.layers[n]) for n in names)
+                item.visible = filled or (append and item.visible)
             self.bokeh.title.text = frame.title
 
         if first:  # the new figure is in no document yet: complete it, then show it
             apply()
             self.pane.object = self.bokeh
-        else:
-            pn.state.execute(apply, schedule="auto")
+        else:  # on the next tick, holding the document: a button's event is handled
+            # without the lock although Panel deems it safe ('auto'), and under load Bokeh
+            # then refused the change ('_pending_writes should be non-None')
+            pn.state.execute(apply, schedule=True)
 
     def source(self, layer: str):
         """The Bokeh data source of ``layer`` (after the first :meth:`show`)."""
@@ -165,6 +190,7 @@ class LivePlot:
         )
         plot = hv.renderer("bokeh").get_plot(self._overlay(drawn))
         layers = {**frame.layers, **frame.lines}
+        self._handles, self._image_kind = {}, {}
         for subplot in plot.subplots.values():
             element = subplot.current_frame
             if element.group in layers:
@@ -182,7 +208,8 @@ class LivePlot:
             for item in legend.items
         ]
         if self._y_follows:
-            renderers = [self._handles[n]["glyph_renderer"] for n in self._y_follows]
+            follows = frame.layers if self._y_follows is True else self._y_follows
+            renderers = [self._handles[n]["glyph_renderer"] for n in follows]
             figure.y_range = DataRange1d(renderers=renderers)
         self.bokeh = figure
 
@@ -290,3 +317,49 @@ class LiveStabilityMap(LivePlot):
             frame = dataclasses.replace(frame, layers={**frame.layers, **kept})
         self.result, self.omega, self.damping = result, omega, damping
         super().show(frame)
+
+
+class LiveResponse(LivePlot):
+    """A time-response figure (:func:`~autobalancer.views.figures.shaft_whirl_figure` or
+    :func:`~autobalancer.views.figures.ball_angle_figure`) that grows while its run is
+    computed: :meth:`start` empties it, :meth:`append` adds a block of rows (only the new
+    rows reach the browser, so a streamed run costs the server's event loop about the same
+    however long it already is), :meth:`finish` shows the whole table unless every row of
+    it was appended. The vertical axis follows the data until the user zooms.
+
+    Attributes
+    ----------
+    rows : int
+        The number of table rows shown.
+    t_end : float
+        The end of the time axis, s.
+    """
+
+    def __init__(
+        self,
+        frame: Callable[[dict, float], Frame],
+        overlay: Callable[..., hv.Overlay],
+        *,
+        width: int,
+        height: int,
+    ) -> None:
+        super().__init__(overlay, width=width, height=height, y_follows=True)
+        self._frame_of = frame
+        self.rows = 0
+        self.t_end = 1.0
+
+    def start(self, columns: Iterable[str], t_end: float) -> None:
+        """Show no rows of a table with ``columns`` on the time axis [0, ``t_end``] s."""
+        self.rows, self.t_end = 0, t_end
+        self.show(self._frame_of({name: np.zeros(0) for name in columns}, t_end))
+
+    def append(self, block: dict) -> None:
+        """Add the rows of ``block`` (the table's next rows) to the figure."""
+        self.rows += len(block["t"])
+        self.show(self._frame_of(block, self.t_end), append=True)
+
+    def finish(self, table: dict) -> None:
+        """Show the whole ``table`` (sent only if some of its rows were not appended)."""
+        if self.rows != len(table["t"]):
+            self.rows = len(table["t"])
+            self.show(self._frame_of(table, self.t_end))

@@ -15,9 +15,7 @@ import time
 from collections.abc import Callable
 from typing import Any, ClassVar
 
-import holoviews as hv
 import numpy as np
-import pandas as pd
 import panel as pn
 from panel.io import hold
 
@@ -29,7 +27,13 @@ from autobalancer.shaft.campbell_diagram import CampbellDiagram
 from autobalancer.shaft.model import ShaftModel
 from autobalancer.shaft.params import ShaftParams
 from autobalancer.shaft.response import pair_columns
-from autobalancer.views.figures import ball_angle_figure, campbell_figure, shaft_whirl_figure
+from autobalancer.views.figures import (
+    ball_angle_frame,
+    ball_angle_overlay,
+    campbell_figure,
+    shaft_whirl_frame,
+    shaft_whirl_overlay,
+)
 
 from .background import Emit, Job
 from .cache import (
@@ -46,7 +50,7 @@ from .cache import (
     cached_sweep,
     first_natural_frequency,
 )
-from .live_plot import LiveStability, LiveStabilityMap
+from .live_plot import LiveResponse, LiveStability, LiveStabilityMap
 from .section import Section, checked_time, help_text
 from .state import ShaftInputs
 from .summaries import response_summary, shaft_summary
@@ -57,9 +61,6 @@ __all__ = ["DEFAULT_T_END", "MAX_T_END", "QUICK_STEP", "REFINE_AFTER", "ShaftSec
 #: Simulated time of the time responses: default (the preset's views) and largest value, s.
 DEFAULT_T_END = views("flexible-shaft")["t_end"]
 MAX_T_END = 20.0
-
-#: Rows the streamed time responses keep (t_end / h + 1 at MAX_T_END and h = 1 ms).
-BUFFER_ROWS = 20001
 
 #: Every how many of :data:`~autobalancer.app.cache.SHAFT_SPEEDS` the quick diagram of a
 #: new balancer position is computed at (41 of the 161 speeds: a fast first look; the full
@@ -90,7 +91,7 @@ class ShaftSection(Section):
         place (a new ω or D with a known branch: in the input's callback).
     download_data, download_map, download_responses
         CSV of the diagram, the (ω, D) map and the responses.
-    whirl_plot, angle_plot : pn.pane.HoloViews
+    whirl_plot, angle_plot : LiveResponse
         The time responses; they grow while :attr:`response_job` streams them.
     job, response_job : Job
         The stability computations and the time responses, each off the event loop.
@@ -139,26 +140,12 @@ class ShaftSection(Section):
             lambda: self.response, "shaft-responses.csv", "time responses"
         )
         self.response: Table = {}
-        self.buffer = hv.streams.Buffer(
-            pd.DataFrame({k: np.zeros(0) for k in pair_columns(self.base)}),
-            length=BUFFER_ROWS,
-            index=False,
+        self.whirl_plot = LiveResponse(
+            shaft_whirl_frame, shaft_whirl_overlay, width=720, height=380
         )
-        self._shown_t_end = self.t_end.value
-        self.whirl_plot = pn.pane.HoloViews(
-            hv.DynamicMap(
-                lambda data: _framewise(shaft_whirl_figure(data, self._shown_t_end)),
-                streams=[self.buffer],
-            ),
-            linked_axes=False,
-        )
-        self.angle_plot = pn.pane.HoloViews(
-            hv.DynamicMap(
-                lambda data: _framewise(ball_angle_figure(data, self._shown_t_end)),
-                streams=[self.buffer],
-            ),
-            linked_axes=False,
-        )
+        self.angle_plot = LiveResponse(ball_angle_frame, ball_angle_overlay, width=720, height=320)
+        for plot in self.response_plots:
+            plot.start(pair_columns(self.base), self.t_end.value)
         self.run = pn.widgets.Button(**label("Run the time responses"))
         self.run.on_click(lambda _event: self.run_responses())
         self.responses_on = False  # after the first run, new inputs restart the responses
@@ -306,20 +293,29 @@ class ShaftSection(Section):
         """Clear the response plots and stream the responses of ``params`` up to ``t_end`` s."""
         self.response = {}
         self.download_responses.disabled = True
-        self._shown_t_end = t_end
         self.response_summary.object = f"Computing the time responses up to t = {t_end:g} s …"
+
+        def clear() -> None:  # once nothing of an older run can arrive
+            for plot in self.response_plots:
+                plot.start(pair_columns(params), t_end)
+
         self.response_job.start(
             lambda emit, cancelled: cached_responses(params, t_end, emit, cancelled),
-            prepare=self.buffer.clear,  # once nothing of an older run can arrive
+            prepare=clear,
         )
 
+    @property
+    def response_plots(self) -> tuple[LiveResponse, LiveResponse]:
+        """The whirl radii and the ball angles over time."""
+        return self.whirl_plot, self.angle_plot
+
     def _response_partial(self, block: Table) -> None:
-        self.buffer.send(pd.DataFrame(block))
+        for plot in self.response_plots:
+            plot.append(block)
 
     def _response_done(self, table: Table) -> None:
-        if len(self.buffer.data) != len(table["t"]):  # from the cache: nothing was streamed
-            self.buffer.clear()
-            self.buffer.send(pd.DataFrame(table))
+        for plot in self.response_plots:  # from the cache, nothing was streamed
+            plot.finish(table)
         self.response = table
         self.download_responses.disabled = False
         self.response_summary.object = response_summary(table)
@@ -355,7 +351,7 @@ class ShaftSection(Section):
             pn.pane.Markdown("### Time responses"),
             self.response_job.progress,
             pn.FlexBox(
-                pn.Column(self.whirl_plot, self.angle_plot),
+                pn.Column(self.whirl_plot.pane, self.angle_plot.pane),
                 pn.Column(
                     self.response_summary, self.download_responses, self.response_help, **text
                 ),
@@ -363,11 +359,6 @@ class ShaftSection(Section):
             ),
             sizing_mode="stretch_width",
         )
-
-
-def _framewise(figure: hv.Overlay) -> hv.Overlay:
-    """Axis ranges follow each update of a streamed figure (the curves grow into them)."""
-    return figure.map(lambda curve: curve.opts(framewise=True), hv.Curve)
 
 
 def _checked_t_end(t_end: float | None) -> float:

@@ -718,26 +718,59 @@ def test_the_live_stability_plots_are_the_views_figures_with_new_data():
     assert stability.source("Current").data["omega"].size == 0
 
 
+def test_a_live_response_grows_by_appended_rows_and_redraws_for_other_balls():
+    """Blocks appended to a live time response make the export's figure of their table;
+    a table with other balls is drawn in a new figure with a curve per ball."""
+    from autobalancer.app.live_plot import LiveResponse
+    from autobalancer.shaft.response import pair_columns, stream_pair
+
+    shaft = load("flexible-shaft").params
+    blocks = list(stream_pair(shaft, 0.05, chunk=10))
+    assert len(blocks) >= 3
+    table = {k: np.concatenate([b[k] for b in blocks]) for k in blocks[0]}
+    live = LiveResponse(figures.ball_angle_frame, figures.ball_angle_overlay, width=720, height=320)
+    live.start(pair_columns(shaft), 0.05)
+    empty = live.bokeh
+    assert all(not item.visible for legend in empty.legend for item in legend.items)
+    for block in blocks:
+        live.append(block)
+    assert live.bokeh is empty and live.rows == len(table["t"])
+    want = render(figures.ball_angle_figure(table, 0.05))
+    live.bokeh.y_range = want.y_range  # the one difference: the live axis follows the data
+    _assert_same_figure(live.bokeh, want)
+    live.finish(table)  # every row was appended: nothing is sent again
+    assert live.source("Angle_phi11").data["t"].size == len(table["t"])
+
+    three = shaft.replace(balls_per_balancer=3)
+    live.start(pair_columns(three), 0.05)
+    assert live.bokeh is not empty and live.pane.object is live.bokeh
+    assert [i.label.value for i in live.bokeh.legend[0].items] == [
+        f"φ{b}{k}" for b in (1, 2) for k in (1, 2, 3)
+    ]
+    with pytest.raises(ValueError, match="cannot append"):
+        live.append(table)
+
+
 def test_shaft_time_responses_stream_and_end_with_the_target_function(shaft):
     table = shaft.response
     assert len(table["t"]) == 501 and table["t"][-1] == pytest.approx(0.1)  # every 0.2 ms
-    assert len(shaft.buffer.data) == 501
+    assert shaft.whirl_plot.rows == shaft.angle_plot.rows == 501
     assert "target function with balls" in shaft.response_summary.object
-    whirl = render(shaft.whirl_plot.object)
+    whirl = shaft.whirl_plot.bokeh
     assert "mm² with balls" in whirl.title.text and "t = 0.1 s" in whirl.title.text
     assert whirl.xaxis[0].axis_label == "t, time (s)"
     assert whirl.yaxis[0].axis_label == "whirl radius (mm)"
     # rs1, rb1, rim1 with and without balls, each through its extremes at the 501 rows
     lines = [r for r in whirl.renderers if len(r.data_source.data.get("t", [])) == 2 * 501]
     assert len(lines) == 6
-    angles = render(shaft.angle_plot.object)
-    assert angles.yaxis[0].axis_label == "φ, ball angle (deg)"
+    assert shaft.angle_plot.bokeh.yaxis[0].axis_label == "φ, ball angle (deg)"
 
-    # A longer run streams: the buffer grows in blocks before the end arrives.
+    # A longer run streams: the plots grow in blocks of new rows before the end arrives,
+    # and end as the export's figures of the whole table.
     sizes = []
     shaft.response_job.on_partial = lambda block: (
         shaft._response_partial(block),
-        sizes.append(len(shaft.buffer.data)),
+        sizes.append(shaft.whirl_plot.rows),
     )
     try:
         shaft.t_end.value = 10.0  # 2000 samples, 5 ms apart; about a second of work
@@ -746,9 +779,17 @@ def test_shaft_time_responses_stream_and_end_with_the_target_function(shaft):
         shaft.response_job.on_partial = shaft._response_partial
     assert len(sizes) >= 2 and sizes == sorted(sizes) and sizes[-1] == 2001
     assert len(shaft.response["t"]) == 2001
+    for live, exported in (
+        (shaft.whirl_plot, figures.shaft_whirl_figure(shaft.response, 10.0)),
+        (shaft.angle_plot, figures.ball_angle_figure(shaft.response, 10.0)),
+    ):
+        want = render(exported)
+        live.bokeh.y_range = want.y_range  # the one difference: the live axis follows the data
+        _assert_same_figure(live.bokeh, want)
     shaft.t_end.value = 0.1  # from the cache: shown at once
     wait_for(shaft.response_job)
-    assert len(shaft.buffer.data) == 501
+    assert shaft.whirl_plot.rows == 501
+    assert len(shaft.whirl_plot.source("Whirl_rs1").data["t"]) == 2 * 501
 
 
 def test_a_bad_simulated_time_shows_the_alert(shaft):
@@ -768,7 +809,7 @@ def test_new_inputs_supersede_a_running_time_response(shaft):
     wait_for(shaft.response_job)
     old.result(timeout=5)  # the old run stopped at its next block
     assert shaft.response_job.generation == first + 1
-    assert len(shaft.buffer.data) == 501 and shaft.response["t"][-1] == pytest.approx(0.1)
+    assert shaft.whirl_plot.rows == 501 and shaft.response["t"][-1] == pytest.approx(0.1)
     wait_for(shaft.job)
 
 

@@ -311,12 +311,15 @@ def test_a_long_run_in_one_session_does_not_block_another(server, browser):
     _set_t_end(busy, 20)  # seconds of computation on a worker thread
     _run_responses(busy)
     try:
+        # Each new speed's map arrives while the run goes on (its streamed plots once held
+        # the event loop that all sessions share: a map waited 30 s for the run to end).
         field = page.locator("input").first
-        start = time.monotonic()
-        field.fill("260")
-        field.press("Enter")
-        _wait_for_title(page, "Equilibrium set at Ω = 260 rad/s", timeout=20)
-        assert time.monotonic() - start < 20
+        for speed in ("260", "261", "262", "263"):
+            start = time.monotonic()
+            field.fill(speed)
+            field.press("Enter")
+            _wait_for_title(page, f"Equilibrium set at Ω = {speed} rad/s", timeout=10)
+            assert time.monotonic() - start < 10
         assert busy.evaluate(WHIRL_ROWS)[0] < 2 * 2001  # the long run was still going
     finally:
         _set_t_end(busy, 0.2)  # supersedes the long run

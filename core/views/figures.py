@@ -53,6 +53,8 @@ __all__ = [
     "Frame",
     "amplitude_field",
     "ball_angle_figure",
+    "ball_angle_frame",
+    "ball_angle_overlay",
     "campbell_figure",
     "equilibria_rows",
     "equilibrium_set_figure",
@@ -67,6 +69,8 @@ __all__ = [
     "set_fraction_figure",
     "shaft_response_figure",
     "shaft_whirl_figure",
+    "shaft_whirl_frame",
+    "shaft_whirl_overlay",
     "stability_figure",
     "stability_frame",
     "stability_map_figure",
@@ -822,6 +826,61 @@ def target_function_mm2(table: dict, suffix: str = "") -> float:
 RESPONSE_RUNS = (("", "solid", "with balls"), ("_free", "dashed", "without balls"))
 
 
+def shaft_whirl_frame(
+    table: dict, t_end: float, *, runs: Sequence[str] = ("", "_free"), title: str | None = None
+) -> Frame:
+    """The data of the whirl-radius figure (:func:`shaft_whirl_overlay`) of a table of
+    :func:`autobalancer.shaft.response.response_table` (SI units): one layer
+    ``Whirl_<station><suffix>`` (t s, whirl mm) per station and run of ``runs``, the time
+    axis [0, ``t_end``] s. When the table has each radius's extremes between rows, the
+    line runs through them (down to the smallest, up to the largest at every row).
+
+    The frame of a block of rows is the part of the whole table's frame after the rows
+    before it: the live plot appends it. The title gives rs1² + rb1² + rim1² (mm²) at the
+    last row once that row is at ``t_end``; ``title`` replaces its first part."""
+    t = np.asarray(table["t"], dtype=float)
+    layers = {}
+    for suffix in (r[0] for r in RESPONSE_RUNS if r[0] in runs):
+        for station in STATION_COLORS:
+            x, y = t, np.asarray(table.get(station + suffix, np.zeros(t.size)), dtype=float)
+            low, high = (table.get(f"{station}{suffix}_{e}") for e in ("min", "max"))
+            if low is not None and high is not None:  # through every row's extremes
+                x, y = np.repeat(t, 2), np.column_stack([low, high]).astype(float).ravel()
+            layers[f"Whirl_{station}{suffix}"] = {"t": x, "whirl": y * MM_PER_M}
+    title = title or "Whirl radii over time"
+    if t.size and t[-1] >= t_end * (1 - 1e-9):
+        targets = ", ".join(
+            f"{target_function_mm2(table, suffix):.4g} mm² {label}"
+            for suffix, _, label in RESPONSE_RUNS
+            if suffix in runs
+        )
+        title += f": at t = {t[-1]:.3g} s, rs1² + rb1² + rim1² = {targets}"
+    return Frame(title, layers, extent=(0.0, float(t_end)))
+
+
+def shaft_whirl_overlay(frame: Frame, *, width: int = 720, height: int = 380) -> hv.Overlay:
+    """The whirl radii (mm) against time (s) of ``frame`` (:func:`shaft_whirl_frame`), a
+    colour per station, with balls solid and without dashed."""
+    curves = []
+    for suffix, dash, label in RESPONSE_RUNS:
+        for station, color in STATION_COLORS.items():
+            layer = frame.layers.get(f"Whirl_{station}{suffix}")
+            if layer is None:
+                continue
+            curves.append(
+                hv.Curve(
+                    (layer["t"], layer["whirl"]),
+                    kdims=[TIME],
+                    vdims=[WHIRL],
+                    group=f"Whirl_{station}{suffix}",
+                    label=f"{station} {label}",
+                )
+                .opts(color=color, line_width=1.5, line_dash=dash, backend="bokeh")
+                .opts(color=color, linewidth=1.2, linestyle=dash, backend="matplotlib")
+            )
+    return _over_time(curves, frame.title, width, height, frame.extent[1])
+
+
 def shaft_whirl_figure(
     table: dict,
     t_end: float,
@@ -832,50 +891,75 @@ def shaft_whirl_figure(
     title: str | None = None,
 ) -> hv.Overlay:
     """Whirl radii rs1, rb1, rim1 (mm) against time (s), with balls (solid) and without
-    (dashed), from a table of :func:`autobalancer.shaft.response.response_table` (SI units).
-    When the table has each radius's extremes between rows, the line runs through them
-    (down to the smallest, up to the largest at every row), so it covers everything the
-    integration steps passed through however far apart the rows are.
-
-    The time axis spans [0, ``t_end``] s, so a response that is still being computed grows
-    into it; once the table reaches ``t_end`` the title gives the target function
-    rs1² + rb1² + rim1² at the end with and without balls. ``runs`` picks the runs drawn
-    (suffixes of :data:`RESPONSE_RUNS`); ``title`` replaces the first part of the title.
-    """
-    t = np.asarray(table["t"], dtype=float)
-    curves = []
-    for suffix, dash, label in (r for r in RESPONSE_RUNS if r[0] in runs):
-        for station, color in STATION_COLORS.items():
-            x, y = t, np.asarray(table.get(station + suffix, np.zeros(t.size)), dtype=float)
-            low, high = (table.get(f"{station}{suffix}_{e}") for e in ("min", "max"))
-            if low is not None and high is not None:  # through every row's extremes
-                x, y = np.repeat(t, 2), np.column_stack([low, high]).astype(float).ravel()
-            curves.append(
-                hv.Curve((x, y * MM_PER_M), kdims=[TIME], vdims=[WHIRL])
-                .relabel(f"{station} {label}")
-                .opts(color=color, line_width=1.5, line_dash=dash, backend="bokeh")
-                .opts(color=color, linewidth=1.2, linestyle=dash, backend="matplotlib")
-            )
-    title = title or "Whirl radii over time"
-    if t.size and t[-1] >= t_end * (1 - 1e-9):
-        targets = ", ".join(
-            f"{target_function_mm2(table, suffix):.4g} mm² {label}"
-            for suffix, _, label in RESPONSE_RUNS
-            if suffix in runs
-        )
-        title += f": at t = {t[-1]:.3g} s, rs1² + rb1² + rim1² = {targets}"
-    return _over_time(curves, title, width, height, t_end)
+    (dashed), from a table of :func:`autobalancer.shaft.response.response_table` (SI units);
+    see :func:`shaft_whirl_frame`. The time axis spans [0, ``t_end``] s, so a response that
+    is still being computed grows into it. ``runs`` picks the runs drawn (suffixes of
+    :data:`RESPONSE_RUNS`); ``title`` replaces the first part of the title."""
+    frame = shaft_whirl_frame(table, t_end, runs=runs, title=title)
+    return shaft_whirl_overlay(frame, width=width, height=height)
 
 
 def _over_time(
     curves: list[hv.Curve], title: str, width: int, height: int, t_end: float
 ) -> hv.Overlay:
-    """Curves against time, the time axis [0, ``t_end``] s, the legend on the right."""
+    """Curves against time, the time axis [0, ``t_end``] s, the legend on the right; the
+    title (which gives the values at the end) in the smaller font of long titles."""
     return (
         _overlay(curves, title, width, height, legend="top_right", mpl_legend="right")
-        .opts(xlim=(0.0, t_end), backend="bokeh")
+        .opts(xlim=(0.0, t_end), fontsize=LONG_TITLE, backend="bokeh")
         .opts(xlim=(0.0, t_end), backend="matplotlib")
     )
+
+
+def ball_angle_frame(table: dict, t_end: float) -> Frame:
+    """The data of the ball-angle figure (:func:`ball_angle_overlay`): one layer
+    ``Angle_phi<balancer><ball>`` (t s, φ deg from the first unbalance) per ball of a table
+    of :func:`autobalancer.shaft.response.response_table`, the time axis [0, ``t_end``] s;
+    the title gives the final angles once the last row is at ``t_end``."""
+    t = np.asarray(table["t"], dtype=float)
+    names = _response_columns(table, "phi") or ["phi11"]
+    layers = {
+        f"Angle_{name}": {
+            "t": t,
+            "phi": np.degrees(np.asarray(table.get(name, np.zeros(t.size)), dtype=float)),
+        }
+        for name in names
+    }
+    title = "Ball angles over time (balancer, ball)"
+    if t.size and t[-1] >= t_end * (1 - 1e-9):
+        final = ", ".join(
+            f"φ{n[3:]} = {math.degrees(_wrapped(np.asarray(table[n])[-1])):.0f}°" for n in names
+        )
+        title += f": at the end {final}"
+    return Frame(title, layers, extent=(0.0, float(t_end)))
+
+
+def ball_angle_overlay(frame: Frame, *, width: int = 720, height: int = 320) -> hv.Overlay:
+    """The ball angles (deg) against time (s) of ``frame`` (:func:`ball_angle_frame`)."""
+    curves = []
+    for i, (name, layer) in enumerate(frame.layers.items()):
+        balancer = int(name.removeprefix("Angle_phi")[0])
+        dash, mpl_dash, line_width = BALANCER_LINES[(balancer - 1) % len(BALANCER_LINES)]
+        color = BALL_COLORS[i % len(BALL_COLORS)]
+        curves.append(
+            hv.Curve(
+                (layer["t"], layer["phi"]),
+                kdims=[TIME],
+                vdims=[BALL_ANGLE],
+                group=name,
+                label=f"φ{name.removeprefix('Angle_phi')}",
+            )
+            .opts(color=color, line_dash=dash, line_width=line_width, backend="bokeh")
+            .opts(color=color, linestyle=mpl_dash, linewidth=line_width * 0.8, backend="matplotlib")
+        )
+    return _over_time(curves, frame.title, width, height, frame.extent[1])
+
+
+#: Colours of the balls' angle curves, one per ball (Category10 after the stations' three).
+BALL_COLORS = ("#9467bd", "#ff7f0e", "#8c564b", "#17becf", "#e377c2", "#bcbd22", "#7f7f7f")
+#: Lines of the angle curves by balancer (Bokeh dash, matplotlib dash, width px): the second
+#: balancer's dashed and thinner over the first's, so that balls at the same angle show both.
+BALANCER_LINES = (("solid", "-", 3.0), ("dashed", "--", 1.5), ("dotted", ":", 1.5))
 
 
 def ball_angle_figure(
@@ -883,26 +967,7 @@ def ball_angle_figure(
 ) -> hv.Overlay:
     """Ball angles φ (deg, from the first unbalance) against time (s), one curve per ball,
     from a table of :func:`autobalancer.shaft.response.response_table`; time axis [0, ``t_end``]."""
-    t = np.asarray(table["t"], dtype=float)
-    names = _response_columns(table, "phi") or ["phi11"]
-    curves = [
-        hv.Curve(
-            (t, np.degrees(np.asarray(table.get(name, np.zeros(t.size)), dtype=float))),
-            kdims=[TIME],
-            vdims=[BALL_ANGLE],
-        )
-        .relabel(f"φ{name[3:]}")
-        .opts(line_width=1.5, backend="bokeh")
-        .opts(linewidth=1.2, backend="matplotlib")
-        for name in names
-    ]
-    title = "Ball angles over time (balancer, ball)"
-    if t.size and t[-1] >= t_end * (1 - 1e-9):
-        final = ", ".join(
-            f"φ{n[3:]} = {math.degrees(_wrapped(np.asarray(table[n])[-1])):.0f}°" for n in names
-        )
-        title += f": at the end {final}"
-    return _over_time(curves, title, width, height, t_end)
+    return ball_angle_overlay(ball_angle_frame(table, t_end), width=width, height=height)
 
 
 def shaft_response_figure(
