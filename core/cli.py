@@ -128,6 +128,18 @@ def cmd_campbell(args: argparse.Namespace) -> Result:
     )
 
 
+def cmd_mode_shapes(args: argparse.Namespace) -> Result:
+    from autobalancer.shaft.shapes import mode_shapes
+
+    return mode_shapes(_shaft_params(args), balls=args.balls, modes=args.modes, points=args.points)
+
+
+def cmd_deflected_shape(args: argparse.Namespace) -> Result:
+    from autobalancer.shaft.shapes import deflected_shape
+
+    return deflected_shape(_shaft_params(args), points=args.points)
+
+
 def cmd_simulate(args: argparse.Namespace) -> Result:
     from autobalancer.profiles import SpeedProfile
     from autobalancer.shaft.response import simulate
@@ -344,6 +356,11 @@ def build_parser() -> argparse.ArgumentParser:
         "equilibria": (cmd_equilibria, "flexible shaft: equilibria and their stability"),
         "stability": (cmd_stability, "flexible shaft: max Re(eigenvalue) against speed"),
         "campbell": (cmd_campbell, "flexible shaft: natural frequencies and damping against speed"),
+        "mode-shapes": (cmd_mode_shapes, "flexible shaft: the lowest modes and their shapes at ω"),
+        "deflected-shape": (
+            cmd_deflected_shape,
+            "flexible shaft: whirl radius along the shaft at ω",
+        ),
         "simulate": (cmd_simulate, "flexible shaft: time response (generalized-alpha)"),
         "friction-set": (cmd_friction_set, "equilibrium set of the dry-friction balancer"),
         "friction-sweep": (cmd_friction_sweep, "set fractions against Ω or μ (Figs. 11, 12)"),
@@ -386,13 +403,21 @@ def build_parser() -> argparse.ArgumentParser:
         parsers[name].add_argument(
             "--omega", type=_range, metavar="START:STOP:COUNT", required=True, help="speeds, rad/s"
         )
-    campbell = parsers["campbell"]
-    campbell.add_argument(
-        "--balls",
-        choices=("locked", "free"),
-        default="locked",
-        help="balls locked at rest positions, or free about the balanced state (locked)",
+    for name in ("campbell", "mode-shapes"):
+        parsers[name].add_argument(
+            "--balls",
+            choices=("locked", "free"),
+            default="locked",
+            help="balls locked at rest positions, or free about the balanced state (locked)",
+        )
+    parsers["mode-shapes"].add_argument(
+        "--modes", type=_positive_int, default=4, help="modes, the lowest at ω (4)"
     )
+    for name in ("mode-shapes", "deflected-shape"):
+        parsers[name].add_argument(
+            "--points", type=_positive_int, default=201, help="positions along the shaft (201)"
+        )
+    campbell = parsers["campbell"]
     campbell.add_argument(
         "--damping",
         choices=("logdec", "ratio"),

@@ -168,6 +168,20 @@ def _campbell(params, omega_range: tuple[float, float, int], modes: int) -> tupl
     return figures.campbell_figure(diagram), diagram.columns()
 
 
+def _mode_shapes(params, modes: int) -> tuple[Any, Table]:
+    from autobalancer.shaft.shapes import mode_shapes
+
+    result = mode_shapes(params, modes=modes)
+    return figures.mode_shapes_figure(result), result.columns()
+
+
+def _deflected_shape(params) -> tuple[Any, Table]:
+    from autobalancer.shaft.shapes import deflected_shape
+
+    result = deflected_shape(params)
+    return figures.deflected_shape_figure(result), result.columns()
+
+
 def _shaft_response(params, t_end: float) -> tuple[Any, Table]:
     from autobalancer.shaft.response import compare_responses
 
@@ -323,6 +337,25 @@ FIGURES: dict[str, FigureSpec] = {
             "frequency = speed (critical speeds).",
             _campbell,
             {"omega_range": SHAFT_VIEWS["speeds"], "modes": 8},
+        ),
+        FigureSpec(
+            "mode-shapes",
+            "flexible-shaft",
+            "The lowest modes of the rotor at the preset's speed, balls locked at their rest "
+            "positions: each mode's deflection along the shaft (1 where it is largest) "
+            "against the position z (m), with its whirl frequency (rad/s); backward modes "
+            "dashed; the supports, balancers and unbalances marked on the axis.",
+            _mode_shapes,
+            {"modes": 4},
+        ),
+        FigureSpec(
+            "deflected-shape",
+            "flexible-shaft",
+            "The radius (mm) at which the shaft whirls at every position z (m) at the "
+            "preset's speed: with the balls at the state they rest at (solid) and without "
+            "balls (dashed); the supports, balancers and unbalances marked on the axis.",
+            _deflected_shape,
+            {},
         ),
         FigureSpec(
             "shaft-response",

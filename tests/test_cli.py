@@ -246,6 +246,13 @@ def test_a_preset_file_gives_the_results_of_the_same_parameters(capsys, tmp_path
         ),
         (("campbell", "--omega", "1e308:1e308:2"), "the linearised equations overflow"),
         (("campbell", "--omega", "10:20:3", "--balls", "held"), "invalid choice: 'held'"),
+        (("mode-shapes", "--points", "1"), "points must be from 2 to 5001"),
+        (("mode-shapes", "--modes", "50"), "modes must be from 1 to 20"),
+        (
+            ("mode-shapes", "--balls", "free", "--set", "ball_mass=1e-3"),
+            "no balanced state at ω = 300 rad/s",
+        ),
+        (("deflected-shape", "--points", "0"), "expected an integer >= 1, got 0"),
     ],
 )
 def test_values_that_would_overflow_or_reach_numpy_are_one_clear_line(argv, message):

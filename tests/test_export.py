@@ -54,6 +54,18 @@ CASES = {
         "natural frequency (rad/s)",
         ("omega", 20.0, 320.0),
     ),
+    "mode-shapes": (
+        ["modes=3"],
+        ["z", "mode1", "mode2", "mode3"],
+        "z, position along the shaft (m)",
+        ("z", 0.0, 2.0),
+    ),
+    "deflected-shape": (
+        [],
+        ["z", "whirl", "whirl_without"],
+        "whirl radius (mm)",
+        ("z", 0.0, 2.0),
+    ),
     "stick-slip": (
         ["seed=2", "t_end=0.2"],
         ["t", "x", "y", "beta1", "beta2", "stick1", "stick2", "omega"],

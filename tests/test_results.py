@@ -34,6 +34,8 @@ def _all_results() -> dict[str, Result]:
         "equilibria": ab.shaft.find_equilibria(shaft),
         "stability": ab.shaft.stability(shaft, np.linspace(60.0, 330.0, 5)),
         "campbell": ab.shaft.campbell(shaft, np.linspace(60.0, 330.0, 5), modes=4),
+        "mode_shapes": ab.shaft.mode_shapes(shaft, modes=3, points=21),
+        "deflected_shape": ab.shaft.deflected_shape(shaft, points=21),
         "stability_map": ab.shaft.stability_map(
             shaft, np.linspace(60.0, 330.0, 4), np.array([0.0, 3.6, 10.0])
         ),

@@ -2,21 +2,24 @@
 
 The analyses (each returns a :class:`~autobalancer.results.Result`):
 
-=====================  ==============================================================
-:func:`frequencies`    natural frequencies at rest, without and with the balls
-:func:`find_equilibria` equilibria at the parameters' speed, with their stability
-:func:`stability`      stability of the balanced state over drive speeds (Fig. 5a)
-:func:`stability_map`  the same over speeds and ball drags (Fig. 5b)
-:func:`campbell`       natural frequencies and damping against speed, modes followed
-:func:`simulate`       a time response by generalized-α integration (Figs. 6-10)
-:func:`simulate_to_rest` the same until the state is at rest in the rotating frame
+========================= ==============================================================
+:func:`frequencies`       natural frequencies at rest, without and with the balls
+:func:`find_equilibria`   equilibria at the parameters' speed, with their stability
+:func:`stability`         stability of the balanced state over drive speeds (Fig. 5a)
+:func:`stability_map`     the same over speeds and ball drags (Fig. 5b)
+:func:`campbell`          natural frequencies and damping against speed, modes followed
+:func:`mode_shapes`       the lowest modes at one speed and their shapes along the shaft
+:func:`deflected_shape`   the whirl radius along the shaft, with and without balls
+:func:`simulate`          a time response by generalized-α integration (Figs. 6-10)
+:func:`simulate_to_rest`  the same until the state is at rest in the rotating frame
 :func:`compare_responses` the responses with and without balls, side by side
-=====================  ==============================================================
+========================= ==============================================================
 
 Modules: :mod:`.params` (parameters), :mod:`.beam` (assembled, condensed shaft
 stiffness), :mod:`.layout` (nodes and coordinates), :mod:`.modal` (natural frequencies at
 rest), :mod:`.elements` (beam elements of a shaft with mass), :mod:`.campbell_diagram` (the
-Campbell diagram), :mod:`.model` (nonlinear equations of motion in the rotating frame),
+Campbell diagram), :mod:`.shapes` (mode shapes and the deflected shape along the shaft),
+:mod:`.model` (nonlinear equations of motion in the rotating frame),
 :mod:`.linearisation` (linearisation at rest), :mod:`.equilibria` (equilibria at one speed),
 :mod:`.branch` (the balanced branch over speeds, stability sweeps and maps),
 :mod:`.response` (time responses).
@@ -30,8 +33,10 @@ from typing import Any
 __all__ = [
     "campbell",
     "compare_responses",
+    "deflected_shape",
     "find_equilibria",
     "frequencies",
+    "mode_shapes",
     "simulate",
     "simulate_to_rest",
     "stability",
@@ -45,6 +50,8 @@ _API = {
     "stability": ("branch", "stability_sweep"),
     "stability_map": ("branch", "stability_map"),
     "campbell": ("campbell_diagram", "campbell"),
+    "mode_shapes": ("shapes", "mode_shapes"),
+    "deflected_shape": ("shapes", "deflected_shape"),
     "simulate": ("response", "simulate"),
     "simulate_to_rest": ("response", "simulate_to_rest"),
     "compare_responses": ("response", "compare_responses"),

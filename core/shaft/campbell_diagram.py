@@ -53,7 +53,16 @@ from autobalancer.shaft.branch import balanced_branch
 from autobalancer.shaft.model import ShaftModel
 from autobalancer.shaft.params import ShaftParams
 
-__all__ = ["BALLS", "DAMPING", "MAC_MIN", "CampbellDiagram", "campbell"]
+__all__ = [
+    "BALLS",
+    "DAMPING",
+    "MAC_MIN",
+    "CampbellDiagram",
+    "campbell",
+    "kept",
+    "modes_at",
+    "states",
+]
 
 #: The states of the balls a diagram is computed about.
 BALLS = ("locked", "free")
@@ -158,8 +167,7 @@ def campbell(
     if not 1 <= modes <= MAX_MODES:
         raise ParameterError(f"modes must be from 1 to {MAX_MODES} (got {modes})")
     model = ShaftModel(params)
-    states = _states(model, params, omegas, balls)
-    keep = _kept(model, balls)
+    keep = kept(model, balls)
     data = compiled.pack(model)
     shape = (omegas.size, modes)
     frequency, decay, forward = (
@@ -169,19 +177,10 @@ def campbell(
     )
     previous = before = None
     last = 0
-    for k, (w, q) in enumerate(zip(omegas, states, strict=True)):
+    for k, (w, q) in enumerate(zip(omegas, states(model, omegas, balls), strict=True)):
         if np.isnan(q[0]):
             continue
-        K, C, M = (
-            compiled.static_jacobians(q[None], np.array([w]), data, rates)[0][np.ix_(keep, keep)]
-            for rates in (0, 1, 2)
-        )
-        if not (np.isfinite(K).all() and np.isfinite(C).all() and np.isfinite(M).all()):
-            raise ParameterError(
-                f"at ω = {w:g} rad/s the linearised equations overflow (ω² times the masses "
-                "exceeds the floating-point range): give smaller speeds"
-            )
-        signed, sigma, shapes = _modes(K, C, M, model.plane)
+        signed, sigma, shapes = modes_at(model, data, w, q, keep)
         if previous is None:
             take = np.argsort(np.abs(signed + w))[:modes]
             previous, before = shapes[:, take], signed[take] + w
@@ -205,14 +204,35 @@ def campbell(
     return CampbellDiagram(omegas, balls, damping, frequency, value, forward)
 
 
-def _states(model: ShaftModel, params: ShaftParams, omegas: NDArray, balls: str) -> NDArray:
-    """The state at rest (speeds, ndof) linearised about at each speed."""
+def states(model: ShaftModel, omegas: NDArray, balls: str) -> NDArray:
+    """The state at rest (speeds, ndof) linearised about at each speed (NaN rows where
+    ``balls="free"`` finds no balanced state)."""
     if balls == "free":
-        return balanced_branch(params, omegas)
+        return balanced_branch(model.params, omegas)
     return np.tile(model.spread_state(), (omegas.size, 1))
 
 
-def _kept(model: ShaftModel, balls: str) -> NDArray:
+def modes_at(
+    model: ShaftModel, data: tuple, omega: float, q: NDArray, keep: NDArray
+) -> tuple[NDArray, NDArray, NDArray]:
+    r"""The oscillating modes of ``model`` (packed as ``data``, :func:`compiled.pack`)
+    linearised about the state ``q`` at rest at speed ``omega`` (rad/s) over the
+    coordinates ``keep`` (:func:`kept`): signed turning-frame frequencies ν_r (rad/s),
+    decay rates σ (1/s), and shapes (2·plane, modes) whose dominant circle at every node is
+    :math:`\phi_x + i\phi_y` (module docstring)."""
+    K, C, M = (
+        compiled.static_jacobians(q[None], np.array([omega]), data, rates)[0][np.ix_(keep, keep)]
+        for rates in (0, 1, 2)
+    )
+    if not (np.isfinite(K).all() and np.isfinite(C).all() and np.isfinite(M).all()):
+        raise ParameterError(
+            f"at ω = {omega:g} rad/s the linearised equations overflow (ω² times the masses "
+            "exceeds the floating-point range): give smaller speeds"
+        )
+    return _modes(K, C, M, model.plane)
+
+
+def kept(model: ShaftModel, balls: str) -> NDArray:
     """The coordinates of the linearisation: all, or without the balls' (locked)."""
     keep = np.ones(model.ndof, dtype=bool)
     if balls == "locked":

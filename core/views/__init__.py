@@ -42,6 +42,7 @@ def figure(result: Result, **options: Any):
     from autobalancer.shaft.branch import StabilityMap, StabilitySweep
     from autobalancer.shaft.campbell_diagram import CampbellDiagram
     from autobalancer.shaft.response import ResponsePair, ShaftResponse
+    from autobalancer.shaft.shapes import DeflectedShape, ModeShapes
 
     from . import figures
 
@@ -59,6 +60,10 @@ def figure(result: Result, **options: Any):
         )
     if isinstance(result, CampbellDiagram):
         return figures.campbell_figure(result, **options)
+    if isinstance(result, ModeShapes):
+        return figures.mode_shapes_figure(result, **options)
+    if isinstance(result, DeflectedShape):
+        return figures.deflected_shape_figure(result, **options)
     if isinstance(result, StartupComparison):
         return figures.startup_figure(result, **options)
     if isinstance(result, StickSlipResult) and result.trajectory is not None:

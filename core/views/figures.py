@@ -34,6 +34,7 @@ from autobalancer.naming import TARGET_STATIONS
 from autobalancer.naming import target_function_mm2 as target_of
 from autobalancer.shaft.branch import StabilityMap, StabilitySweep
 from autobalancer.shaft.campbell_diagram import CampbellDiagram
+from autobalancer.shaft.shapes import DeflectedShape, ModeShapes
 
 # Bokeh draws the figures on a 2D canvas, not with WebGL (HoloViews' default): a WebGL
 # plot is copied to the page's canvas on every redraw, which without a GPU (software GL,
@@ -56,6 +57,7 @@ __all__ = [
     "ball_angle_frame",
     "ball_angle_overlay",
     "campbell_figure",
+    "deflected_shape_figure",
     "equilibria_rows",
     "equilibrium_set_figure",
     "equilibrium_set_frame",
@@ -63,6 +65,7 @@ __all__ = [
     "equilibrium_set_overlay",
     "equilibrium_set_title",
     "format_mu",
+    "mode_shapes_figure",
     "no_balancer_lines",
     "response_cases_figure",
     "resting_points",
@@ -762,6 +765,93 @@ def campbell_figure(diagram: CampbellDiagram, *, width: int = 720, height: int =
     state = "balls locked at rest" if diagram.balls == "locked" else "about the balanced state"
     title = f"Campbell diagram ({state})"
     return _overlay(layers, title, width, height, legend="right")
+
+
+POSITION = hv.Dimension("z", label="z, position along the shaft", unit="m")
+MODE_SHAPE = hv.Dimension("shape", label="mode deflection (1 where largest)")
+WHIRL_ALONG = hv.Dimension("whirl", label="whirl radius", unit="mm")
+#: Marks of the stations on the shapes along the shaft: name prefix → (legend label,
+#: Bokeh marker, matplotlib marker, colour).
+STATION_MARKS = {
+    "rs": ("supports", "triangle", "^", "#555555"),
+    "rb": ("balancers", "square", "s", "#2ca02c"),
+    "rim": ("unbalances", "circle", "o", "#d62728"),
+}
+#: Colours of the modes of a mode-shape figure (a mode's pair: the same colour, backward
+#: dashed).
+MODE_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2")
+
+
+def _station_marks(stations: dict[str, float], value: hv.Dimension) -> list[hv.Points]:
+    """The supports, balancers and unbalances marked on the axis (value 0) at their z."""
+    marks = []
+    for prefix, (label, marker, mpl_marker, color) in STATION_MARKS.items():
+        z = [at for name, at in stations.items() if name.rstrip("0123456789") == prefix]
+        marks.append(
+            hv.Points((z, np.zeros(len(z))), kdims=[POSITION, value], label=label)
+            .opts(color=color, marker=marker, size=11, backend="bokeh")
+            .opts(color=color, marker=mpl_marker, s=60, backend="matplotlib")
+        )
+    return marks
+
+
+def mode_shapes_figure(result: ModeShapes, *, width: int = 720, height: int = 420) -> hv.Overlay:
+    """The mode shapes along the shaft (deflection, 1 where largest, against z in m) at one
+    speed, each labelled with its whirl frequency and direction (backward dashed), the
+    stations marked on the axis."""
+    curves = []
+    for k, (shape, frequency, forward) in enumerate(
+        zip(result.shape, result.frequency, result.forward, strict=True)
+    ):
+        color = MODE_COLORS[(k // 2) % len(MODE_COLORS)]
+        direction, dash, mpl_dash = (
+            ("forward", "solid", "-") if forward else ("backward", "dashed", "--")
+        )
+        curves.append(
+            hv.Curve(
+                (result.z, shape),
+                kdims=[POSITION],
+                vdims=[MODE_SHAPE],
+                label=f"mode {k + 1}: {frequency:.4g} rad/s, {direction}",
+            )
+            .opts(color=color, line_dash=dash, line_width=2, tools=["hover"], backend="bokeh")
+            .opts(color=color, linestyle=mpl_dash, linewidth=1.6, backend="matplotlib")
+        )
+    state = "balls locked at rest" if result.balls == "locked" else "about the balanced state"
+    title = f"Mode shapes at ω = {result.omega:.4g} rad/s ({state})"
+    layers = [*curves, *_station_marks(result.stations, MODE_SHAPE)]
+    return _along_shaft(_overlay(layers, title, width, height, legend="right"))
+
+
+def _along_shaft(figure: hv.Overlay) -> hv.Overlay:
+    """A little room beyond the shaft's ends, so that the supports' marks show whole."""
+    return figure.opts(padding=(0.03, 0.08), backend="bokeh").opts(
+        padding=(0.03, 0.08), backend="matplotlib"
+    )
+
+
+def deflected_shape_figure(
+    result: DeflectedShape, *, width: int = 720, height: int = 420
+) -> hv.Overlay:
+    """The whirl radius (mm) along the shaft (z, m) at one speed with the balls at the state
+    they rest at (solid) and without balls (dashed), the stations marked on the axis."""
+    curves = [
+        hv.Curve(
+            (result.z, np.asarray(whirl) * MM_PER_M),
+            kdims=[POSITION],
+            vdims=[WHIRL_ALONG],
+            label=label,
+        )
+        .opts(color=color, line_dash=dash, line_width=2, tools=["hover"], backend="bokeh")
+        .opts(color=color, linestyle=mpl_dash, linewidth=1.6, backend="matplotlib")
+        for whirl, label, color, dash, mpl_dash in (
+            (result.whirl, f"with balls ({result.state})", "#1f77b4", "solid", "-"),
+            (result.whirl_without, "without balls", "#7f7f7f", "dashed", "--"),
+        )
+    ]
+    title = f"Whirl along the shaft at ω = {result.omega:.4g} rad/s"
+    layers = [*curves, *_station_marks(result.stations, WHIRL_ALONG)]
+    return _along_shaft(_overlay(layers, title, width, height, legend="right"))
 
 
 def set_fraction_figure(
