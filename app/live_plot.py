@@ -1,15 +1,16 @@
 """The page's plots: a view's figure rendered to Bokeh once, its data then replaced in place.
 
-The equilibrium-set map, the stability diagram, the (ω, D) stability map and the time
-responses of the page are the figures of :mod:`autobalancer.views.figures`, the one
-definition of each plot (layers, styles, labels, legend, hover tools) that the export uses
-too. A :class:`LivePlot` renders the figure of the first :class:`~autobalancer.views.figures.Frame`
-it is shown (HoloViews to Bokeh), and shows every later frame by replacing, in that Bokeh
-figure, the data of the source HoloViews made of each layer, the positions of the vertical
-lines, the colour range and the title. The browser receives only the new data in one
-message; no HoloViews update runs (100–150 ms on the page: it re-indexes the whole
-document; 0.4 s for the two streamed time-response figures, which held the event loop that
-all sessions share for most of a long run), and the figure keeps the user's zoom. A
+The equilibrium-set map, the stability diagram, the (ω, D) stability map, the shapes along
+the shaft and the time responses of the page are the figures of
+:mod:`autobalancer.views.figures`, the one definition of each plot (layers, styles, labels,
+legend, hover tools) that the export uses too. A :class:`LivePlot` renders the figure of
+the first :class:`~autobalancer.views.figures.Frame` it is shown (HoloViews to Bokeh), and
+shows every later frame by replacing, in that Bokeh figure, the data of the source
+HoloViews made of each layer, the positions of the vertical lines, the colour range, the
+legend labels that depend on the data, and the title. The browser receives only the new
+data in one message; no HoloViews update runs (100–150 ms on the page: it re-indexes the
+whole document; 0.4 s for the two streamed time-response figures, which held the event loop
+that all sessions share for most of a long run), and the figure keeps the user's zoom. A
 streamed time response (:class:`LiveResponse`) sends only its new rows.
 """
 
@@ -23,6 +24,7 @@ from typing import Any
 import holoviews as hv
 import numpy as np
 import panel as pn
+from bokeh.core.property.vectorization import value
 from bokeh.models import DataRange1d
 
 from autobalancer.friction.equilibrium_set import EquilibriumSetMap
@@ -162,6 +164,8 @@ class LivePlot:
             for item, names in self._legend:  # an empty layer's entry is hidden
                 filled = not all(_empty(frame.layers[n]) for n in names)
                 item.visible = filled or (append and item.visible)
+                if names and names[0] in frame.labels:
+                    item.label = value(frame.labels[names[0]])
             self.bokeh.title.text = frame.title
 
         if first:  # the new figure is in no document yet: complete it, then show it

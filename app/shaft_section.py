@@ -27,10 +27,15 @@ from autobalancer.shaft.campbell_diagram import CampbellDiagram
 from autobalancer.shaft.model import ShaftModel
 from autobalancer.shaft.params import ShaftParams
 from autobalancer.shaft.response import pair_columns
+from autobalancer.shaft.shapes import DeflectedShape, ModeShapes, deflected_shape, mode_shapes
 from autobalancer.views.figures import (
     ball_angle_frame,
     ball_angle_overlay,
     campbell_figure,
+    deflected_shape_frame,
+    deflected_shape_overlay,
+    mode_shapes_frame,
+    mode_shapes_overlay,
     shaft_whirl_frame,
     shaft_whirl_overlay,
 )
@@ -50,7 +55,7 @@ from .cache import (
     cached_sweep,
     first_natural_frequency,
 )
-from .live_plot import LiveResponse, LiveStability, LiveStabilityMap
+from .live_plot import LivePlot, LiveResponse, LiveStability, LiveStabilityMap
 from .section import Section, checked_time, help_text
 from .state import ShaftInputs
 from .summaries import response_summary, shaft_summary
@@ -146,6 +151,11 @@ class ShaftSection(Section):
         self.angle_plot = LiveResponse(ball_angle_frame, ball_angle_overlay, width=720, height=320)
         for plot in self.response_plots:
             plot.start(pair_columns(self.base), self.t_end.value)
+        # shown from the first run (empty, they have no axes); a Bokeh pane's own
+        # visibility cannot change (Panel then copies the figure's style sheets onto it)
+        self.response_plots_shown = pn.Column(
+            *(plot.pane for plot in self.response_plots), visible=False
+        )
         self.run = pn.widgets.Button(**label("Run the time responses"))
         self.run.on_click(lambda _event: self.run_responses())
         self.responses_on = False  # after the first run, new inputs restart the responses
@@ -161,6 +171,12 @@ class ShaftSection(Section):
             lambda: self.campbell.columns(), "shaft-campbell.csv", "Campbell diagram data"
         )
         self.campbell_job = Job(self._show_campbell, self._invalid)
+        self.deflected_plot = LivePlot(
+            deflected_shape_overlay, width=720, height=380, y_follows=True
+        )
+        self.modes_plot = LivePlot(mode_shapes_overlay, width=720, height=380)
+        self.shapes_help = pn.pane.Markdown(help_text("shaft-shapes"), **text)
+        self.shapes_job = Job(self._show_shapes, self._invalid)
         self.response_job = Job(self._response_done, self._invalid, self._response_partial)
         # Known results at once (with the section), else from a worker thread.
         self.refresh()
@@ -285,7 +301,16 @@ class ShaftSection(Section):
         self.download_campbell.disabled = False
 
     def _show_summary(self, computed: tuple) -> None:
+        """Show the balanced state (params, balanced, others, ω₁) and start the shapes."""
         self.summary.object = shaft_summary(*computed)
+        params, balanced, others = computed[:3]
+        found = [balanced] if balanced is not None else others.equilibria if others else []
+        self.shapes_job.start(lambda _emit, _cancelled: _shapes(params, found))
+
+    def _show_shapes(self, shapes: tuple[DeflectedShape, ModeShapes]) -> None:
+        deflected, modes = shapes
+        self.deflected_plot.show(deflected_shape_frame(deflected))
+        self.modes_plot.show(mode_shapes_frame(modes))
 
     # -- time responses ----------------------------------------------------------------------
 
@@ -298,6 +323,7 @@ class ShaftSection(Section):
         def clear() -> None:  # once nothing of an older run can arrive
             for plot in self.response_plots:
                 plot.start(pair_columns(params), t_end)
+            self.response_plots_shown.visible = True
 
         self.response_job.start(
             lambda emit, cancelled: cached_responses(params, t_end, emit, cancelled),
@@ -316,6 +342,7 @@ class ShaftSection(Section):
     def _response_done(self, table: Table) -> None:
         for plot in self.response_plots:  # from the cache, nothing was streamed
             plot.finish(table)
+        self.response_plots_shown.visible = True
         self.response = table
         self.download_responses.disabled = False
         self.response_summary.object = response_summary(table)
@@ -348,10 +375,16 @@ class ShaftSection(Section):
                 pn.Column(self.campbell_help, self.download_campbell, **text),
                 sizing_mode="stretch_width",
             ),
+            self.shapes_job.progress,
+            pn.FlexBox(
+                pn.Column(self.deflected_plot.pane, self.modes_plot.pane),
+                pn.Column(self.shapes_help, **text),
+                sizing_mode="stretch_width",
+            ),
             pn.pane.Markdown("### Time responses"),
             self.response_job.progress,
             pn.FlexBox(
-                pn.Column(self.whirl_plot.pane, self.angle_plot.pane),
+                self.response_plots_shown,
                 pn.Column(
                     self.response_summary, self.download_responses, self.response_help, **text
                 ),
@@ -363,3 +396,9 @@ class ShaftSection(Section):
 
 def _checked_t_end(t_end: float | None) -> float:
     return checked_time(t_end, "t_end", MAX_T_END)
+
+
+def _shapes(params: ShaftParams, found: list) -> tuple[DeflectedShape, ModeShapes]:
+    """The deflected shape (with balls at the first stable state of ``found``) and the mode
+    shapes (balls locked) at the speed of ``params``; on a worker thread."""
+    return deflected_shape(params, found=found), mode_shapes(params)

@@ -566,8 +566,10 @@ def shaft():
     wait_for(section.job)  # the diagrams of a new branch come from a worker thread
     assert section.plot.sweep is not None and section.map_plot.result is not None
     assert section.response == {} and "Press **Run" in section.response_summary.object
+    assert not section.response_plots_shown.visible  # no empty plots before the first run
     assert section.run_responses()
     wait_for(section.response_job)
+    assert section.response_plots_shown.visible
     return section
 
 
@@ -597,6 +599,38 @@ def test_the_shaft_tab_shows_the_campbell_diagram_of_its_rotor(shaft):
     shaft.reset_inputs()
     wait_for(shaft.job)
     wait_for(shaft.campbell_job)
+
+
+def test_the_shaft_tab_shows_the_shapes_along_the_shaft_at_its_speed(shaft):
+    """The deflected shape (balls at the balanced state shown in the summary) and the mode
+    shapes at the current speed are the export's figures of them, from a worker; a new
+    speed moves them."""
+    from autobalancer.shaft.equilibria import balanced_equilibrium
+    from autobalancer.shaft.shapes import deflected_shape, mode_shapes
+
+    for speed in (shaft.base.omega, 250.0):
+        shaft.inputs.param.update(omega=speed)
+        wait_for(shaft.job)
+        wait_for(shaft.shapes_job)
+        params = shaft.base.replace(omega=speed)
+        balanced = balanced_equilibrium(params)
+        size = {"width": 720, "height": 380}
+        exported = {
+            shaft.deflected_plot: figures.deflected_shape_figure(
+                deflected_shape(params, found=[balanced]), **size
+            ),
+            shaft.modes_plot: figures.mode_shapes_figure(mode_shapes(params), **size),
+        }
+        for live, exported_figure in exported.items():
+            want = render(exported_figure)
+            if live is shaft.deflected_plot:
+                live.bokeh.y_range = want.y_range  # the live whirl axis follows the data
+            _assert_same_figure(live.bokeh, want)
+        title = shaft.deflected_plot.bokeh.title.text
+        assert f"ω = {speed:.4g} rad/s (with balls: balanced, stable)" in title
+    shaft.reset_inputs()
+    wait_for(shaft.job)
+    wait_for(shaft.shapes_job)
 
 
 def test_shaft_section_updates_and_reports_bad_positions(shaft):
@@ -940,7 +974,7 @@ def test_the_texts_are_package_data():
     from importlib import resources
 
     names = [p.name for p in (resources.files("autobalancer.app") / "text").iterdir()]
-    assert "friction-map.md" in names and "shaft-campbell.md" in names and len(names) == 9
+    assert "friction-map.md" in names and "shaft-shapes.md" in names and len(names) == 10
     for name in names:
         assert help_text(name.removesuffix(".md")).strip()
 

@@ -259,7 +259,8 @@ def test_downloads_give_the_parameters_and_the_map_data_and_load_back(server, br
 
 WHIRL_ROWS = (
     "() => Array.from(Bokeh.documents[0].all_models)"
-    ".filter(m => m.constructor.__name__ == 'ColumnDataSource' && m.columns().includes('whirl'))"
+    ".filter(m => m.constructor.__name__ == 'ColumnDataSource'"
+    " && m.columns().includes('whirl') && m.columns().includes('t'))"
     ".map(m => m.get_length())"
 )
 

@@ -30,6 +30,7 @@ the masters' :math:`x + iy` (:func:`along`).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -216,16 +217,19 @@ class DeflectedShape(Result):
 
 
 def deflected_shape(
-    params: ShaftParams, *, points: int = POINTS, with_balls: ShaftEquilibrium | None = None
+    params: ShaftParams,
+    *,
+    points: int = POINTS,
+    found: Sequence[ShaftEquilibrium] | None = None,
 ) -> DeflectedShape:
     """The whirl radius along the shaft at ``points`` positions (and every station) at the
-    speed ``params.omega``, with balls and without. With balls the state is ``with_balls``
-    if given, else the stable equilibrium that :func:`find_equilibria` lists first
-    (balanced before unbalanced), else the first it lists."""
+    speed ``params.omega``, with balls and without. With balls the state is the first
+    stable one of the equilibria ``found`` (default: :func:`find_equilibria`'s, balanced
+    before unbalanced), else the first of them (none: NaN)."""
     z = _positions(params, points)
-    if with_balls is None:
+    if found is None:
         found = find_equilibria(params).equilibria
-        with_balls = next((e for e in found if e.stable), found[0] if found else None)
+    with_balls = next((e for e in found if e.stable), found[0] if found else None)
     without = find_equilibria(params, balls=False).equilibria
     if not without:
         raise ParameterError(f"the rotor without balls has no steady whirl at ω = {params.omega:g}")

@@ -58,6 +58,8 @@ __all__ = [
     "ball_angle_overlay",
     "campbell_figure",
     "deflected_shape_figure",
+    "deflected_shape_frame",
+    "deflected_shape_overlay",
     "equilibria_rows",
     "equilibrium_set_figure",
     "equilibrium_set_frame",
@@ -66,6 +68,8 @@ __all__ = [
     "equilibrium_set_title",
     "format_mu",
     "mode_shapes_figure",
+    "mode_shapes_frame",
+    "mode_shapes_overlay",
     "no_balancer_lines",
     "response_cases_figure",
     "resting_points",
@@ -115,6 +119,8 @@ class Frame:
         The colour scale's (low, high) of the image layer.
     extent : tuple[float, float] or None
         The horizontal axis' range; None: the range HoloViews gives the data.
+    labels : dict[str, str]
+        Layer name → its legend label where that depends on the data (else the figure's).
     """
 
     title: str
@@ -122,6 +128,7 @@ class Frame:
     lines: dict[str, float | None] = field(default_factory=dict)
     color_range: tuple[float, float] | None = None
     extent: tuple[float, float] | None = None
+    labels: dict[str, str] = field(default_factory=dict)
 
 
 def _points(columns: dict[str, Any], kdims: list, vdims: list, *, group: str, label: str = ""):
@@ -782,76 +789,139 @@ STATION_MARKS = {
 MODE_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2")
 
 
-def _station_marks(stations: dict[str, float], value: hv.Dimension) -> list[hv.Points]:
-    """The supports, balancers and unbalances marked on the axis (value 0) at their z."""
+def _station_layers(stations: dict[str, float], value: str) -> dict[str, dict[str, Any]]:
+    """The layers of the supports, balancers and unbalances on the axis (``value`` 0) at
+    their z, m."""
+    layers = {}
+    for prefix, (label, *_style) in STATION_MARKS.items():
+        z = np.array([at for name, at in stations.items() if name.rstrip("0123456789") == prefix])
+        layers[label.capitalize()] = {"z": z, value: np.zeros(z.size)}
+    return layers
+
+
+def _station_marks(frame: Frame, value: hv.Dimension) -> list[hv.Points]:
+    """The station layers of ``frame`` (:func:`_station_layers`) as marks on the axis."""
     marks = []
-    for prefix, (label, marker, mpl_marker, color) in STATION_MARKS.items():
-        z = [at for name, at in stations.items() if name.rstrip("0123456789") == prefix]
+    for label, marker, mpl_marker, color in STATION_MARKS.values():
+        layer = frame.layers[label.capitalize()]
         marks.append(
-            hv.Points((z, np.zeros(len(z))), kdims=[POSITION, value], label=label)
+            hv.Points(
+                (layer["z"], layer[value.name]),
+                kdims=[POSITION, value],
+                group=label.capitalize(),
+                label=label,
+            )
             .opts(color=color, marker=marker, size=11, backend="bokeh")
             .opts(color=color, marker=mpl_marker, s=60, backend="matplotlib")
         )
     return marks
 
 
-def mode_shapes_figure(result: ModeShapes, *, width: int = 720, height: int = 420) -> hv.Overlay:
-    """The mode shapes along the shaft (deflection, 1 where largest, against z in m) at one
-    speed, each labelled with its whirl frequency and direction (backward dashed), the
-    stations marked on the axis."""
-    curves = []
+def _shaft_extent(stations: dict[str, float]) -> tuple[float, float]:
+    """The shaft's span and 3 % beyond either end (the supports' marks show whole), m."""
+    length = max(stations.values())
+    return -0.03 * length, 1.03 * length
+
+
+def _along_shaft(layers: list, frame: Frame, width: int, height: int) -> hv.Overlay:
+    """The layers against the position along the shaft, over the frame's extent."""
+    figure = _overlay(layers, frame.title, width, height, legend="right")
+    return figure.opts(xlim=frame.extent, fontsize=LONG_TITLE, backend="bokeh").opts(
+        xlim=frame.extent, backend="matplotlib"
+    )
+
+
+def mode_shapes_frame(result: ModeShapes) -> Frame:
+    """The data of the mode-shape figure (:func:`mode_shapes_overlay`): one layer
+    ``Mode_<k>_<forward|backward>`` (z m, shape) per mode, each labelled with its whirl
+    frequency, and the stations."""
+    layers, labels = {}, {}
     for k, (shape, frequency, forward) in enumerate(
         zip(result.shape, result.frequency, result.forward, strict=True)
     ):
+        direction = "forward" if forward else "backward"
+        name = f"Mode_{k + 1}_{direction}"
+        layers[name] = {"z": result.z, "shape": shape}
+        labels[name] = f"mode {k + 1}: {frequency:.4g} rad/s, {direction}"
+    layers.update(_station_layers(result.stations, "shape"))
+    state = "balls locked at rest" if result.balls == "locked" else "about the balanced state"
+    title = f"Mode shapes at ω = {result.omega:.4g} rad/s ({state})"
+    return Frame(title, layers, extent=_shaft_extent(result.stations), labels=labels)
+
+
+def mode_shapes_overlay(frame: Frame, *, width: int = 720, height: int = 420) -> hv.Overlay:
+    """The mode shapes of ``frame`` (:func:`mode_shapes_frame`): a colour per pair of
+    modes, backward dashed, the stations marked on the axis."""
+    curves = []
+    modes = [name for name in frame.layers if name.startswith("Mode_")]
+    for k, name in enumerate(modes):
         color = MODE_COLORS[(k // 2) % len(MODE_COLORS)]
-        direction, dash, mpl_dash = (
-            ("forward", "solid", "-") if forward else ("backward", "dashed", "--")
-        )
+        dash, mpl_dash = ("solid", "-") if name.endswith("_forward") else ("dashed", "--")
+        layer = frame.layers[name]
         curves.append(
             hv.Curve(
-                (result.z, shape),
+                (layer["z"], layer["shape"]),
                 kdims=[POSITION],
                 vdims=[MODE_SHAPE],
-                label=f"mode {k + 1}: {frequency:.4g} rad/s, {direction}",
+                group=name,
+                label=frame.labels[name],
             )
             .opts(color=color, line_dash=dash, line_width=2, tools=["hover"], backend="bokeh")
             .opts(color=color, linestyle=mpl_dash, linewidth=1.6, backend="matplotlib")
         )
-    state = "balls locked at rest" if result.balls == "locked" else "about the balanced state"
-    title = f"Mode shapes at ω = {result.omega:.4g} rad/s ({state})"
-    layers = [*curves, *_station_marks(result.stations, MODE_SHAPE)]
-    return _along_shaft(_overlay(layers, title, width, height, legend="right"))
+    return _along_shaft([*curves, *_station_marks(frame, MODE_SHAPE)], frame, width, height)
 
 
-def _along_shaft(figure: hv.Overlay) -> hv.Overlay:
-    """A little room beyond the shaft's ends, so that the supports' marks show whole."""
-    return figure.opts(padding=(0.03, 0.08), backend="bokeh").opts(
-        padding=(0.03, 0.08), backend="matplotlib"
-    )
+def mode_shapes_figure(result: ModeShapes, *, width: int = 720, height: int = 420) -> hv.Overlay:
+    """The mode shapes along the shaft (deflection, 1 where largest, against z in m) at one
+    speed, each labelled with its whirl frequency and direction (backward dashed), the
+    stations marked on the axis."""
+    return mode_shapes_overlay(mode_shapes_frame(result), width=width, height=height)
+
+
+#: The curves of the deflected shape: layer, legend label, colour, Bokeh and matplotlib dash.
+DEFLECTED_CURVES = (
+    ("With_balls", "with balls", "#1f77b4", "solid", "-"),
+    ("Without_balls", "without balls", "#7f7f7f", "dashed", "--"),
+)
+
+
+def deflected_shape_frame(result: DeflectedShape) -> Frame:
+    """The data of the deflected-shape figure (:func:`deflected_shape_overlay`): the whirl
+    radius (mm) along the shaft with and without balls, and the stations."""
+    layers = {
+        "With_balls": {"z": result.z, "whirl": np.asarray(result.whirl) * MM_PER_M},
+        "Without_balls": {"z": result.z, "whirl": np.asarray(result.whirl_without) * MM_PER_M},
+        **_station_layers(result.stations, "whirl"),
+    }
+    title = f"Whirl along the shaft at ω = {result.omega:.4g} rad/s (with balls: {result.state})"
+    return Frame(title, layers, extent=_shaft_extent(result.stations))
+
+
+def deflected_shape_overlay(frame: Frame, *, width: int = 720, height: int = 420) -> hv.Overlay:
+    """The whirl radii of ``frame`` (:func:`deflected_shape_frame`) along the shaft."""
+    curves = [
+        hv.Curve(
+            (frame.layers[name]["z"], frame.layers[name]["whirl"]),
+            kdims=[POSITION],
+            vdims=[WHIRL_ALONG],
+            group=name,
+            label=label,
+        )
+        .opts(color=color, line_dash=dash, line_width=2, tools=["hover"], backend="bokeh")
+        .opts(color=color, linestyle=mpl_dash, linewidth=1.6, backend="matplotlib")
+        for name, label, color, dash, mpl_dash in DEFLECTED_CURVES
+    ]
+    return _along_shaft([*curves, *_station_marks(frame, WHIRL_ALONG)], frame, width, height)
 
 
 def deflected_shape_figure(
     result: DeflectedShape, *, width: int = 720, height: int = 420
 ) -> hv.Overlay:
     """The whirl radius (mm) along the shaft (z, m) at one speed with the balls at the state
-    they rest at (solid) and without balls (dashed), the stations marked on the axis."""
-    curves = [
-        hv.Curve(
-            (result.z, np.asarray(whirl) * MM_PER_M),
-            kdims=[POSITION],
-            vdims=[WHIRL_ALONG],
-            label=label,
-        )
-        .opts(color=color, line_dash=dash, line_width=2, tools=["hover"], backend="bokeh")
-        .opts(color=color, linestyle=mpl_dash, linewidth=1.6, backend="matplotlib")
-        for whirl, label, color, dash, mpl_dash in (
-            (result.whirl, f"with balls ({result.state})", "#1f77b4", "solid", "-"),
-            (result.whirl_without, "without balls", "#7f7f7f", "dashed", "--"),
-        )
-    ]
-    title = f"Whirl along the shaft at ω = {result.omega:.4g} rad/s"
-    layers = [*curves, *_station_marks(result.stations, WHIRL_ALONG)]
-    return _along_shaft(_overlay(layers, title, width, height, legend="right"))
+    they rest at (solid; the title names that state) and without balls (dashed), the
+    stations marked on the axis."""
+    return deflected_shape_overlay(deflected_shape_frame(result), width=width, height=height)
 
 
 def set_fraction_figure(
