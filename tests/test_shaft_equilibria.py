@@ -5,9 +5,15 @@ import pytest
 
 from autobalancer.friction.params import FrictionParams
 from autobalancer.friction.viscous import viscous_equilibria
+from autobalancer.naming import target_function_mm2
 from autobalancer.presets import load
 from autobalancer.shaft.branch import linearised_branch, stability_map, stability_sweep
-from autobalancer.shaft.equilibria import balanced_equilibrium, capacity_exceeded, equilibria
+from autobalancer.shaft.equilibria import (
+    balanced_equilibrium,
+    capacity_exceeded,
+    equilibria,
+    station_amplitudes,
+)
 from autobalancer.shaft.linearisation import linearise
 from autobalancer.shaft.modal import natural_frequencies
 from autobalancer.shaft.model import ShaftModel
@@ -253,6 +259,26 @@ def test_a_branch_followed_without_searches_equals_the_full_one_where_found(shaf
     np.testing.assert_array_equal(quick.states[quick.found], full.states[quick.found])
     both = quick.found
     assert quick.sweep().stable[both].tolist() == full.sweep().stable[both].tolist()
+
+
+def test_the_branch_finds_a_balanced_state_wherever_the_single_speed_solver_does(shaft):
+    """A second route at every speed: with the balancers far from the unbalance (paper
+    000, Fig. 9a) the linear balancing solution says the balls cannot balance at many
+    speeds where a balanced state exists (the nonlinear one, found by continuation in the
+    unbalance); the branch has one wherever :func:`balanced_equilibrium` finds one, and the
+    same one where that is unique."""
+    params = shaft.replace(balancer_z=(0.2, 1.8))
+    speeds = np.linspace(10.0, 330.0, 33)
+    branch = linearised_branch(params, speeds)
+    single = [balanced_equilibrium(params.replace(omega=float(w))) for w in speeds]
+    alone = np.array([e is not None for e in single])
+    assert alone.sum() >= 10 and not (alone & ~branch.found).any()
+    for k in np.flatnonzero(alone):
+        np.testing.assert_allclose(
+            single[k].target_function_mm2,
+            target_function_mm2(station_amplitudes(ShaftModel(params), branch.states[k])),
+            rtol=1e-6,
+        )
 
 
 def test_following_a_branch_can_be_cancelled(shaft):

@@ -52,6 +52,11 @@ __all__ = [
 ]
 
 
+#: Speeds of a branch, as a number of equal parts of its grid, where the balanced state is
+#: sought by continuation in the unbalance even though no neighbour has one.
+PROBES = 20
+
+
 def balanced_branch(
     params: ShaftParams,
     omegas: NDArray,
@@ -63,14 +68,17 @@ def balanced_branch(
     """States (len(ω), ndof) of the balanced equilibrium at the speeds ``omegas`` (rad/s);
     NaN rows where it does not exist or was not found.
 
-    At every speed at once, Newton's method from the linear balancing solution (with three
-    balls or more per balancer, from its groups: :func:`_grouped_branch`); then, with
-    ``search``, at the speeds where that failed but the balls can balance, Newton's method
-    from the states found at the neighbouring speeds, and :func:`balanced_equilibrium`'s
-    continuation in the unbalance. ``start`` (a state near the balanced one at the speed
-    nearest ``params.omega``, e.g. of a branch of nearby parameters) is tried there when
-    the linear start fails. ``cancelled()``, if given, is polled before each stage and
-    each speed searched again; True raises :class:`~autobalancer.errors.Cancelled`.
+    At every speed at once, Newton's method from the linear balancing solution (with
+    three balls or more per balancer, from its groups: :func:`_grouped_branch`); then,
+    with ``search``, at the speeds where that failed, Newton's method from the states
+    found at the neighbouring speeds, and :func:`balanced_equilibrium`'s continuation in
+    the unbalance where the linear solution says the balls can balance, next to the
+    speeds found, and at :data:`PROBES` speeds spread over the grid (a run of speeds
+    without a balanced state costs a continuation at each end and at each probe in it).
+    ``start`` (a state near the balanced one at the speed nearest ``params.omega``, e.g.
+    of a branch of nearby parameters) is tried there when the linear start fails.
+    ``cancelled()``, if given, is polled before each stage and each speed searched
+    again; True raises :class:`~autobalancer.errors.Cancelled`.
     """
 
     def check() -> None:
@@ -103,7 +111,39 @@ def balanced_branch(
         check()
         found = balanced_equilibrium(params.replace(omega=float(omegas[k])))
         out[k] = np.nan if found is None else found.q
-    # then along the speeds from the states found, outwards, halving the steps
+    _along_speeds(model, omegas, out, check)
+    # last, by continuation in the size of the unbalance: where the linear solution says
+    # the balls can balance, next to the speeds found, and at every PROBES-th part of the
+    # speeds (the balanced state can outlast the linear solution's capacity, tilted disks
+    # and large deflections balance too, and it can come back at higher speeds); each
+    # state found is followed along the speeds again, until no new speed is found
+    tried = np.zeros(omegas.size, dtype=bool)
+    feasible = lin.feasible.all(axis=1)
+    probe = np.zeros(omegas.size, dtype=bool)
+    probe[:: max(1, omegas.size // PROBES)] = True
+    while True:
+        missing = np.isnan(out[:, 0]) & ~tried
+        found_here = ~np.isnan(out[:, 0])
+        beside = np.zeros(omegas.size, dtype=bool)
+        beside[:-1] |= found_here[1:]
+        beside[1:] |= found_here[:-1]
+        todo = np.flatnonzero(missing & (feasible | beside | probe))
+        if todo.size == 0:
+            return out
+        for k in todo:
+            check()
+            tried[k] = True
+            found = by_unbalance_continuation(params.replace(omega=float(omegas[k])))
+            if found is not None:
+                out[k] = found.q
+        _along_speeds(model, omegas, out, check)
+
+
+def _along_speeds(
+    model: ShaftModel, omegas: NDArray, out: NDArray, check: Callable[[], None]
+) -> None:
+    """Fill NaN rows of ``out`` (speeds, ndof) by following the states found along the
+    speeds, outwards in both directions, halving the steps where Newton fails."""
     for order in (np.arange(omegas.size), np.arange(omegas.size)[::-1]):
         for i, k in itertools.pairwise(order):
             if np.isnan(out[k, 0]) and not np.isnan(out[i, 0]):
@@ -111,14 +151,6 @@ def balanced_branch(
                 q = _continued(model, out[i], omegas[i], omegas[k])
                 if q is not None and kinds_of(model, q[None])[0] == "balanced":
                     out[k] = q
-    # last, where the linear solution says the balls can balance: by continuation in the
-    # size of the unbalance
-    for k in np.flatnonzero(np.isnan(out[:, 0]) & lin.feasible.all(axis=1)):
-        check()
-        found = by_unbalance_continuation(params.replace(omega=float(omegas[k])))
-        if found is not None:
-            out[k] = found.q
-    return out
 
 
 def _grouped_branch(model: ShaftModel, omegas: NDArray, linear: NDArray) -> NDArray:
