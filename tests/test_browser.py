@@ -11,6 +11,7 @@ import subprocess
 import sys
 import time
 import urllib.request
+from pathlib import Path
 
 import pytest
 
@@ -31,14 +32,29 @@ def _free_port() -> int:
         return s.getsockname()[1]
 
 
+#: The server's log (its stderr), quoted by a failing wait: an exception in a callback
+#: shows there, not in the browser.
+SERVER_LOG: list[Path] = []
+
+
+def _server_log_tail(lines: int = 15) -> str:
+    if not SERVER_LOG or not SERVER_LOG[0].exists():
+        return ""
+    tail = SERVER_LOG[0].read_text(errors="replace").splitlines()[-lines:]
+    return "\nserver log:\n" + "\n".join(tail)
+
+
 @pytest.fixture(scope="module")
-def server():
+def server(tmp_path_factory):
     port = _free_port()
     env = dict(os.environ, AUTOBALANCER_NUM_THREADS="2")
+    log = tmp_path_factory.mktemp("server") / "stderr.txt"
+    SERVER_LOG[:] = [log]
+    err = log.open("w")
     proc = subprocess.Popen(
         [sys.executable, "-m", "autobalancer.cli", "serve", "--port", str(port)],
         stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
+        stderr=err,
         env=env,
     )
     url = f"http://127.0.0.1:{port}/"
@@ -55,6 +71,7 @@ def server():
     yield url
     proc.terminate()
     proc.wait(timeout=20)
+    err.close()
 
 
 @pytest.fixture(scope="module")
@@ -96,7 +113,7 @@ def _wait_for_title(page, fragment: str, timeout: float = 30.0) -> list[str]:
         if any(fragment in t for t in titles):
             return titles
         time.sleep(0.1)
-    pytest.fail(f"no plot title with {fragment!r}; titles: {titles}")
+    pytest.fail(f"no plot title with {fragment!r}; titles: {titles}{_server_log_tail()}")
 
 
 def _shaft_tab(page) -> None:
@@ -340,7 +357,9 @@ def test_a_stick_slip_run_appears_and_a_bad_model_parameter_shows_a_message(
     field.fill("0.5")
     field.press("Enter")
     page.get_by_text("Simulate stick-slip").first.click()
-    titles = _wait_for_title(page, "Stick-slip run 1 at Ω = 216.4 rad/s", timeout=60)
+    # A few seconds alone; once over 60 s in CI beside the suite's other process (no cause
+    # found: a failing wait quotes the server's log).
+    titles = _wait_for_title(page, "Stick-slip run 1 at Ω = 216.4 rad/s", timeout=120)
     assert any("still slipping at t = 0.5 s" in t for t in titles), titles
     with page.expect_download(timeout=30000) as info:  # enabled once the run is there
         page.get_by_text("Download the run (CSV)").first.click()
