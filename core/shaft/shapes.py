@@ -43,7 +43,7 @@ from autobalancer.results import Result, Table
 from autobalancer.shaft import compiled
 from autobalancer.shaft.campbell_diagram import BALLS, kept, modes_at, states
 from autobalancer.shaft.equilibria import ShaftEquilibrium, find_equilibria
-from autobalancer.shaft.layout import Layout
+from autobalancer.shaft.layout import Layout, layout
 from autobalancer.shaft.model import ShaftModel
 from autobalancer.shaft.params import ShaftParams
 
@@ -233,15 +233,14 @@ def deflected_shape(
     without = find_equilibria(params, balls=False).equilibria
     if not without:
         raise ParameterError(f"the rotor without balls has no steady whirl at ω = {params.omega:g}")
-    whirl = []
-    for balls, equilibrium in ((True, with_balls), (False, without[0])):
-        lay = ShaftModel(params, balls=balls).layout
-        if equilibrium is None:
-            whirl.append(np.full(z.size, np.nan))
-            continue
-        m = len(lay.beam.masters)
-        q = equilibrium.q
-        whirl.append(np.abs(along(lay, z) @ (q[:m] + 1j * q[m : 2 * m])))
+    lay = layout(params)  # the same with balls and without: they add coordinates after
+    shape, m = along(lay, z), lay.plane_size  # the shaft's
+    whirl = [
+        np.full(z.size, np.nan)
+        if equilibrium is None
+        else np.abs(shape @ (equilibrium.q[:m] + 1j * equilibrium.q[m : 2 * m]))
+        for equilibrium in (with_balls, without[0])
+    ]
     state = "none"
     if with_balls is not None:
         state = f"{with_balls.kind}, {'stable' if with_balls.stable else 'unstable'}"
