@@ -128,6 +128,37 @@ def cmd_campbell(args: argparse.Namespace) -> Result:
     )
 
 
+def cmd_unbalance_response(args: argparse.Namespace) -> Result:
+    import numpy as np
+
+    from autobalancer.shaft.forced_response import unbalance_response
+
+    start, stop, count = args.omega
+    if start <= 0 or stop <= 0:
+        raise ParameterError(f"--omega speeds must be > 0 rad/s (got {start:g}:{stop:g})")
+    return unbalance_response(_shaft_params(args), np.linspace(start, stop, count))
+
+
+def cmd_import_ross(args: argparse.Namespace) -> dict:
+    from autobalancer.shaft.ross import from_ross, load_ross
+
+    rotor = load_ross(args.rotor)
+    anisotropic = "average" if args.average_anisotropic else "refuse"
+    params = from_ross(rotor, speed=args.speed, anisotropic=anisotropic)
+    params = params.with_assignments(args.set or [])
+    title = f"Imported from the ROSS rotor {Path(args.rotor).name}"
+    if anisotropic == "average":
+        title += " (anisotropic bearings averaged)"
+    Path(args.out).write_text(params.to_toml(title), encoding="utf-8")
+    return {
+        "out": args.out,
+        "sections": params.sections,
+        "supports": params.supports,
+        "disks": params.disks,
+        "shaft_length": params.shaft_length,
+    }
+
+
 def cmd_mode_shapes(args: argparse.Namespace) -> Result:
     from autobalancer.shaft.shapes import mode_shapes
 
@@ -356,6 +387,10 @@ def build_parser() -> argparse.ArgumentParser:
         "equilibria": (cmd_equilibria, "flexible shaft: equilibria and their stability"),
         "stability": (cmd_stability, "flexible shaft: max Re(eigenvalue) against speed"),
         "campbell": (cmd_campbell, "flexible shaft: natural frequencies and damping against speed"),
+        "unbalance-response": (
+            cmd_unbalance_response,
+            "flexible shaft: steady whirl without balls against speed",
+        ),
         "mode-shapes": (cmd_mode_shapes, "flexible shaft: the lowest modes and their shapes at ω"),
         "deflected-shape": (
             cmd_deflected_shape,
@@ -368,6 +403,7 @@ def build_parser() -> argparse.ArgumentParser:
         "friction-sim": (cmd_friction_sim, "stick-slip runs from random initial conditions"),
         "friction-startup": (cmd_friction_startup, "direct against staged start-up"),
         "friction-identify": (cmd_friction_identify, "friction coefficient from a slip test"),
+        "import-ross": (cmd_import_ross, "a rotor saved by ROSS as a flexible-shaft preset file"),
         "export": (cmd_export, "write one figure as PNG, SVG or HTML, with its data as CSV"),
         "figures": (cmd_figures, "regenerate the papers' figures with an index.html"),
     }
@@ -375,7 +411,7 @@ def build_parser() -> argparse.ArgumentParser:
     for name, (func, help_text) in commands.items():
         p = sub.add_parser(name, help=help_text, description=help_text)
         p.set_defaults(func=func)
-        if name not in ("export", "figures"):
+        if name not in ("export", "figures", "import-ross"):
             _common(p)
         parsers[name] = p
     for name, command in _plugins().items():
@@ -399,7 +435,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="OMEGA0:DURATION",
         help="run-up: the drive speed rises linearly from OMEGA0 (rad/s) to omega in DURATION s",
     )
-    for name in ("stability", "campbell"):
+    for name in ("stability", "campbell", "unbalance-response"):
         parsers[name].add_argument(
             "--omega", type=_range, metavar="START:STOP:COUNT", required=True, help="speeds, rad/s"
         )
@@ -462,6 +498,24 @@ def build_parser() -> argparse.ArgumentParser:
         "--omega-dot-slip", type=_finite_float, required=True, help="rad/s^2 at slip"
     )
     ident.add_argument("--omega-slip", type=_positive_float, required=True, help="rad/s at slip")
+    ross = parsers["import-ross"]
+    ross.add_argument("rotor", metavar="ROTOR_FILE", help="a rotor saved by ROSS's Rotor.save")
+    ross.add_argument("--out", metavar="PATH", required=True, help="the preset file to write")
+    ross.add_argument(
+        "--speed",
+        type=_positive_float,
+        default=None,
+        help="operating speed, rad/s (needed for speed-dependent bearings)",
+    )
+    ross.add_argument(
+        "--average-anisotropic",
+        action="store_true",
+        help="take the means of kxx, kyy and cxx, cyy of anisotropic bearings (changes the rotor)",
+    )
+    ross.add_argument(
+        "--set", action="append", metavar="KEY=VALUE", help="add or override a parameter"
+    )
+    ross.add_argument("--json", action="store_true", help="print one JSON object")
     export = parsers["export"]
     export.add_argument("--figure", metavar="NAME", help="figure name (see --list)")
     export.add_argument(

@@ -168,6 +168,14 @@ def _campbell(params, omega_range: tuple[float, float, int], modes: int) -> tupl
     return figures.campbell_figure(diagram), diagram.columns()
 
 
+def _unbalance_response(params, omega_range: tuple[float, float, int]) -> tuple[Any, Table]:
+    from autobalancer.shaft.forced_response import unbalance_response
+
+    _check_speeds(omega_range[0], omega_range[1])
+    result = unbalance_response(params, np.linspace(*omega_range))
+    return figures.unbalance_response_figure(result), result.columns()
+
+
 def _mode_shapes(params, modes: int) -> tuple[Any, Table]:
     from autobalancer.shaft.shapes import mode_shapes
 
@@ -337,6 +345,15 @@ FIGURES: dict[str, FigureSpec] = {
             "frequency = speed (critical speeds).",
             _campbell,
             {"omega_range": SHAFT_VIEWS["speeds"], "modes": 8},
+        ),
+        FigureSpec(
+            "unbalance-response",
+            "flexible-shaft",
+            "Unbalance response of the rotor without balls: the steady whirl radius (mm) of "
+            "every station against the drive speed ω (rad/s); its peaks are the critical "
+            "speeds. Hover for the phase of the whirl from unbalance angle 0 (deg).",
+            _unbalance_response,
+            {"omega_range": SHAFT_VIEWS["speeds"]},
         ),
         FigureSpec(
             "mode-shapes",

@@ -1,8 +1,8 @@
 """Names shared by results, tables and figures: stations, ball columns, the target function.
 
-Stations of the flexible shaft (paper 000): ``rs1``, ``rs2`` the supports, ``rb1``.. the
-balancers, ``rim1``.. the unbalance planes, in that order; each name is also the column
-of that station's whirl radius (m) in every table.
+Stations of the flexible shaft (paper 000): ``rs1``, ``rs2``.. the supports, ``rb1``.. the
+balancers, ``rim1``.. the unbalance planes and ``rd1``.. the disks, in that order; each
+name is also the column of that station's whirl radius (m) in every table.
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ __all__ = [
 ]
 
 #: Prefix of each kind of station and what it is.
-STATION_KINDS = {"rs": "support", "rb": "balancer", "rim": "unbalance plane"}
+STATION_KINDS = {"rs": "support", "rb": "balancer", "rim": "unbalance plane", "rd": "disk"}
 
 #: The stations of paper 000's target function rs1² + rb1² + rim1².
 TARGET_STATIONS = ("rs1", "rb1", "rim1")
@@ -27,9 +27,10 @@ TARGET_STATIONS = ("rs1", "rb1", "rim1")
 MM2_PER_M2 = 1e6
 
 
-def station_names(supports: int, balancers: int, unbalances: int) -> list[str]:
-    """``rs1..``, ``rb1..``, ``rim1..`` for the given numbers of stations of each kind."""
-    counts = dict(zip(STATION_KINDS, (supports, balancers, unbalances), strict=True))
+def station_names(supports: int, balancers: int, unbalances: int, disks: int = 0) -> list[str]:
+    """``rs1..``, ``rb1..``, ``rim1..``, ``rd1..`` for the given numbers of stations of
+    each kind."""
+    counts = dict(zip(STATION_KINDS, (supports, balancers, unbalances, disks), strict=True))
     return [f"{kind}{i + 1}" for kind, n in counts.items() for i in range(n)]
 
 

@@ -183,13 +183,22 @@ class ParameterSet:
         """A copy with some parameters changed (validated again)."""
         values = self.to_dict()
         specs = self.specs()
-        # A changed count re-broadcasts per-item values that are all equal.
+        # A changed count re-broadcasts per-item values that are all equal (and gives
+        # items counted from none their declared default).
+        fields = {f.name: f for f in dataclasses.fields(self)}
         for name, spec in specs.items():
             if isinstance(spec.per, str) and spec.per in overrides and name not in overrides:
                 items = values[name]
                 if _is_zero(overrides[spec.per]):
                     values[name] = []
-                elif items and all(v == items[0] for v in items):
+                elif not items:  # from none to some: the declared default
+                    field = fields[name]
+                    values[name] = (
+                        field.default_factory()
+                        if field.default is dataclasses.MISSING
+                        else field.default
+                    )
+                elif all(v == items[0] for v in items):
                     values[name] = items[0]
         values.update(overrides)
         return type(self).from_mapping(values)

@@ -54,6 +54,13 @@ CASES = {
         "natural frequency (rad/s)",
         ("omega", 20.0, 320.0),
     ),
+    "unbalance-response": (
+        ["omega_range=20:320:7"],
+        "omega rs1 rs2 rb1 rb2 rim1".split()
+        + [f"{k}_phase" for k in ("rs1", "rs2", "rb1", "rb2", "rim1")],
+        "whirl radius (mm)",
+        ("omega", 20.0, 320.0),
+    ),
     "mode-shapes": (
         ["modes=3"],
         ["z", "mode1", "mode2", "mode3"],

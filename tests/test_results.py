@@ -34,6 +34,7 @@ def _all_results() -> dict[str, Result]:
         "equilibria": ab.shaft.find_equilibria(shaft),
         "stability": ab.shaft.stability(shaft, np.linspace(60.0, 330.0, 5)),
         "campbell": ab.shaft.campbell(shaft, np.linspace(60.0, 330.0, 5), modes=4),
+        "unbalance_response": ab.shaft.unbalance_response(shaft, np.linspace(60.0, 330.0, 5)),
         "mode_shapes": ab.shaft.mode_shapes(shaft, modes=3, points=21),
         "deflected_shape": ab.shaft.deflected_shape(shaft, points=21),
         "stability_map": ab.shaft.stability_map(
@@ -139,6 +140,10 @@ def test_the_cli_prints_the_results_dictionary(tmp_path, capsys):
             ab.shaft.campbell(params, [100.0, 200.0, 300.0], modes=4).to_dict(),
         ),
         (
+            ["unbalance-response", "--omega", "100:300:3"],
+            ab.shaft.unbalance_response(params, [100.0, 200.0, 300.0]).to_dict(),
+        ),
+        (
             ["friction-equilibria"],
             ab.friction.analyse_viscous(ab.load("cd-drive").params).to_dict(),
         ),
@@ -154,6 +159,7 @@ def test_figures_of_results_save_as_real_files(results, tmp_path):
     for name in (
         "stability",
         "campbell",
+        "unbalance_response",
         "stability_map",
         "equilibrium_set",
         "set_sweep",

@@ -29,6 +29,24 @@ LAYOUTS = [
     },
     {"balancer_z": (1.0, 1.0), "balancer_eccentricity": 0.01, "support_damping": (30.0, 0.0)},
     {"shaft_density": 7850.0, "shaft_elements": 3},  # a steel shaft of 12 beam elements
+    {  # a stepped, hollow Timoshenko shaft on three supports with an overhung disk
+        "sections": 3,
+        "section_z": (0.0, 0.6, 1.5),
+        "shaft_radius": (0.02, 0.03, 0.015),
+        "shaft_inner_radius": (0.0, 0.01, 0.0),
+        "shaft_density": 7850.0,
+        "shear_deformation": 1,
+        "shaft_elements": 2,
+        "supports": 3,
+        "support_z": (0.2, 1.0, 1.8),
+        "support_mass": (0.0, 0.5, 0.0),
+        "support_damping": (30.0, 0.0, 50.0),
+        "disks": 1,
+        "disk_z": 2.0,
+        "disk_mass": 4.0,
+        "disk_polar_inertia": 0.02,
+        "disk_diametral_inertia": 0.011,
+    },
 ]
 
 

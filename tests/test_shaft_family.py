@@ -282,7 +282,7 @@ def test_family_covers_laboratory_rigs_to_machines():
     assert mass.min() < 0.01 and mass.max() > 1000  # grams to tonnes
     assert min(p.shaft_length for p in members) < 0.05  # centimetres to metres
     assert max(p.shaft_length for p in members) > 2
-    assert max(p.youngs_modulus for p in members) > 1e15  # nearly rigid laboratory shafts
+    assert max(p.youngs_modulus[0] for p in members) > 1e15  # nearly rigid laboratory shafts
 
 
 def _disagreements(members: list[Study]) -> list[str]:
@@ -327,9 +327,7 @@ def test_with_shaft_mass_runs_to_rest_end_at_reported_stable_equilibria(massive_
     back; the members span grams to tonnes and most of them come to rest."""
     members = massive_family
     mass = [sum(pt.mass for pt in ShaftModel(s.params).points) for s in members]
-    assert (
-        min(mass) < 0.01 and max(mass) > 1000 and all(s.params.shaft_density > 0 for s in members)
-    )
+    assert min(mass) < 0.01 and max(mass) > 1000 and all(s.params.massive for s in members)
     failures = _disagreements(members)
     returns = [(s, s.equilibria[k], run) for s in members for k, run in s.returns]
     away = [

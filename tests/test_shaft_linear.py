@@ -10,6 +10,7 @@ from scipy.linalg import eigh
 from autobalancer.presets import load
 from autobalancer.shaft import modal
 from autobalancer.shaft.beam import condensed_beam
+from autobalancer.shaft.elements import assemble
 from autobalancer.shaft.layout import bending_stiffness, layout
 from autobalancer.shaft.modal import (
     natural_frequencies,
@@ -26,11 +27,19 @@ def shaft():
     return load("flexible-shaft").params
 
 
+def _beam(z, EI, supports, keep_slopes):
+    """The uniform massless shaft of bending stiffness EI (N m²) over nodes z on the
+    supports (K1, K2) at its ends, every deflection kept."""
+    free = assemble(z, 4 * EI / math.pi, 1.0, 0.0, 1.0).stiffness  # I = π/4 m⁴
+    ends = [(0, supports[0]), (z.size - 1, supports[1])]
+    return condensed_beam(z, free, ends, np.ones(z.size, dtype=bool), keep_slopes)
+
+
 def test_static_deflection_of_a_beam_on_springs_under_a_point_load():
     """w(a) = P a² b² / (3 EI L) + P (b² / K1 + a² / K2) / L² (beam plus support springs)."""
     EI, L, a, K1, K2, P = 2.6e4, 2.0, 0.7, 3e4, 8e4, 100.0
     b = L - a
-    beam = condensed_beam(np.array([0.0, a, L]), EI, (K1, K2), np.zeros(3, dtype=bool))
+    beam = _beam(np.array([0.0, a, L]), EI, (K1, K2), np.zeros(3, dtype=bool))
     F = np.zeros(3)
     F[1] = P
     w = np.linalg.solve(beam.stiffness, F)
@@ -46,10 +55,10 @@ def test_static_deflection_of_a_beam_on_springs_under_a_point_load():
 def test_assembly_is_eq55_with_its_support_misprint_corrected(shaft):
     """Eq. 55 for z = 0, L/4, L/2, 3L/4, L with slopes kept at b1, im1, b2, and K1, K2 not
     multiplied by 8."""
-    EI, L = bending_stiffness(shaft), shaft.shaft_length
+    EI, L = bending_stiffness(shaft)[0], shaft.shaft_length
     K1, K2 = shaft.support_stiffness
     z = np.array([0.0, L / 4, L / 2, 3 * L / 4, L])
-    beam = condensed_beam(z, EI, (K1, K2), np.array([False, True, True, True, False]))
+    beam = _beam(z, EI, (K1, K2), np.array([False, True, True, True, False]))
     eq55 = np.array(
         [
             [24, -24, 6 * L, 0, 0, 0, 0, 0],
@@ -82,7 +91,7 @@ def test_single_disk_on_rigid_supports_is_the_jeffcott_rotor(shaft):
         balancers=1, balancer_z=1.0, unbalances=0, support_stiffness=1e13, balancer_eccentricity=0.0
     )
     w1 = natural_frequencies(p)[0]
-    EI, L = bending_stiffness(p), p.shaft_length
+    EI, L = bending_stiffness(p)[0], p.shaft_length
     assert w1 == pytest.approx(np.sqrt(48 * EI / (p.balancer_mass[0] * L**3)), rel=1e-6)
 
 
@@ -202,24 +211,22 @@ def _relative_distance(rigid: np.ndarray, w: np.ndarray) -> np.ndarray:
 
 
 def test_split_stiffness_is_exact_in_the_rigid_flexible_basis():
-    """K = K_s + EI K-hat, K-hat annihilates the rigid shaft, and T^T K T is
-    diag(K1, K2) ⊕ EI K-hat_FF, for a rotor whose K still carries the supports."""
+    """K = K_s + K_shaft, K_shaft annihilates the rigid shaft, and T^T K T is
+    diag(K1, K2) ⊕ K_shaft,FF, for a rotor whose K still carries the supports."""
     for seed in range(10):
         p = _random_rotor(np.random.default_rng(seed), isotropic=False)
         lay = layout(p)
         beam = lay.beam
         T = rigid_flexible_basis(lay)
-        element = 12 / np.diff(lay.z).min() ** 3  # 1/m³, the stiffest element entry
-        np.testing.assert_allclose(beam.unit_stiffness @ T[:, :2], 0.0, atol=1e-12 * element)
+        element = 12 * bending_stiffness(p)[0] / np.diff(lay.z).min() ** 3  # the stiffest entry
+        np.testing.assert_allclose(beam.shaft_stiffness @ T[:, :2], 0.0, atol=1e-12 * element)
         K = beam.stiffness
         split = split_stiffness_matrix(lay)
         np.testing.assert_allclose(T.T @ K @ T, split, rtol=0, atol=1e-10 * np.abs(K).max())
         first, last = beam.support_masters
         support = np.zeros_like(K)
         support[first, first], support[last, last] = p.support_stiffness
-        np.testing.assert_allclose(
-            K, support + beam.bending_stiffness * beam.unit_stiffness, rtol=1e-15, atol=0
-        )
+        np.testing.assert_allclose(K, support + beam.shaft_stiffness, rtol=1e-15, atol=0)
         np.testing.assert_array_equal(split[:2, 2:], 0.0)
 
 

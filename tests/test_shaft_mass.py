@@ -46,7 +46,7 @@ def _pinned(**overrides):
 
 def _rayleigh_beam(p, n):
     """Wave number k = nπ/L and the section data of the pinned-pinned Rayleigh beam."""
-    E, R, L = p.youngs_modulus, p.shaft_radius, p.shaft_length
+    (E,), (R,), L = p.youngs_modulus, p.shaft_radius, p.shaft_length
     area, inertia = math.pi * R**2, math.pi * R**4 / 4
     return n * math.pi / L, E * inertia, STEEL * area, STEEL * inertia
 

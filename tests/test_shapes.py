@@ -40,7 +40,7 @@ def test_a_point_force_bends_the_massless_shaft_as_the_closed_form_beam():
     b = L - a (and mirrored beyond a): the condensed slopes and the cubic are exact."""
     params = PRESET.replace(support_stiffness=1e14, unbalance_z=0.7)
     lay = layout(params)
-    EI, L, a = bending_stiffness(params), params.shaft_length, 0.7
+    (EI,), L, a = bending_stiffness(params), params.shaft_length, 0.7
     F = 1.0
     node = lay.unbalance_node[0]
     force = F * lay.beam.deflection_map[node]
@@ -73,8 +73,8 @@ def test_mode_shapes_of_a_uniform_shaft_on_rigid_supports_are_sines():
         unbalance_mass=tiny,
     )
     found = mode_shapes(params, modes=6)
-    L, r = params.shaft_length, params.shaft_radius
-    EI, rhoA = bending_stiffness(params), params.shaft_density * math.pi * r**2
+    L, (r,) = params.shaft_length, params.shaft_radius
+    (EI,), rhoA = bending_stiffness(params), params.shaft_density[0] * math.pi * r**2
     for k in (1, 2, 3):
         beta = k * math.pi / L
         exact = math.sqrt(beta**4 * EI / rhoA / (1 + beta**2 * r**2 / 4))

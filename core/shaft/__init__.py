@@ -2,18 +2,20 @@
 
 The analyses (each returns a :class:`~autobalancer.results.Result`):
 
-========================= ==============================================================
-:func:`frequencies`       natural frequencies at rest, without and with the balls
-:func:`find_equilibria`   equilibria at the parameters' speed, with their stability
-:func:`stability`         stability of the balanced state over drive speeds (Fig. 5a)
-:func:`stability_map`     the same over speeds and ball drags (Fig. 5b)
-:func:`campbell`          natural frequencies and damping against speed, modes followed
-:func:`mode_shapes`       the lowest modes at one speed and their shapes along the shaft
-:func:`deflected_shape`   the whirl radius along the shaft, with and without balls
-:func:`simulate`          a time response by generalized-α integration (Figs. 6-10)
-:func:`simulate_to_rest`  the same until the state is at rest in the rotating frame
-:func:`compare_responses` the responses with and without balls, side by side
-========================= ==============================================================
+=========================== ============================================================
+:func:`frequencies`         natural frequencies at rest, without and with the balls
+:func:`find_equilibria`     equilibria at the parameters' speed, with their stability
+:func:`stability`           stability of the balanced state over drive speeds (Fig. 5a)
+:func:`stability_map`       the same over speeds and ball drags (Fig. 5b)
+:func:`campbell`            natural frequencies and damping against speed, modes followed
+:func:`unbalance_response`  the steady whirl without balls against speed
+:func:`mode_shapes`         the lowest modes at one speed and their shapes along the shaft
+:func:`deflected_shape`     the whirl radius along the shaft, with and without balls
+:func:`simulate`            a time response by generalized-α integration (Figs. 6-10)
+:func:`simulate_to_rest`    the same until the state is at rest in the rotating frame
+:func:`compare_responses`   the responses with and without balls, side by side
+:func:`from_ross`           the parameters of a ROSS rotor (the optional extra ``[ross]``)
+=========================== ============================================================
 
 Modules: :mod:`.params` (parameters), :mod:`.beam` (assembled, condensed shaft
 stiffness), :mod:`.layout` (nodes and coordinates), :mod:`.modal` (natural frequencies at
@@ -22,7 +24,8 @@ Campbell diagram), :mod:`.shapes` (mode shapes and the deflected shape along the
 :mod:`.model` (nonlinear equations of motion in the rotating frame),
 :mod:`.linearisation` (linearisation at rest), :mod:`.equilibria` (equilibria at one speed),
 :mod:`.branch` (the balanced branch over speeds, stability sweeps and maps),
-:mod:`.response` (time responses).
+:mod:`.response` (time responses), :mod:`.forced_response` (the steady whirl without
+balls), :mod:`.ross` (rotors from ROSS).
 """
 
 from __future__ import annotations
@@ -36,11 +39,13 @@ __all__ = [
     "deflected_shape",
     "find_equilibria",
     "frequencies",
+    "from_ross",
     "mode_shapes",
     "simulate",
     "simulate_to_rest",
     "stability",
     "stability_map",
+    "unbalance_response",
 ]
 
 #: Public name -> (module, attribute); imported on first use (the solvers load numba).
@@ -50,6 +55,8 @@ _API = {
     "stability": ("branch", "stability_sweep"),
     "stability_map": ("branch", "stability_map"),
     "campbell": ("campbell_diagram", "campbell"),
+    "unbalance_response": ("forced_response", "unbalance_response"),
+    "from_ross": ("ross", "from_ross"),
     "mode_shapes": ("shapes", "mode_shapes"),
     "deflected_shape": ("shapes", "deflected_shape"),
     "simulate": ("response", "simulate"),

@@ -137,7 +137,7 @@ def pack(model: ShaftModel, times=(0.0,), speeds: tuple[float, ...] | None = Non
         dampers=np.array([k for k, _ in dampers], dtype=np.int64),
         damping=np.array([c for _, c in dampers], dtype=float),
         drag=np.asarray(model.ball_drag() if model.n_balls else (), dtype=float).reshape(-1),
-        massive=bool(model.params.shaft_density > 0),
+        massive=model.layout.massive,
         translational_mass=np.ascontiguousarray(model.layout.translational_mass, dtype=float),
         rotary_mass=np.ascontiguousarray(model.layout.rotary_mass, dtype=float),
         map_start=map_start,

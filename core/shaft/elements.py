@@ -224,9 +224,9 @@ class ShaftMatrices:
 
 def assemble(
     z: ArrayLike,
-    E: float,
-    G: float,
-    rho: float,
+    E: ArrayLike,
+    G: ArrayLike,
+    rho: ArrayLike,
     radius_outer: ArrayLike,
     radius_inner: ArrayLike = 0.0,
     *,
@@ -235,9 +235,10 @@ def assemble(
 ) -> ShaftMatrices:
     r"""Assemble a circular (hollow) shaft over the nodes ``z`` (m, strictly ascending).
 
-    ``radius_outer`` :math:`r_o` and ``radius_inner`` :math:`r_i` (m) are scalars or one
-    value per element (N − 1), ``shear_factor`` κ likewise (None: Euler-Bernoulli); the
-    other arguments as in :func:`element_matrices`. Per element
+    ``E``, ``G``, ``rho``, ``radius_outer`` :math:`r_o` and ``radius_inner`` :math:`r_i`
+    (Pa, Pa, kg/m³, m, m) are scalars or one value per element (N − 1), ``shear_factor``
+    κ likewise (None: Euler-Bernoulli); the other arguments as in
+    :func:`element_matrices`. Per element
 
     .. math:: A = \pi(r_o^2 - r_i^2), \qquad I = \frac{\pi}{4}(r_o^4 - r_i^4).
     """
@@ -250,6 +251,9 @@ def assemble(
     if not (np.all(np.isfinite(nodes)) and np.all(np.diff(nodes) > 0)):
         raise ParameterError("z (node positions, m) must be finite and strictly ascending")
     count = nodes.size - 1
+    moduli = _per_element("E", E, "Young's modulus, Pa", count)
+    shear = _per_element("G", G, "shear modulus, Pa", count)
+    density = _per_element("rho", rho, "density, kg/m³", count, zero_ok=True)
     ro = _per_element("radius_outer", radius_outer, "outer radius, m", count)
     ri = _per_element("radius_inner", radius_inner, "inner radius, m", count, zero_ok=True)
     if np.any(ri >= ro):
@@ -261,9 +265,9 @@ def assemble(
     K, M, Gy = np.zeros((n, n)), np.zeros((n, n)), np.zeros((n, n))
     for e in range(count):
         element = element_matrices(
-            E,
-            G,
-            rho,
+            moduli[e],
+            shear[e],
+            density[e],
             area[e],
             inertia[e],
             nodes[e + 1] - nodes[e],

@@ -38,7 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from autobalancer.errors import ConvergenceError
-from autobalancer.naming import ball_column, station_names, target_function_mm2
+from autobalancer.naming import ball_column, target_function_mm2
 from autobalancer.numerics.stability import verdict
 from autobalancer.results import Result, Table
 from autobalancer.shaft.balancing import collinear_starts, linear_balancing
@@ -162,10 +162,11 @@ class EquilibriumSet(Result):
 
 
 def station_whirl(model: ShaftModel, q: NDArray) -> dict[str, NDArray]:
-    """Whirl radius (m) of every station, rs1, rs2, rb1.., rim1.., for states q (B, ndof)."""
+    """Whirl radius (m) of every station (:meth:`ShaftParams.stations`) for states q
+    (B, ndof)."""
     lay = model.layout
-    names = station_names(len(lay.support_node), len(lay.balancer_node), len(lay.unbalance_node))
-    nodes = [*lay.support_node, *lay.balancer_node, *lay.unbalance_node]
+    names = list(model.params.stations())
+    nodes = list(lay.station_nodes)
     m = model.plane
     D = lay.beam.deflection_map[nodes].T  # (m, stations)
     radius = np.hypot(q[:, :m] @ D, q[:, m : 2 * m] @ D)

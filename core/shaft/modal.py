@@ -17,30 +17,32 @@ support term misprinted as :math:`8K_1`); ours is assembled for any layout.
 **Rigid and flexible coordinates.** A stiff shaft on soft supports has a few nearly
 rigid-body modes (bounce and rocking on the springs) far below the bending modes. Solved
 as it stands, the problem loses them twice: the entries of :math:`K = K_\mathrm{s} +
-EI\,\hat K` (:mod:`.beam`) round by :math:`\epsilon\,EI|\hat K|`, which exceeds the
-support stiffness for large :math:`EI`, and a symmetric eigensolver's absolute error is
-about :math:`\epsilon\,\lambda_\max`, so the relative error of :math:`\lambda_\min` is
-:math:`\epsilon\,\lambda_\max/\lambda_\min` (:math:`\lambda = \omega^2`). Both grow like
-:math:`EI`. So in each plane the masters :math:`u` are written as
+K_\mathrm{shaft}` (:mod:`.beam`) round by :math:`\epsilon|K_\mathrm{shaft}|`, which
+exceeds the support stiffness for a stiff enough shaft, and a symmetric eigensolver's
+absolute error is about :math:`\epsilon\,\lambda_\max`, so the relative error of
+:math:`\lambda_\min` is :math:`\epsilon\,\lambda_\max/\lambda_\min`
+(:math:`\lambda = \omega^2`). Both grow with the bending stiffness. So in each plane
+the masters :math:`u` are written as
 
 .. math:: u = T \begin{bmatrix} a \\ b \end{bmatrix}, \qquad
     T = \begin{bmatrix} r_1 & r_2 & F \end{bmatrix},
 
-where :math:`r_1, r_2` are the rigid shaft on the supports (deflection
-:math:`w(z) = a_1 (1 - z/L) + a_2 z/L`, slope :math:`(a_2 - a_1)/L`: :math:`a_{1,2}` are
-the support deflections, m) and :math:`F` selects all other masters (:math:`b`: their
-deflection and slope relative to that chord). Since :math:`\hat K r_i = 0` and the
-supports act on :math:`a` alone, exactly and without any cancellation
+where :math:`r_1, r_2` are the rigid shaft on two supports at :math:`z_1 \ne z_2`
+(deflection :math:`w(z) = a_1 (z_2 - z)/(z_2 - z_1) + a_2 (z - z_1)/(z_2 - z_1)`:
+:math:`a_{1,2}` are those supports' deflections, m) and :math:`F` selects all other
+masters (:math:`b`: their deflection and slope relative to that chord). Since
+:math:`K_\mathrm{shaft} r_i = 0`, exactly and without any cancellation
 
-.. math:: \tilde K = T^T K T = \begin{bmatrix} \operatorname{diag}(K_1, K_2) & 0 \\
-    0 & EI\,\hat K_{FF} \end{bmatrix}, \qquad \tilde M = T^T M T,
+.. math:: \tilde K = T^T K T = T^T K_\mathrm{s} T + \begin{bmatrix} 0 & 0 \\
+    0 & K_{\mathrm{shaft},FF} \end{bmatrix}, \qquad \tilde M = T^T M T,
 
-with :math:`\hat K_{FF}` the pinned-pinned shaft of unit :math:`EI` (rows and columns of
-the support deflections struck from :math:`\hat K`).
+with :math:`K_{\mathrm{shaft},FF}` the shaft pinned at the two supports (rows and columns
+of their deflections struck out); on two supports :math:`T^T K_\mathrm{s} T =
+\operatorname{diag}(K_1, K_2) \oplus 0`.
 
-**Jacobi SVD.** With Cholesky factors :math:`\tilde K = L_K L_K^T` (per block:
-:math:`\sqrt{K_i}` and :math:`\sqrt{EI}\,\operatorname{chol}\hat K_{FF}`, so the supports
-survive any :math:`EI`) and :math:`\tilde M = L_M L_M^T`, the pencil is
+**Jacobi SVD.** With Cholesky factors :math:`\tilde K = L_K L_K^T` (the rigid block
+first: its pivots are the supports' own, which so survive any bending stiffness) and
+:math:`\tilde M = L_M L_M^T`, the pencil is
 :math:`G G^T = L_M^{-1}\tilde K L_M^{-T}` with :math:`G = L_M^{-1} L_K`, and the natural
 frequencies are the singular values :math:`\omega_i = \sigma_i(G)` (rad/s, no square
 root, no :math:`\omega^2` over- or underflow). They are computed by LAPACK's preconditioned
@@ -93,15 +95,24 @@ def rest_mass_matrix(params: ShaftParams, lay: Layout, *, balls: bool = False) -
     D, S = lay.beam.deflection_map, lay.beam.slope_map
     M = np.zeros((2 * m, 2 * m))
     node_mass = np.zeros(lay.nodes)
-    node_mass[0] += params.support_mass[0]
-    node_mass[-1] += params.support_mass[1]
-    offsets: list[tuple[int, float, float, float]] = []  # (node, mass, c_x, c_y)
-    for j, k in enumerate(lay.balancer_node):
-        mass, R = params.balancer_mass[j], params.balancer_radius[j]
-        node_mass[k] += mass
-        J = 0.25 * mass * R**2
+    np.add.at(node_mass, list(lay.support_node), params.support_mass)
+    np.add.at(node_mass, list(lay.disk_node), params.disk_mass)
+    tilt = [
+        *zip(lay.disk_node, params.disk_diametral_inertia, strict=True),
+        *(
+            (k, 0.25 * mass * R**2)
+            for k, mass, R in zip(
+                lay.balancer_node, params.balancer_mass, params.balancer_radius, strict=True
+            )
+        ),
+    ]
+    for k, J in tilt:
         M[:m, :m] += J * np.outer(S[k], S[k])
         M[m:, m:] += J * np.outer(S[k], S[k])
+    offsets: list[tuple[int, float, float, float]] = []  # (node, mass, c_x, c_y)
+    for j, k in enumerate(lay.balancer_node):
+        mass = params.balancer_mass[j]
+        node_mass[k] += mass
         offsets.append((k, mass, params.balancer_eccentricity[j], 0.0))
         if balls:
             p = params.balls_per_balancer
@@ -123,23 +134,30 @@ def rest_mass_matrix(params: ShaftParams, lay: Layout, *, balls: bool = False) -
     return 0.5 * (M + M.T)
 
 
+def _reference_supports(lay: Layout) -> tuple[int, int]:
+    """The first two supports at distinct nodes (indices into the supports)."""
+    nodes = lay.support_node
+    second = next(i for i in range(1, len(nodes)) if nodes[i] != nodes[0])
+    return 0, second
+
+
 def rigid_flexible_basis(lay: Layout) -> NDArray:
     r"""Basis :math:`T = [r_1\; r_2\; F]` of one plane's masters, shape (m, m), dimensionless
     and 1/m.
 
-    Column 0 (1) is the rigid shaft with unit deflection at support 1 (2) and none at the
-    other: deflection masters :math:`1 - z_k/L` (:math:`z_k/L`), slope masters :math:`-1/L`
-    (:math:`1/L`). The other columns are the unit vectors of all masters except the two
-    support deflections, in master order.
+    Column 0 (1) is the rigid shaft with unit deflection at the first support, at
+    :math:`z_1`, (the first other support, at :math:`z_2`) and none at the other:
+    deflection masters :math:`(z_2 - z_k)/(z_2 - z_1)` (:math:`(z_k - z_1)/(z_2 - z_1)`),
+    slope masters :math:`-1/(z_2 - z_1)` (:math:`1/(z_2 - z_1)`). The other columns are the
+    unit vectors of all masters except those two support deflections, in master order.
     """
-    z = lay.z
-    L = z[-1] - z[0]
+    a, b = (lay.z[lay.support_node[i]] for i in _reference_supports(lay))
     T = np.zeros((lay.plane_size, lay.plane_size))
     for i, (kind, k) in enumerate(lay.beam.masters):
         if kind == "w":
-            T[i, 0], T[i, 1] = (z[-1] - z[k]) / L, (z[k] - z[0]) / L
+            T[i, 0], T[i, 1] = (b - lay.z[k]) / (b - a), (lay.z[k] - a) / (b - a)
         else:
-            T[i, 0], T[i, 1] = -1.0 / L, 1.0 / L
+            T[i, 0], T[i, 1] = -1.0 / (b - a), 1.0 / (b - a)
     others = _flexible_masters(lay)
     T[others, 2 + np.arange(len(others))] = 1.0
     return T
@@ -148,35 +166,30 @@ def rigid_flexible_basis(lay: Layout) -> NDArray:
 def split_stiffness_matrix(lay: Layout) -> NDArray:
     r"""One plane's stiffness in the basis of :func:`rigid_flexible_basis`, SI (N/m, N, N m).
 
-    :math:`\tilde K = T^TKT = \operatorname{diag}(K_1, K_2) \oplus EI\,\hat K_{FF}`,
-    assembled from its blocks (no product with :math:`T`, no cancellation).
+    :math:`\tilde K = T^T K_\mathrm{s} T + (0 \oplus K_{\mathrm{shaft},FF})`: the shaft
+    does not resist the rigid motions, so its part needs no product with :math:`T` and
+    suffers no cancellation; the supports' part is small and exact. With two supports it
+    is :math:`\operatorname{diag}(K_1, K_2) \oplus K_{\mathrm{shaft},FF}`.
     """
     beam = lay.beam
+    T = rigid_flexible_basis(lay)
+    rows = T[list(beam.support_masters)]  # (supports, m)
+    out = rows.T @ (np.asarray(beam.support_stiffness)[:, None] * rows)
     others = _flexible_masters(lay)
-    out = np.zeros((lay.plane_size, lay.plane_size))
-    out[0, 0], out[1, 1] = beam.support_stiffness
-    out[2:, 2:] = beam.bending_stiffness * beam.unit_stiffness[np.ix_(others, others)]
-    return out
+    out[2:, 2:] += beam.shaft_stiffness[np.ix_(others, others)]
+    return 0.5 * (out + out.T)
 
 
 def _flexible_masters(lay: Layout) -> list[int]:
-    """Indices of the masters other than the two support deflections, in master order."""
-    first, last = lay.beam.support_masters
-    return [i for i in range(lay.plane_size) if i not in (first, last)]
+    """Indices of the masters other than the two reference support deflections."""
+    reference = [lay.beam.support_masters[i] for i in _reference_supports(lay)]
+    return [i for i in range(lay.plane_size) if i not in reference]
 
 
 def _split_stiffness_factor(lay: Layout) -> NDArray:
-    r"""Lower Cholesky factor of :func:`split_stiffness_matrix`, per block:
-    :math:`\operatorname{diag}(\sqrt{K_1}, \sqrt{K_2}) \oplus \sqrt{EI}\,\operatorname{chol}
-    \hat K_{FF}` (√(N/m) and so on)."""
-    beam = lay.beam
-    others = _flexible_masters(lay)
-    out = np.zeros((lay.plane_size, lay.plane_size))
-    out[0, 0], out[1, 1] = np.sqrt(beam.support_stiffness)
-    if others:
-        K_FF = beam.unit_stiffness[np.ix_(others, others)]
-        out[2:, 2:] = np.sqrt(beam.bending_stiffness) * cholesky(K_FF, lower=True)
-    return out
+    r"""Lower Cholesky factor of :func:`split_stiffness_matrix` (√(N/m) and so on): the
+    rigid block first, so its small pivots are not lost beside the shaft's."""
+    return cholesky(split_stiffness_matrix(lay), lower=True)
 
 
 def _both_planes(block: NDArray) -> NDArray:

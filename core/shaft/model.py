@@ -75,10 +75,13 @@ class _Point:
 
 @dataclass(frozen=True)
 class _Disk:
+    """A rigid disk: node, inertias (kg m²), tilt damping (N m s) and rim radius (m)."""
+
     node: int
     diametral: float
     polar: float
     rotational_damping: float
+    radius: float
 
 
 @dataclass(frozen=True)
@@ -95,15 +98,19 @@ class ShaftModel:
         p = self.params
         lay = layout(p)
         points = [
-            _Point(lay.support_node[0], p.support_mass[0], 0.0),
-            _Point(lay.support_node[1], p.support_mass[1], 0.0),
+            _Point(k, mass, 0.0) for k, mass in zip(lay.support_node, p.support_mass, strict=True)
         ]
         disks = []
+        for d, k in enumerate(lay.disk_node):
+            points.append(_Point(k, p.disk_mass[d], 0.0))
+            mass, Ip = p.disk_mass[d], p.disk_polar_inertia[d]
+            radius = (2 * Ip / mass) ** 0.5 if mass > 0 else 0.0  # of the thin disk, Ip = mR²/2
+            disks.append(_Disk(k, p.disk_diametral_inertia[d], Ip, 0.0, radius))
         for j, k in enumerate(lay.balancer_node):
             mass, R = p.balancer_mass[j], p.balancer_radius[j]
             points.append(_Point(k, mass, p.balancer_eccentricity[j]))
             disks.append(
-                _Disk(k, 0.25 * mass * R**2, 0.5 * mass * R**2, p.balancer_rotational_damping[j])
+                _Disk(k, 0.25 * mass * R**2, 0.5 * mass * R**2, p.balancer_rotational_damping[j], R)
             )
             if self.balls:
                 for b in range(p.balls_per_balancer):
@@ -305,7 +312,7 @@ class ShaftModel:
         K = self.layout.beam.stiffness
         out[:, :m] += qx @ K
         out[:, m : 2 * m] += qy @ K
-        if self.params.shaft_density > 0:
+        if self.layout.massive:
             out[:, : 2 * m] += self._shaft_inertia(q, qd, qdd, w, wd)
         D_map = self.layout.beam.deflection_map
         for node, c in self._translational_dampers():
@@ -347,8 +354,7 @@ class ShaftModel:
 
     def _translational_dampers(self) -> list[tuple[int, float]]:
         p = self.params
-        dampers = [(self.layout.support_node[0], p.support_damping[0])]
-        dampers.append((self.layout.support_node[1], p.support_damping[1]))
+        dampers = list(zip(self.layout.support_node, p.support_damping, strict=True))
         for j, k in enumerate(self.layout.balancer_node):
             dampers.append((k, p.balancer_translational_damping[j]))
         return [(k, c) for k, c in dampers if c]

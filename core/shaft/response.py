@@ -27,7 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from autobalancer.errors import ConvergenceError, ParameterError
-from autobalancer.naming import ball_column, station_names, target_function_mm2
+from autobalancer.naming import ball_column, target_function_mm2
 from autobalancer.numerics import complex_step, generalized_alpha
 from autobalancer.numerics.complex_step import jacobian
 from autobalancer.numerics.generalized_alpha import (
@@ -418,7 +418,7 @@ def stream_pair(
 
 def pair_columns(params: ShaftParams) -> list[str]:
     """The columns of :func:`stream_pair` for these parameters (before any row exists)."""
-    stations = station_names(2, params.balancers, params.unbalances)
+    stations = list(params.stations())
     empty = {k: np.zeros(0) for k in stations}
     bands = {k: np.zeros((0, 2)) for k in stations}
     angles = np.zeros((0, params.balancers * params.balls_per_balancer))
@@ -470,7 +470,7 @@ def compare_responses(
 ) -> ResponsePair:
     """:func:`stream_pair` to ``t_end`` (s), whole."""
     table = concat_tables(stream_pair(params, t_end, sample=sample, chunk=500))
-    stations = station_names(2, params.balancers, params.unbalances)
+    stations = list(params.stations())
     return ResponsePair(table, tuple(stations))
 
 
@@ -701,7 +701,7 @@ def rest_measure(model: ShaftModel, x: NDArray, v: NDArray, floor: float) -> NDA
     beam = model.layout.beam
     nodes = beam.deflection_map
     disks = beam.slope_map[[d.node for d in model.disks]]
-    radius = np.asarray(p.balancer_radius)[: len(model.disks)]
+    radius = np.array([d.radius for d in model.disks])
 
     def radii(y: NDArray) -> tuple[NDArray, NDArray]:
         u = np.hypot(y[:, :m] @ nodes.T, y[:, m : 2 * m] @ nodes.T).max(axis=1)

@@ -38,7 +38,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from autobalancer.errors import ParameterError
-from autobalancer.naming import station_names
 from autobalancer.results import Result, Table
 from autobalancer.shaft import compiled
 from autobalancer.shaft.campbell_diagram import BALLS, kept, modes_at, states
@@ -80,14 +79,7 @@ def _positions(params: ShaftParams, points: int) -> NDArray:
     if not 2 <= points <= MAX_POINTS:
         raise ParameterError(f"points must be from 2 to {MAX_POINTS} (got {points})")
     z = np.linspace(0.0, params.shaft_length, points)
-    return np.unique(np.concatenate([z, params.balancer_z, params.unbalance_z]))
-
-
-def _stations(params: ShaftParams) -> dict[str, float]:
-    """Every station's position, m: rs1, rs2, rb1.., rim1.."""
-    names = station_names(2, params.balancers, params.unbalances)
-    z = (0.0, params.shaft_length, *params.balancer_z, *params.unbalance_z)
-    return dict(zip(names, map(float, z), strict=True))
+    return np.unique(np.concatenate([z, list(params.stations().values()), params.disk_z]))
 
 
 @dataclass(frozen=True)
@@ -174,7 +166,7 @@ def mode_shapes(
         forward=fixed[order] > 0,
         log_decrement=log_decrement,
         shape=(c / peak).real.T,
-        stations=_stations(params),
+        stations=params.stations(),
     )
 
 
@@ -250,5 +242,5 @@ def deflected_shape(
         whirl=whirl[0],
         whirl_without=whirl[1],
         state=state,
-        stations=_stations(params),
+        stations=params.stations(),
     )

@@ -41,6 +41,7 @@ def figure(result: Result, **options: Any):
     from autobalancer.friction.startup import StartupComparison
     from autobalancer.shaft.branch import StabilityMap, StabilitySweep
     from autobalancer.shaft.campbell_diagram import CampbellDiagram
+    from autobalancer.shaft.forced_response import UnbalanceResponse
     from autobalancer.shaft.response import ResponsePair, ShaftResponse
     from autobalancer.shaft.shapes import DeflectedShape, ModeShapes
 
@@ -60,6 +61,8 @@ def figure(result: Result, **options: Any):
         )
     if isinstance(result, CampbellDiagram):
         return figures.campbell_figure(result, **options)
+    if isinstance(result, UnbalanceResponse):
+        return figures.unbalance_response_figure(result, **options)
     if isinstance(result, ModeShapes):
         return figures.mode_shapes_figure(result, **options)
     if isinstance(result, DeflectedShape):

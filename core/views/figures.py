@@ -30,10 +30,11 @@ from autobalancer.friction.equilibrium_set import EquilibriumSetMap, SetFraction
 from autobalancer.friction.simulation import StickSlipResult, Trajectory
 from autobalancer.friction.startup import StartupComparison
 from autobalancer.friction.viscous import ViscousEquilibrium
-from autobalancer.naming import TARGET_STATIONS
+from autobalancer.naming import STATION_KINDS, TARGET_STATIONS
 from autobalancer.naming import target_function_mm2 as target_of
 from autobalancer.shaft.branch import StabilityMap, StabilitySweep
 from autobalancer.shaft.campbell_diagram import CampbellDiagram
+from autobalancer.shaft.forced_response import UnbalanceResponse
 from autobalancer.shaft.shapes import DeflectedShape, ModeShapes
 
 # Bokeh draws the figures on a 2D canvas, not with WebGL (HoloViews' default): a WebGL
@@ -88,6 +89,7 @@ __all__ = [
     "stick_slip_figure",
     "stick_slip_title",
     "target_function_mm2",
+    "unbalance_response_figure",
 ]
 
 #: Micrometres per metre.
@@ -783,6 +785,7 @@ STATION_MARKS = {
     "rs": ("supports", "triangle", "^", "#555555"),
     "rb": ("balancers", "square", "s", "#2ca02c"),
     "rim": ("unbalances", "circle", "o", "#d62728"),
+    "rd": ("disks", "diamond", "D", "#9467bd"),
 }
 #: Colours of the modes of a mode-shape figure (a mode's pair: the same colour, backward
 #: dashed).
@@ -790,8 +793,8 @@ MODE_COLORS = ("#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b",
 
 
 def _station_layers(stations: dict[str, float], value: str) -> dict[str, dict[str, Any]]:
-    """The layers of the supports, balancers and unbalances on the axis (``value`` 0) at
-    their z, m."""
+    """The layers of the supports, balancers, unbalances and disks on the axis (``value``
+    0) at their z, m."""
     layers = {}
     for prefix, (label, *_style) in STATION_MARKS.items():
         z = np.array([at for name, at in stations.items() if name.rstrip("0123456789") == prefix])
@@ -817,9 +820,10 @@ def _station_marks(frame: Frame, value: hv.Dimension) -> list[hv.Points]:
     return marks
 
 
-def _shaft_extent(stations: dict[str, float]) -> tuple[float, float]:
-    """The shaft's span and 3 % beyond either end (the supports' marks show whole), m."""
-    length = max(stations.values())
+def _shaft_extent(z: NDArray) -> tuple[float, float]:
+    """The shaft (positions ``z`` along it, m, from end to end) and 3 % beyond either end
+    (the marks of stations at its ends show whole), m."""
+    length = float(np.max(z))
     return -0.03 * length, 1.03 * length
 
 
@@ -846,7 +850,7 @@ def mode_shapes_frame(result: ModeShapes) -> Frame:
     layers.update(_station_layers(result.stations, "shape"))
     state = "balls locked at rest" if result.balls == "locked" else "about the balanced state"
     title = f"Mode shapes at ω = {result.omega:.4g} rad/s ({state})"
-    return Frame(title, layers, extent=_shaft_extent(result.stations), labels=labels)
+    return Frame(title, layers, extent=_shaft_extent(result.z), labels=labels)
 
 
 def mode_shapes_overlay(frame: Frame, *, width: int = 720, height: int = 420) -> hv.Overlay:
@@ -895,7 +899,7 @@ def deflected_shape_frame(result: DeflectedShape) -> Frame:
         **_station_layers(result.stations, "whirl"),
     }
     title = f"Whirl along the shaft at ω = {result.omega:.4g} rad/s (with balls: {result.state})"
-    return Frame(title, layers, extent=_shaft_extent(result.stations))
+    return Frame(title, layers, extent=_shaft_extent(result.z))
 
 
 def deflected_shape_overlay(frame: Frame, *, width: int = 720, height: int = 420) -> hv.Overlay:
@@ -922,6 +926,33 @@ def deflected_shape_figure(
     they rest at (solid; the title names that state) and without balls (dashed), the
     stations marked on the axis."""
     return deflected_shape_overlay(deflected_shape_frame(result), width=width, height=height)
+
+
+#: Line dash of each kind of station in the unbalance response (its colour: the mode's).
+STATION_DASH = {"rs": ("dashed", "--"), "rb": ("solid", "-"), "rim": ("dotted", ":")}
+
+
+def unbalance_response_figure(
+    result: UnbalanceResponse, *, width: int = 720, height: int = 440
+) -> hv.Overlay:
+    """The whirl radius (mm) of every station of the rotor without balls against the drive
+    speed ω (rad/s): supports dashed, balancers solid, unbalance planes dotted, disks
+    dash-dotted; hovering gives the phase (deg)."""
+    phase = hv.Dimension("phase", label="phase from unbalance angle 0", unit="deg")
+    curves = []
+    for i, (name, z) in enumerate(result.stations.items()):
+        kind = name.rstrip("0123456789")
+        dash, mpl_dash = STATION_DASH.get(kind, ("dashdot", "-."))
+        label = f"{STATION_KINDS[kind]} {name[len(kind) :]} (z = {z:.3g} m)"
+        colour = MODE_COLORS[i % len(MODE_COLORS)]
+        data = (result.omega, 1e3 * result.amplitude[:, i], np.degrees(result.phase[:, i]))
+        curves.append(
+            hv.Curve(data, kdims=[OMEGA], vdims=[WHIRL, phase], label=label)
+            .opts(color=colour, line_dash=dash, line_width=2, tools=["hover"], backend="bokeh")
+            .opts(color=colour, linestyle=mpl_dash, linewidth=1.6, backend="matplotlib")
+        )
+    title = "Unbalance response without balls: whirl radius of each station"
+    return _overlay(curves, title, width, height, legend="right")
 
 
 def set_fraction_figure(
