@@ -100,43 +100,39 @@ def cmd_equilibria(args: argparse.Namespace) -> Result:
     return find_equilibria(_shaft_params(args), balls=not args.no_balls)
 
 
-def cmd_stability(args: argparse.Namespace) -> Result:
+def _speeds(args: argparse.Namespace):
+    """The drive speeds of ``--omega START:STOP:COUNT``, rad/s: > 0 and at most
+    :data:`~autobalancer.parameters.MAGNITUDE` (where ω² of any mass overflows)."""
     import numpy as np
 
-    from autobalancer.shaft.branch import stability_sweep
+    from autobalancer.parameters import MAGNITUDE
 
     start, stop, count = args.omega
-    if start <= 0 or stop <= 0:
-        raise ParameterError(f"--omega speeds must be > 0 rad/s (got {start:g}:{stop:g})")
-    return stability_sweep(_shaft_params(args), np.linspace(start, stop, count))
+    if not (0 < start <= MAGNITUDE and 0 < stop <= MAGNITUDE):
+        raise ParameterError(
+            f"--omega speeds must be > 0 and at most 1e50 rad/s (got {start:g}:{stop:g})"
+        )
+    return np.linspace(start, stop, count)
+
+
+def cmd_stability(args: argparse.Namespace) -> Result:
+    from autobalancer.shaft.branch import stability_sweep
+
+    return stability_sweep(_shaft_params(args), _speeds(args))
 
 
 def cmd_campbell(args: argparse.Namespace) -> Result:
-    import numpy as np
-
     from autobalancer.shaft.campbell_diagram import campbell
 
-    start, stop, count = args.omega
-    if start <= 0 or stop <= 0:
-        raise ParameterError(f"--omega speeds must be > 0 rad/s (got {start:g}:{stop:g})")
     return campbell(
-        _shaft_params(args),
-        np.linspace(start, stop, count),
-        balls=args.balls,
-        damping=args.damping,
-        modes=args.modes,
+        _shaft_params(args), _speeds(args), balls=args.balls, damping=args.damping, modes=args.modes
     )
 
 
 def cmd_unbalance_response(args: argparse.Namespace) -> Result:
-    import numpy as np
-
     from autobalancer.shaft.forced_response import unbalance_response
 
-    start, stop, count = args.omega
-    if start <= 0 or stop <= 0:
-        raise ParameterError(f"--omega speeds must be > 0 rad/s (got {start:g}:{stop:g})")
-    return unbalance_response(_shaft_params(args), np.linspace(start, stop, count))
+    return unbalance_response(_shaft_params(args), _speeds(args))
 
 
 def cmd_import_ross(args: argparse.Namespace) -> dict:

@@ -1,4 +1,4 @@
-"""Typed, validated, documented model parameters.
+r"""Typed, validated, documented model parameters.
 
 A model's parameters are a frozen dataclass deriving from :class:`ParameterSet`.
 Each field is declared with :func:`param`, which records its unit, a one-line
@@ -13,7 +13,11 @@ the field that holds their count (``per="balls"``) or a fixed count
 (``per=2``). A single value given for such a parameter applies to every item;
 values are stored as tuples, so a parameter set is hashable and can key a cache.
 
-All values are SI: kg, m, s, rad, N.
+All values are SI: kg, m, s, rad, N. A nonzero value must lie between :data:`MAGNITUDE`
+and its reciprocal in size: in SI no rotor comes near either (a gram is 1e-3 kg, a stiff
+bearing 1e10 N/m), and products of a few parameters (a centrifugal force
+:math:`m\omega^2 l`, a disk's inertia :math:`MR^2`) then stay far inside the range of
+floating-point numbers, where 1e308 alone would overflow them.
 """
 
 from __future__ import annotations
@@ -26,7 +30,10 @@ from typing import Any, ClassVar, Self
 
 from autobalancer.errors import ParameterError
 
-__all__ = ["ParameterSet", "Spec", "param"]
+__all__ = ["MAGNITUDE", "ParameterSet", "Spec", "param"]
+
+#: Largest size of a parameter's value, and the reciprocal of the smallest nonzero one.
+MAGNITUDE = 1e50
 
 
 @dataclass(frozen=True)
@@ -60,14 +67,17 @@ class Spec:
                 parts.append(f"{op} {bound:g}")
         text = " and ".join(parts) if parts else "finite"
         if self.integer:
-            text = f"an integer {text}"
-        return f"{text} {self.unit}".rstrip()
+            return f"an integer {text} {self.unit}".rstrip()
+        zero = "0 or " if self.admits(0.0) else ""
+        return f"{text} {self.unit}".rstrip() + f", {zero}from 1e-50 to 1e50 in size"
 
     def admits(self, value: float) -> bool:
         """True when ``value`` is finite and inside the allowed range."""
         if not math.isfinite(value):
             return False
         if self.integer and value != int(value):
+            return False
+        if not self.integer and value != 0 and not 1 / MAGNITUDE <= abs(value) <= MAGNITUDE:
             return False
         return not (
             (self.gt is not None and not value > self.gt)

@@ -118,3 +118,11 @@ def test_bad_input_is_one_clear_error(kwargs, message):
     omegas = kwargs.pop("omegas", np.array([100.0]))
     with pytest.raises(ParameterError, match=message):
         campbell(load("flexible-shaft").params, omegas, **kwargs)
+
+
+def test_speeds_whose_square_overflows_are_refused_with_the_reason():
+    """The API takes any finite speed (the command line stops at 1e50 rad/s); where ω²
+    times the masses overflows the linearisation says so instead of returning NaN."""
+    params = load("flexible-shaft").params
+    with pytest.raises(ParameterError, match="the linearised equations overflow"):
+        campbell(params, [1e200])

@@ -244,7 +244,7 @@ def test_a_preset_file_gives_the_results_of_the_same_parameters(capsys, tmp_path
             ("friction-identify", "--omega-dot-slip", "1", "--omega-slip", "1e-300"),
             "gives no finite friction coefficient",
         ),
-        (("campbell", "--omega", "1e308:1e308:2"), "the linearised equations overflow"),
+        (("campbell", "--omega", "1e308:1e308:2"), "at most 1e50 rad/s"),
         (("campbell", "--omega", "10:20:3", "--balls", "held"), "invalid choice: 'held'"),
         (("mode-shapes", "--points", "1"), "points must be from 2 to 5001"),
         (("mode-shapes", "--modes", "50"), "modes must be from 1 to 20"),

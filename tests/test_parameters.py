@@ -4,8 +4,10 @@ import math
 
 import pytest
 
+from autobalancer.cli import main
 from autobalancer.errors import ParameterError, PresetError
 from autobalancer.friction.params import FrictionParams
+from autobalancer.parameters import MAGNITUDE
 from autobalancer.presets import available, load, parse
 from autobalancer.shaft.params import ShaftParams
 
@@ -45,6 +47,32 @@ def test_non_physical_values_name_parameter_and_range(name, value, fragment):
     with pytest.raises(ParameterError, match=None) as info:
         FrictionParams().replace(**{name: value})
     assert fragment in str(info.value)
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["friction-set", "--set", "support_stiffness=1e-320"],
+        ["friction-set", "--set", "unbalance_eccentricity=1e308", "--json"],
+        ["frequencies", "--set", "balancer_radius=1e308"],
+        ["frequencies", "--set", "ball_mass=1.7976931348623157e308"],
+        ["equilibria", "--set", "support_mass=1e308"],
+        ["stability", "--omega", "50:50:1", "--set", "balancer_mass=1e308"],
+    ],
+)
+def test_magnitudes_that_would_overflow_are_refused_in_one_line(argv, capsys):
+    """Each value in its range, but beyond 1e50 (or below 1e-50) in size: products of a
+    few of them overflowed (issue 17's fuzz: OverflowError, LinAlgError, null in JSON)."""
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "from 1e-50 to 1e50 in size" in err
+
+
+def test_the_magnitude_window_is_wide_for_any_rotor():
+    """Gram-scale rigs to tonne-scale machines are far inside it; zero stays allowed."""
+    ShaftParams(support_stiffness=1e12, youngs_modulus=1e15, balancer_eccentricity=1e-9)
+    ShaftParams(unbalance_angle=0.0, balancer_eccentricity=0.0)
+    assert MAGNITUDE == 1e50
 
 
 def test_balls_that_do_not_fit_the_race():

@@ -7,6 +7,8 @@ import pytest
 from rotor_family import scaled
 from scipy.linalg import eigh
 
+from autobalancer.errors import ParameterError
+from autobalancer.parameters import MAGNITUDE
 from autobalancer.presets import load
 from autobalancer.shaft import modal
 from autobalancer.shaft.beam import condensed_beam
@@ -247,7 +249,8 @@ def test_lowest_frequencies_approach_the_rigid_shaft_limit_as_one_over_E():
     """The four lowest frequencies tend to those of the rigid shaft on the springs from
     below, with a distance d = c/E: d(E)/d(10 E) = 10 to 2e-3 once the second-order term,
     of relative size (ω₄/ω₅)², is below 1e-4, as long as d(10 E) > 1e-11 is above rounding;
-    d < 1e-13 at E = 1e24, and still at 1e300 (nothing breaks down)."""
+    d < 1e-13 at E = 1e24, and still at the largest E a parameter may have (1e50: nothing
+    breaks down; 1e300, beyond it, is refused)."""
     for seed in range(24):
         p = _random_rotor(np.random.default_rng(200 + seed), isotropic=seed % 2 == 0)
         balls = seed % 3 == 0
@@ -264,8 +267,10 @@ def test_lowest_frequencies_approach_the_rigid_shaft_limit_as_one_over_E():
             np.testing.assert_allclose(d[k][ok] / d[k + 1][ok], 10.0, rtol=2e-3, err_msg=f"{seed=}")
             checked += ok.sum()
         assert checked >= 4 or p.balancers + p.unbalances == 0, f"{seed=}"
-        w = natural_frequencies(p.replace(youngs_modulus=1e300), balls=balls)
+        w = natural_frequencies(p.replace(youngs_modulus=MAGNITUDE), balls=balls)
         assert np.all(np.abs(_relative_distance(rigid, w)) < 1e-13)
+    with pytest.raises(ParameterError, match="youngs_modulus"):
+        p.replace(youngs_modulus=1e300)
 
 
 def test_stiff_shaft_example_is_its_rigid_limit_plus_order_one_over_E(shaft):
