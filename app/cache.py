@@ -58,7 +58,7 @@ __all__ = [
     "EMIT_INTERVAL",
     "RESPONSES",
     "RESTS",
-    "REST_T_END",
+    "REST_T_MAX",
     "SHAFT_MAP_DAMPINGS",
     "SHAFT_MAP_STEP",
     "SHAFT_SPEEDS",
@@ -129,12 +129,13 @@ def cached_equilibria(params: FrictionParams) -> tuple[ViscousEquilibrium, ...]:
     return tuple(viscous_equilibria(params))
 
 
-#: Finished stick-slip runs by (parameters, seed, t_end) and start-up comparisons by
+#: Finished stick-slip runs by (parameters, seed, t_max) and start-up comparisons by
 #: (parameters, runs).
 STICK_SLIPS, STARTUPS = Finished(16), Finished(8)
 
-#: Simulated time of the runs of a scatter of resting positions, s.
-REST_T_END = 6.0
+#: Cap on the simulated time of the runs of a scatter of resting positions, s (each run
+#: stops once its balls rest; the command line's cap is 120 s).
+REST_T_MAX = 6.0
 
 #: Finished scatters of resting positions by (parameters, runs).
 RESTS = Finished(16)
@@ -144,26 +145,26 @@ def cached_rests(
     params: FrictionParams, runs: int, cancelled: Callable[[], bool] | None = None
 ) -> StickSlipResult:
     """Where ``runs`` stick-slip runs from random initial states (seed 0, paper 001, Sec. 5)
-    come to rest within :data:`REST_T_END` s, kept once finished (``cancelled``: see
+    come to rest within :data:`REST_T_MAX` s, kept once finished (``cancelled``: see
     :func:`~autobalancer.friction.simulation.simulate`)."""
 
     def work() -> StickSlipResult:
         q0, v0 = random_initial_conditions(params, runs, 0)
-        return simulate(params, q0, v0, t_end=REST_T_END, cancelled=cancelled)
+        return simulate(params, q0, v0, t_max=REST_T_MAX, cancelled=cancelled)
 
     return RESTS.compute((params, runs), work)
 
 
 def cached_stick_slip(
-    params: FrictionParams, seed: int, t_end: float, cancelled: Callable[[], bool] | None = None
+    params: FrictionParams, seed: int, t_max: float, cancelled: Callable[[], bool] | None = None
 ) -> StickSlipResult:
     """One stick-slip run from the random initial state ``seed`` (paper 001, Sec. 5), its
-    trajectory recorded, until its balls rest or ``t_end`` s; kept once finished;
+    trajectory recorded, until its balls rest or ``t_max`` s; kept once finished;
     ``cancelled`` stops it (it raises :class:`~autobalancer.errors.Cancelled`)."""
     return STICK_SLIPS.compute(
-        (params, seed, t_end),
+        (params, seed, t_max),
         lambda: random_runs(
-            params, 1, seed, t_end=t_end, record=0, record_every=10, cancelled=cancelled
+            params, 1, seed, t_max=t_max, record=0, record_every=10, cancelled=cancelled
         ),
     )
 

@@ -37,7 +37,7 @@ __all__ = [
     "DEFAULT_PRESET",
     "MAX_REST_RUNS",
     "MAX_STARTUP_RUNS",
-    "MAX_STICK_SLIP_T_END",
+    "MAX_STICK_SLIP_T_MAX",
     "SYNCHRONOUS_GRID",
     "FrictionSection",
 ]
@@ -50,9 +50,10 @@ DEFAULT_GRID = views("friction")["grid"]
 #: for the viscous equilibria); finer grids go to a worker thread.
 SYNCHRONOUS_GRID = 256
 
-#: Largest simulated time of a stick-slip run, s, most runs per start-up strategy and most
-#: random starts of one scatter of resting positions.
-MAX_STICK_SLIP_T_END = 10.0
+#: Largest cap on the simulated time of a stick-slip run, s (the run stops once its balls
+#: rest), most runs per start-up strategy and most random starts of one scatter of resting
+#: positions.
+MAX_STICK_SLIP_T_MAX = 10.0
 MAX_STARTUP_RUNS = 32
 MAX_REST_RUNS = 64
 
@@ -76,7 +77,7 @@ class FrictionSection(Section):
         Fractions of the plane, amplitude without balancer, ω_d, equilibria count.
     params, result, equilibria
         The last valid parameter set and its results.
-    seed, sim_t_end, simulate, sim_plot, sim_result
+    seed, sim_t_max, simulate, sim_plot, sim_result
         One stick-slip run at the current Ω, μ (button :attr:`simulate`, off the event loop).
     rest_runs, scatter, rests
         Runs from random initial states (button :attr:`scatter`) and, as (parameters,
@@ -125,8 +126,8 @@ class FrictionSection(Section):
             value=1,
             sizing_mode="stretch_width",
         )
-        self.sim_t_end = pn.widgets.FloatInput(
-            **label(f"t_end, simulated time (s, at most {MAX_STICK_SLIP_T_END:g})"),
+        self.sim_t_max = pn.widgets.FloatInput(
+            **label(f"t_max, longest simulated time (s, at most {MAX_STICK_SLIP_T_MAX:g})"),
             value=3.0,
             step=0.5,
             sizing_mode="stretch_width",
@@ -207,24 +208,24 @@ class FrictionSection(Section):
 
     def run_stick_slip(self) -> bool:
         """Simulate one stick-slip run at the current Ω, μ off the event loop (the button);
-        False (alert shown) if the seed or t_end is invalid."""
+        False (alert shown) if the seed or t_max is invalid."""
         inputs = self.checked(
             lambda: (
                 checked_int(self.seed.value, "seed", 0, 2**32 - 1),
-                checked_time(self.sim_t_end.value, "t_end", MAX_STICK_SLIP_T_END),
+                checked_time(self.sim_t_max.value, "t_max", MAX_STICK_SLIP_T_MAX),
             )
         )
         if inputs is None:
             return False
-        seed, t_end = inputs
+        seed, t_max = inputs
         params = self.params
         self.sim_job.start(
-            lambda _emit, cancelled: self._stick_slip(params, seed, t_end, cancelled)
+            lambda _emit, cancelled: self._stick_slip(params, seed, t_max, cancelled)
         )
         return True
 
-    def _stick_slip(self, params: FrictionParams, seed: int, t_end: float, cancelled) -> tuple:
-        result = cached_stick_slip(params, seed, t_end, cancelled)
+    def _stick_slip(self, params: FrictionParams, seed: int, t_max: float, cancelled) -> tuple:
+        result = cached_stick_slip(params, seed, t_max, cancelled)
         return result, result.plot()  # the recorded run, titled (autobalancer.views)
 
     def _show_stick_slip(self, computed: tuple) -> None:
@@ -287,7 +288,7 @@ class FrictionSection(Section):
             pn.Row(
                 pn.Column(
                     self.seed,
-                    self.sim_t_end,
+                    self.sim_t_max,
                     self.simulate,
                     self.download_run,
                     pn.pane.Markdown("**Resting positions on the map**"),

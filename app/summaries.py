@@ -52,7 +52,7 @@ def summary_markdown(
         rows.append(
             (
                 "random starts (black dots)",
-                f"{settled} of {rests.settled.size} at rest within {rests.t_end:g} s, "
+                f"{settled} of {rests.settled.size} at rest within {rests.t_max:g} s, "
                 f"{worse} of them worse than without balancer",
             )
         )

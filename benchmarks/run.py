@@ -88,15 +88,15 @@ def main() -> None:
     base = best_of(3, lambda: steps(dense, q0, v0, n_steps, dt))
     report(f"{n_steps} stick-slip steps x {runs} runs (1 core)", ours, base)
 
-    t_end = 4.0 if args.quick else 10.0
+    t_max = 4.0 if args.quick else 10.0
     workers = min(2, os.cpu_count() or 1)
     start = time.perf_counter()
-    result = simulate(params, q0, v0, t_end=t_end, dt=dt, workers=workers)
+    result = simulate(params, q0, v0, t_max=t_max, dt=dt, workers=workers)
     wall = time.perf_counter() - start
     per_step_base = base / n_steps
-    baseline_estimate = per_step_base * t_end / dt
+    baseline_estimate = per_step_base * t_max / dt
     print(
-        f"{runs} stick-slip runs to rest, t_end = {t_end:g} s, dt = {dt:g} s, {workers} workers: "
+        f"{runs} stick-slip runs, at most t_max = {t_max:g} s, dt = {dt:g} s, {workers} workers: "
         f"{wall:.1f} s (settled {result.settled.mean():.0%}); dense single-core baseline "
         f"for the same steps: {baseline_estimate:.1f} s (ratio {baseline_estimate / wall:.1f}x); "
         f"target < 30 s: {'met' if wall < 30 else 'MISSED'}",

@@ -226,7 +226,7 @@ def cmd_friction_sim(args: argparse.Namespace) -> Result:
         _friction_params(args),
         args.runs,
         args.seed,
-        t_end=args.t_end,
+        t_max=args.t_max,
         workers=_workers(args),
         **options,
     )
@@ -486,7 +486,10 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sim = parsers["friction-sim"]
     sim.add_argument(
-        "--t-end", type=_positive_float, default=10.0, help="simulated time per run, s"
+        "--t-max",
+        type=_positive_float,
+        default=120.0,
+        help="cap on the simulated time of each run, s; a run stops once its balls rest (120)",
     )
     sim.add_argument("--dt", type=_positive_float, default=None, help="time step, s (5e-4)")
     ident = parsers["friction-identify"]

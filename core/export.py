@@ -197,18 +197,18 @@ def _shaft_response(params, t_end: float) -> tuple[Any, Table]:
     return pair.plot(), pair.columns()
 
 
-def _resting_points(params, runs: int, seed: int, t_end: float, grid: int) -> tuple[Any, Table]:
+def _resting_points(params, runs: int, seed: int, t_max: float, grid: int) -> tuple[Any, Table]:
     from autobalancer.friction.equilibrium_set import equilibrium_set_map
     from autobalancer.friction.simulation import random_runs
 
-    if runs < 1 or not t_end > 0:
-        raise ParameterError(f"runs must be >= 1 and t_end > 0 s (got {runs}, {t_end:g})")
-    result = random_runs(params, runs, seed, t_end=t_end, workers=min(2, os.cpu_count() or 1))
+    if runs < 1 or not t_max > 0:
+        raise ParameterError(f"runs must be >= 1 and t_max > 0 s (got {runs}, {t_max:g})")
+    result = random_runs(params, runs, seed, t_max=t_max, workers=min(2, os.cpu_count() or 1))
     settled = result.settled
     base = figures.equilibrium_set_figure(equilibrium_set_map(params, grid))
     points = figures.resting_points(result.beta[settled], result.amplitude[settled])
     title = (
-        f"Where {int(settled.sum())} of {runs} stick-slip runs came to rest within {t_end:g} s "
+        f"Where {int(settled.sum())} of {runs} stick-slip runs came to rest within {t_max:g} s "
         f"(Ω = {params.omega:.4g} rad/s, μ = {figures.format_mu(params.mu)})"
     )
     figure = (
@@ -226,10 +226,10 @@ def _resting_points(params, runs: int, seed: int, t_end: float, grid: int) -> tu
     return figure, result.columns()
 
 
-def _stick_slip(params, seed: int = 1, t_end: float = 3.0) -> tuple[Any, Table]:
+def _stick_slip(params, seed: int = 1, t_max: float = 3.0) -> tuple[Any, Table]:
     from autobalancer.friction.simulation import random_runs
 
-    result = random_runs(params, 1, seed, t_end=t_end, record=0, record_every=10)
+    result = random_runs(params, 1, seed, t_max=t_max, record=0, record_every=10)
     title = figures.stick_slip_title(result)
     figure = figures.stick_slip_figure(result.trajectory, result.amplitude_without_abb, title=title)
     return figure, result.trajectory.columns()
@@ -292,7 +292,7 @@ FIGURES: dict[str, FigureSpec] = {
             "Resting points of stick-slip runs from random initial conditions (paper 001, "
             "Sec. 5) on the equilibrium set.",
             _resting_points,
-            {"runs": 64, "seed": 1, "t_end": 6.0, "grid": FRICTION_VIEWS["grid"]},
+            {"runs": 64, "seed": 1, "t_max": 6.0, "grid": FRICTION_VIEWS["grid"]},
         ),
         FigureSpec(
             "stick-slip",
@@ -300,7 +300,7 @@ FIGURES: dict[str, FigureSpec] = {
             "One stick-slip run (paper 001, Sec. 5) from a random initial state: whirl "
             "amplitude (µm; dashed: without balancer) and ball angles (deg) over time (s).",
             _stick_slip,
-            {"seed": 1, "t_end": 3.0},
+            {"seed": 1, "t_max": 3.0},
         ),
         FigureSpec(
             "startup",
@@ -568,11 +568,12 @@ def paper_figures() -> list[PaperFigure]:
         PaperFigure(
             "paper001-fig13",
             "Paper 001, Fig. 13",
-            "Resting points of 64 stick-slip runs (t_end = 6 s, seed 1) from random initial "
-            "conditions on the equilibrium set at Ω = 216.4 rad/s, μ = 2.75e-3; runs still "
-            "slipping at t_end are not drawn (the CSV lists every run with settled 0/1).",
+            "Resting points of 64 stick-slip runs (each until its balls rest, at most 6 s; "
+            "seed 1) from random initial conditions on the equilibrium set at Ω = 216.4 rad/s, "
+            "μ = 2.75e-3; runs still moving at 6 s are not drawn (the CSV lists every run "
+            "with settled 0/1).",
             lambda q: _resting_points(
-                _friction(), runs=8 if q else 64, seed=1, t_end=1.0 if q else 6.0, grid=grid(q)
+                _friction(), runs=8 if q else 64, seed=1, t_max=1.0 if q else 6.0, grid=grid(q)
             ),
         ),
         PaperFigure(

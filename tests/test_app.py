@@ -482,7 +482,7 @@ def test_server_serves_the_page(tmp_path: Path):
 
 
 def test_stick_slip_run_off_the_event_loop(dash):
-    dash.sim_t_end.value = 0.3
+    dash.sim_t_max.value = 0.3
     dash.seed.value = 4
     assert dash.run_stick_slip()
     wait_for(dash.sim_job)
@@ -494,11 +494,11 @@ def test_stick_slip_run_off_the_event_loop(dash):
     assert bottom.yaxis[0].axis_label == "β, ball angle from the unbalance (deg)"
     assert dash.sim_result.trajectory.t[-1] <= 0.3 + 1e-12
 
-    dash.sim_t_end.value = 50.0
+    dash.sim_t_max.value = 50.0
     assert not dash.run_stick_slip()
-    assert dash.alert.visible and "t_end" in dash.alert.object and "<= 10" in dash.alert.object
+    assert dash.alert.visible and "t_max" in dash.alert.object and "<= 10" in dash.alert.object
     dash.seed.value = None  # an emptied box
-    dash.sim_t_end.value = 0.3
+    dash.sim_t_max.value = 0.3
     assert not dash.run_stick_slip() and "seed" in dash.alert.object
 
 

@@ -351,8 +351,8 @@ def test_a_stick_slip_run_appears_and_a_bad_model_parameter_shows_a_message(
 ):
     page, errors = _open(browser, server)
     # 0.5 s instead of the default 3 s (~25 s of computation in the server): the typed
-    # t_end must reach the run, whose title says where it ended.
-    field = page.get_by_label("t_end, simulated time (s, at most", exact=False)
+    # t_max must reach the run, whose title says where it ended.
+    field = page.get_by_label("t_max, longest simulated time (s, at most", exact=False)
     assert field.input_value() == "3"
     field.fill("0.5")
     field.press("Enter")

@@ -79,10 +79,15 @@ def test_friction_equilibria_contract(capsys):
 
 
 def test_friction_sim_contract_and_reproducibility(capsys, tmp_path):
-    argv = ("friction-sim", "--runs", "4", "--seed", "7", "--t-end", "1.0", "--workers", "1")
+    argv = ("friction-sim", "--runs", "4", "--seed", "7", "--t-max", "1.0", "--workers", "1")
     a = run_json(capsys, *argv, "--out", str(tmp_path / "runs.csv"))
     b = run_json(capsys, *argv)
     assert a["runs"] == b["runs"] and len(a["runs"]) == 4
+    assert a["t_max"] == 1.0
+    outcomes = a["fraction_settled"] + a["fraction_rolling"] + a["fraction_slow"]
+    assert outcomes == pytest.approx(1.0)
+    for key in ("settle_time_median", "settle_time_p90", "settle_time_max"):
+        assert a[key] is None or 0 < a[key] <= 1.0
     for run in a["runs"]:
         assert {"beta1", "beta2", "amplitude", "settled"} <= set(run)
         assert 0 <= run["beta1"] < 2 * math.pi and 0 <= run["beta2"] < 2 * math.pi
@@ -112,7 +117,11 @@ def test_friction_identify(capsys):
         ("friction-sweep", "--omega", "1:2"),
         ("friction-sweep", "--omega", "1:2:3", "--mu", "0:1:2"),
         ("friction-sweep", "--omega", "-5:10:3"),
-        ("friction-sim", "--runs", "2", "--t-end", "0.01", "--out", "/nonexistent/dir/x.csv"),
+        ("friction-sim", "--runs", "2", "--t-max", "0.01", "--out", "/nonexistent/dir/x.csv"),
+        ("friction-sim", "--t-max", "0"),
+        ("friction-sim", "--t-max", "inf"),
+        ("friction-sim", "--runs", "1", "--t-max", "1e-4"),
+        ("friction-sim", "--t-end", "10"),
         ("no-such-command",),
     ],
 )

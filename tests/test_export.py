@@ -43,8 +43,8 @@ CASES = {
         ("mu", 1e-4, 4e-3),
     ),
     "resting-points": (
-        ["runs=3", "t_end=0.5", "grid=16"],
-        ["beta1", "beta2", "amplitude", "settled", "settle_time"],
+        ["runs=3", "t_max=0.5", "grid=16"],
+        ["beta1", "beta2", "amplitude", "settled", "settle_time", "rolling", "speed1", "speed2"],
         "ball 2 from the unbalance (deg)",
         None,
     ),
@@ -74,7 +74,7 @@ CASES = {
         ("z", 0.0, 2.0),
     ),
     "stick-slip": (
-        ["seed=2", "t_end=0.2"],
+        ["seed=2", "t_max=0.2"],
         ["t", "x", "y", "beta1", "beta2", "stick1", "stick2", "omega"],
         "β, ball angle from the unbalance (deg)",
         ("t", 0.0, 0.2),

@@ -58,6 +58,8 @@ def test_non_physical_values_name_parameter_and_range(name, value, fragment):
         ["frequencies", "--set", "ball_mass=1.7976931348623157e308"],
         ["equilibria", "--set", "support_mass=1e308"],
         ["stability", "--omega", "50:50:1", "--set", "balancer_mass=1e308"],
+        ["stability", "--omega", "1e308:1e308:3"],
+        ["campbell", "--omega", "1:1e60:3"],
     ],
 )
 def test_magnitudes_that_would_overflow_are_refused_in_one_line(argv, capsys):
@@ -65,7 +67,7 @@ def test_magnitudes_that_would_overflow_are_refused_in_one_line(argv, capsys):
     few of them overflowed (issue 17's fuzz: OverflowError, LinAlgError, null in JSON)."""
     assert main(argv) == 2
     err = capsys.readouterr().err
-    assert err.count("\n") == 1 and "from 1e-50 to 1e50 in size" in err
+    assert err.count("\n") == 1 and "1e50" in err
 
 
 def test_the_magnitude_window_is_wide_for_any_rotor():

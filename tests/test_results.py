@@ -27,7 +27,7 @@ def _all_results() -> dict[str, Result]:
     shaft = ab.load("flexible-shaft").params
     cd = ab.load("cd-drive").params
     trajectory = ab.friction.simulate(
-        cd, np.array([[1e-4, 0.0, 0.3, 2.0]]), np.zeros((1, 4)), t_end=0.05, record=0
+        cd, np.array([[1e-4, 0.0, 0.3, 2.0]]), np.zeros((1, 4)), t_max=0.05, record=0
     )
     return {
         "frequencies": ab.shaft.frequencies(shaft),
@@ -48,7 +48,7 @@ def _all_results() -> dict[str, Result]:
         "equilibrium_set": ab.friction.equilibrium_set_map(cd, 32, covering=True),
         "set_sweep": ab.friction.set_fraction_sweep(cd, mu=np.array([1e-3, 3e-3]), grid=32),
         "viscous": ab.friction.analyse_viscous(cd),
-        "runs": ab.friction.random_runs(cd, 3, 1, t_end=0.05),
+        "runs": ab.friction.random_runs(cd, 3, 1, t_max=0.05),
         "trajectory": trajectory.trajectory,
         "startup": ab.friction.compare_startup(
             cd, runs=2, spin_up=0.05, dwell=0.05, final_ramp=0.05, settle_after=0.05

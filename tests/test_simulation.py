@@ -17,7 +17,7 @@ from autobalancer.profiles import SpeedProfile
 @pytest.fixture(scope="module")
 def batch(cd_drive):
     q0, v0 = random_initial_conditions(cd_drive, 48, seed=5)
-    return q0, v0, simulate(cd_drive, q0, v0, t_end=6.0)
+    return q0, v0, simulate(cd_drive, q0, v0, t_max=6.0)
 
 
 def test_initial_conditions_are_seeded_and_in_the_section5_box(cd_drive):
@@ -49,7 +49,7 @@ def test_settled_balls_lie_in_the_equilibrium_set_some_worse_than_without(cd_dri
 
 def test_parallel_runs_equal_serial_runs(cd_drive, batch):
     q0, v0, serial = batch
-    parallel = simulate(cd_drive, q0[:8], v0[:8], t_end=6.0, workers=2)
+    parallel = simulate(cd_drive, q0[:8], v0[:8], t_max=6.0, workers=2)
     for name in ("q", "v", "beta", "settled", "settle_time"):  # bit for bit
         np.testing.assert_array_equal(getattr(parallel, name), getattr(serial, name)[:8])
 
@@ -59,7 +59,7 @@ def test_stuck_balls_make_a_jeffcott_rotor_that_reaches_the_closed_form_whirl(cd
     params = cd_drive.replace(mu=1.0)
     beta = np.array([[0.3, 2.0], [4.0, 4.5]])
     q0 = np.column_stack([np.zeros(2), np.zeros(2), beta])
-    result = simulate(params, q0, np.zeros_like(q0), t_end=15.0, dt=2.5e-4, rtol=1e-4)
+    result = simulate(params, q0, np.zeros_like(q0), t_max=15.0, dt=2.5e-4, rtol=1e-4)
     assert result.settled.all()
     np.testing.assert_array_equal(result.q[:, 2:], beta)
     z = whirl(params, beta)
@@ -72,7 +72,7 @@ def test_frictionless_stepping_conserves_the_jacobi_integral_to_second_order(cd_
     q0, v0 = random_initial_conditions(params, 1, seed=3)
     drifts = []
     for dt in (4e-4, 2e-4, 1e-4):
-        r = simulate(params, q0, v0, t_end=0.2, dt=dt, record=0, record_every=1)
+        r = simulate(params, q0, v0, t_max=0.2, dt=dt, record=0, record_every=1)
         tr = r.trajectory
         h = model.jacobi_integral(tr.q, tr.v, params.omega)
         drifts.append(np.ptp(h) / np.abs(h).max())
@@ -128,8 +128,8 @@ def test_friction_identification_recovers_mu_from_a_simulated_slip_experiment():
 
 def test_bad_simulation_input(cd_drive):
     q0, v0 = random_initial_conditions(cd_drive, 2, seed=0)
-    with pytest.raises(ParameterError, match="t_end"):
-        simulate(cd_drive, q0, v0, t_end=-1.0)
+    with pytest.raises(ParameterError, match="t_max"):
+        simulate(cd_drive, q0, v0, t_max=-1.0)
     with pytest.raises(ParameterError, match="shape"):
         simulate(cd_drive, q0[:, :3], v0[:, :3])
     with pytest.raises(ParameterError, match="finite"):
@@ -146,7 +146,7 @@ def test_a_run_stops_when_cancelled():
         return len(polls) > 5
 
     with pytest.raises(Cancelled, match=r"cancelled at t = 0\.05"):
-        simulate(params, q0, v0, t_end=10.0, cancelled=cancelled)
+        simulate(params, q0, v0, t_max=10.0, cancelled=cancelled)
     assert len(polls) == 6  # polled every 10 ms of simulated time, stopped at once
     with pytest.raises(Cancelled):
         compare_startup(params, runs=2, cancelled=lambda: True)

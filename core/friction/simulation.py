@@ -9,9 +9,61 @@ sticks has exactly zero relative velocity, a slipping ball feels exactly
 :math:`\mu_i|N_i|`. The normal force :math:`N_i` depends on the table acceleration; the
 stepper uses the acceleration of the previous step (an O(h) consistent explicit choice).
 
-Many runs advance together as one batch; a run is retired when it has settled (all balls
-sticking for ``hold`` seconds and the table within ``rtol`` of the whirl those ball angles
-produce). Runs are split over worker processes when asked to.
+Runs to rest
+------------
+Every run is integrated until its balls rest, at most until the cap ``t_max`` (s). Many runs
+advance together as one batch (split over worker processes when asked to) and a run leaves
+the batch as soon as it has settled. The settle test is made every 10 ms of simulated time
+once the speed profile has ended (:math:`t \ge t_p`, ``profile.end``); run k has settled at
+such a time t when both
+
+1. **the balls are stuck**: every ball has stuck at every step since a time :math:`t_s`
+   (stuck: the friction impulse lies inside its bound, so the integrator holds
+   :math:`\beta_i' = 0` exactly), and :math:`t - t_s \ge t_h` (``hold``, 0.2 s);
+2. **the whirl is steady**: the table performs the whirl of those ball angles,
+
+   .. math::
+
+       |\rho - z(\beta)| + |\rho'| / \Omega \le r\,(|z(\beta)| + a_0),
+
+   with ρ (m) and ρ' (m/s) the table's position and velocity in the rotating frame,
+   :math:`z(\beta) = H(\Omega) U(\beta)` the whirl of Eq. 7 (m) at the final drive speed Ω
+   (rad/s), :math:`a_0` the whirl amplitude without balancer at the profile's highest
+   speed (m; the scale where the balls balance, :math:`z \approx 0`) and
+   :math:`r` = ``rtol`` (0.02).
+
+The run's **settle time** is :math:`t_s` (s): from then on its balls did not move relative
+to the rotor. With the balls stuck the table is a damped Jeffcott rotor whose free whirl
+decays as :math:`e^{-bt/2M}` (2.0 s⁻¹ for the preset), so condition 2 holds within seconds
+after :math:`t_s` unless the table's transient breaks a ball loose again, which restarts
+condition 1.
+
+Runs still moving at the cap
+----------------------------
+A run still moving at ``t_max`` is classified from the mean speed of each ball over the
+last two windows of :data:`ROLLING_WINDOW` (1 s) before the cap. Over a window
+:math:`[t_a, t_b]` ball i turns by :math:`\Delta\beta_i` relative to the rotor and has the
+mean absolute angular speed
+
+.. math::
+
+    \bar\omega_i = \Delta\beta_i / (t_b - t_a) + (\Omega(t_a) + \Omega(t_b)) / 2
+    \quad \text{(rad/s)},
+
+the frequency of the rotating unbalance :math:`m_i L` it puts on the table, hence of the
+non-synchronous table whirl it drives. The run is in the **rolling mode** when, in both
+windows, some ball turns at least once relative to the rotor (:math:`|\Delta\beta_i| \ge 2\pi`)
+with :math:`|\bar\omega_i - \omega_d| \le 0.1\,\omega_d` (:data:`ROLLING_BAND`), ω_d the
+damped eigenfrequency of the table (balls included): the ball is captured near the table's
+resonance, where the drive it gets from the rotor through friction is spent in the
+resonant whirl it excites and dissipated by the suspension damping (a Sommerfeld-type
+capture; at 216.4 rad/s it rolls at :math:`\beta' \approx -39` rad/s,
+:math:`\bar\omega \approx 0.975\,\omega_d`). Friction alone changes the speed of a ball
+braking from its initial speed at the rate :math:`\mu\bar\omega^2 / (1 + \kappa)` (κ the
+rolling inertia factor; about 65 rad/s per second near ω_d at the preset's μ), so such a
+ball cannot stay in the band for two consecutive windows. Every other run still moving at
+the cap is **slow**: balls braking, creeping, or the table still settling. With ``t_max``
+shorter than two windows no run is classified as rolling.
 """
 
 from __future__ import annotations
@@ -29,6 +81,7 @@ from numpy.typing import NDArray
 from autobalancer.errors import Cancelled, ParameterError
 from autobalancer.friction.equilibrium_set import (
     amplitude_without_balancer,
+    damped_eigenfrequency,
     in_equilibrium_set,
     whirl,
 )
@@ -39,6 +92,8 @@ from autobalancer.profiles import SpeedProfile
 from autobalancer.results import Result, Table
 
 __all__ = [
+    "ROLLING_BAND",
+    "ROLLING_WINDOW",
     "SECTION5_RANGES",
     "StickSlipResult",
     "Trajectory",
@@ -50,6 +105,12 @@ __all__ = [
 #: Half-widths of the uniform initial-condition box of paper 001, Sec. 5 (SI units);
 #: ball angles are drawn from [0, 2π).
 SECTION5_RANGES = {"position": 5.75e-4, "velocity": 0.0209, "ball_speed": 182.0}
+
+#: Length of each of the two windows before the cap over which the rolling mode is tested, s.
+ROLLING_WINDOW = 1.0
+#: Relative half-width of the band around ω_d in which a rolling ball's mean absolute speed
+#: must lie.
+ROLLING_BAND = 0.1
 
 
 class _FrictionSystem:
@@ -120,42 +181,84 @@ class Trajectory(Result):
 
 @dataclass(frozen=True)
 class StickSlipResult(Result):
-    """Where the balls of every run came to rest.
+    """Where the balls of every run came to rest, when, and how the others still move.
 
-    ``beta`` (runs, n) final ball angles wrapped to [0, 2π); ``amplitude`` (runs,) the whirl
-    amplitude of the equilibrium at those angles (m); ``settled`` (runs,) bool;
-    ``settle_time`` (runs,) s (NaN when not settled); ``in_set`` (runs,) whether the final
-    angles lie in the equilibrium set (Eq. 7) at the final speed; ``q``, ``v`` final
-    states; ``omega`` (rad/s) the final drive speed, ``mu`` the friction coefficients,
-    ``seed`` of the random initial states (None when they were given).
+    Attributes
+    ----------
+    beta : (runs, n) array, rad
+        Final ball angles wrapped to [0, 2π).
+    amplitude : (runs,) array, m
+        Whirl amplitude of the equilibrium at those angles.
+    settled : (runs,) bool array
+        The run came to rest before ``t_max`` (the stopping rule of the module docstring).
+    settle_time : (runs,) array, s
+        Since when its balls rest (NaN when not settled).
+    rolling : (runs,) bool array
+        Still moving at ``t_max`` in the rolling mode near ω_d (module docstring); a run
+        neither settled nor rolling is slow.
+    ball_speed : (runs, n) array, rad/s
+        Mean speed β' of each ball relative to the rotor over the last
+        :data:`ROLLING_WINDOW` before the cap, for the runs still moving there (NaN for
+        settled runs and when ``t_max`` is shorter than two windows).
+    q, v : (runs, 2 + n) arrays
+        Final states (SI).
+    amplitude_without_abb : float, m
+        Whirl amplitude with the balls removed, at the final speed.
+    t_max, dt, hold, rtol : float
+        Cap on the simulated time (s), time step (s), and the stopping rule's hold time (s)
+        and tolerance.
+    trajectory : Trajectory or None
+        The recorded run, where asked for.
+    in_set : (runs,) bool array
+        The final angles lie in the equilibrium set (Eq. 7) at the final speed.
+    omega : float, rad/s
+        Final drive speed.
+    mu : tuple of float
+        Friction coefficient of each ball.
+    seed : int or None
+        Seed of the random initial states (None when they were given).
     """
 
     FIELDS: ClassVar[dict[str, str]] = {
         "omega": "drive speed at the end, rad/s",
         "mu": "friction coefficient of each ball",
-        "t_end": "longest simulated time, s",
+        "t_max": "cap on the simulated time of each run, s (a run stops once it has settled)",
         "dt": "time step, s",
+        "hold": "stopping rule: time all balls must have stuck, s",
+        "rtol": "stopping rule: tolerance of the table on the whirl of the ball angles",
         "seed": "seed of the random initial states (null: given initial states)",
         "amplitude_without_abb": "whirl amplitude with the balls removed, m",
         "fraction_settled": "fraction of the runs whose balls came to rest",
+        "settle_time_median": "median settle time of the settled runs, s (or null)",
+        "settle_time_p90": "90th percentile of the settle times of the settled runs, s (or null)",
+        "settle_time_max": "longest settle time of the settled runs, s (or null)",
+        "fraction_rolling": "fraction of the runs still moving at t_max in the rolling mode",
+        "fraction_slow": "fraction of the runs still moving at t_max, not in the rolling mode",
         "fraction_settled_in_set": (
             "of the settled runs, the fraction resting inside the equilibrium set (or null)"
         ),
         "fraction_settled_worse_than_without": (
             "of the settled runs, the fraction whirling more than without balancer (or null)"
         ),
-        "runs": "each: beta1.. (rad, in [0, 2π)), amplitude (m), settled, settle_time (s)",
+        "runs": (
+            "each: beta1.. (rad, in [0, 2π)), amplitude (m), settled, settle_time (s), "
+            "rolling, speed1.. (rad/s, relative to the rotor, over the last second)"
+        ),
     }
 
     beta: NDArray
     amplitude: NDArray
     settled: NDArray
     settle_time: NDArray
+    rolling: NDArray
+    ball_speed: NDArray
     q: NDArray
     v: NDArray
     amplitude_without_abb: float
-    t_end: float
+    t_max: float
     dt: float
+    hold: float = 0.2
+    rtol: float = 0.02
     trajectory: Trajectory | None = field(default=None)
     in_set: NDArray | None = None
     omega: float = math.nan
@@ -165,14 +268,22 @@ class StickSlipResult(Result):
     def _dict(self) -> dict:
         settled = self.settled
         inside = self.in_set[settled] if self.in_set is not None else np.zeros(0, bool)
+        times = self.settle_time[settled]
         return {
             "omega": self.omega,
             "mu": list(self.mu),
-            "t_end": self.t_end,
+            "t_max": self.t_max,
             "dt": self.dt,
+            "hold": self.hold,
+            "rtol": self.rtol,
             "seed": self.seed,
             "amplitude_without_abb": self.amplitude_without_abb,
             "fraction_settled": np.mean(settled),
+            "settle_time_median": np.median(times) if times.size else None,
+            "settle_time_p90": np.percentile(times, 90) if times.size else None,
+            "settle_time_max": np.max(times) if times.size else None,
+            "fraction_rolling": np.mean(self.rolling),
+            "fraction_slow": np.mean(~settled & ~self.rolling),
             "fraction_settled_in_set": np.mean(inside) if inside.size else None,
             "fraction_settled_worse_than_without": (
                 np.mean(self.amplitude[settled] > self.amplitude_without_abb)
@@ -183,20 +294,25 @@ class StickSlipResult(Result):
         }
 
     def runs(self) -> list[dict]:
-        """One object per run: the columns of :meth:`columns` (settled as a bool)."""
+        """One object per run: the columns of :meth:`columns` (settled, rolling as bools)."""
         table = self.columns()
+        flags = ("settled", "rolling")
         return [
-            {k: bool(v[i]) if k == "settled" else v[i] for k, v in table.items()}
+            {k: bool(v[i]) if k in flags else v[i] for k, v in table.items()}
             for i in range(self.beta.shape[0])
         ]
 
     def columns(self) -> Table:
         """One row per run: beta1.. (rad, in [0, 2π)), amplitude (m), settled (0/1),
-        settle_time (s, NaN if not settled)."""
-        table: Table = {f"beta{i + 1}": self.beta[:, i] for i in range(self.beta.shape[1])}
+        settle_time (s, NaN if not settled), rolling (0/1), speed1.. (rad/s, NaN if
+        settled)."""
+        balls = self.beta.shape[1]
+        table: Table = {f"beta{i + 1}": self.beta[:, i] for i in range(balls)}
         table["amplitude"] = self.amplitude
         table["settled"] = self.settled.astype(int)
         table["settle_time"] = self.settle_time
+        table["rolling"] = self.rolling.astype(int)
+        table.update({f"speed{i + 1}": self.ball_speed[:, i] for i in range(balls)})
         return table
 
 
@@ -226,7 +342,7 @@ def simulate(
     q0: NDArray,
     v0: NDArray,
     *,
-    t_end: float = 10.0,
+    t_max: float = 120.0,
     dt: float = 5e-4,
     profile: SpeedProfile | None = None,
     viscous: bool = False,
@@ -237,14 +353,33 @@ def simulate(
     workers: int = 1,
     cancelled: Callable[[], bool] | None = None,
 ) -> StickSlipResult:
-    """Integrate every run from ``(q0[k], v0[k])`` until it settles or ``t_end`` (s).
+    """Integrate every run from ``(q0[k], v0[k])`` until its balls rest, at most ``t_max`` s.
 
-    ``profile`` gives Ω(t) (default: constant ``params.omega``); the settle test needs the
-    profile to have ended. ``record`` is the index of a run whose time response is kept
-    (every ``record_every`` steps). ``workers`` > 1 splits the runs over processes.
-    ``cancelled()`` is polled every 10 ms of simulated time (in this process, so only
-    with ``workers`` = 1); when it returns True, :class:`~autobalancer.errors.Cancelled`
-    is raised.
+    Parameters
+    ----------
+    params : FrictionParams
+        The balancer.
+    q0, v0 : (runs, 2 + n) arrays
+        Initial states (m, rad; m/s, rad/s).
+    t_max : float
+        Cap on the simulated time of each run, s (> 0, at least two steps).
+    dt : float
+        Time step, s.
+    profile : SpeedProfile, optional
+        Drive speed Ω(t) (default: constant ``params.omega``); the settle test waits for
+        the profile to end.
+    viscous : bool
+        Add the viscous ball drag of the viscous variant.
+    hold, rtol : float
+        The stopping rule (module docstring): the balls stuck for ``hold`` s and the table
+        within ``rtol`` of their whirl.
+    record : int, optional
+        Index of a run whose time response is kept (every ``record_every`` steps).
+    workers : int
+        Processes (> 1 splits the runs; not with ``record`` or ``cancelled``).
+    cancelled : callable, optional
+        Polled every 10 ms of simulated time (in this process, so only with ``workers`` =
+        1); when it returns True, :class:`~autobalancer.errors.Cancelled` is raised.
     """
     q0 = np.atleast_2d(np.asarray(q0, dtype=float))
     v0 = np.atleast_2d(np.asarray(v0, dtype=float))
@@ -255,39 +390,45 @@ def simulate(
         )
     if not (np.all(np.isfinite(q0)) and np.all(np.isfinite(v0))):
         raise ParameterError("initial states must be finite")
-    for name, value in (("t_end", t_end), ("dt", dt), ("hold", hold), ("rtol", rtol)):
+    for name, value in (("t_max", t_max), ("dt", dt), ("hold", hold), ("rtol", rtol)):
         if not (math.isfinite(value) and value > 0):
-            raise ParameterError(f"{name} must be > 0 (got {value!r})")
-    if dt > t_end:
-        raise ParameterError(f"dt ({dt:g} s) must not exceed t_end ({t_end:g} s)")
+            raise ParameterError(f"{name} must be a finite number > 0 (got {value!r})")
+    if t_max < 2 * dt:
+        raise ParameterError(
+            f"t_max ({t_max:g} s) must be at least two time steps (2 dt = {2 * dt:g} s)"
+        )
     profile = profile or SpeedProfile.constant(params.omega)
-    options = dict(t_end=t_end, dt=dt, profile=profile, viscous=viscous, hold=hold, rtol=rtol)
+    options = dict(t_max=t_max, dt=dt, profile=profile, viscous=viscous, hold=hold, rtol=rtol)
     runs = q0.shape[0]
     if workers > 1 and runs >= 2 * workers and record is None and cancelled is None:
         chunks = np.array_split(np.arange(runs), workers)
         with ProcessPoolExecutor(max_workers=workers) as pool:
             futures = [pool.submit(_integrate, params, q0[c], v0[c], **options) for c in chunks]
             parts = [f.result() for f in futures]
-        q, v, settled, settle_time = (
-            np.concatenate(x) for x in zip(*[p[:4] for p in parts], strict=True)
+        q, v, settled, settle_time, rolling, speed = (
+            np.concatenate(x) for x in zip(*[p[:6] for p in parts], strict=True)
         )
         trajectory = None
     else:
-        q, v, settled, settle_time, trajectory = _integrate(
+        q, v, settled, settle_time, rolling, speed, trajectory = _integrate(
             params, q0, v0, record=record, record_every=record_every, cancelled=cancelled, **options
         )
-    final = params.replace(omega=max(profile.omega(t_end), 1e-9))
+    final = params.replace(omega=max(profile.omega(t_max), 1e-9))
     beta = np.mod(q[:, 2:], 2 * np.pi)
     return StickSlipResult(
         beta=beta,
         amplitude=np.abs(whirl(final, beta)),
         settled=settled,
         settle_time=settle_time,
+        rolling=rolling,
+        ball_speed=speed,
         q=q,
         v=v,
         amplitude_without_abb=amplitude_without_balancer(final),
-        t_end=t_end,
+        t_max=t_max,
         dt=dt,
+        hold=hold,
+        rtol=rtol,
         trajectory=trajectory,
         in_set=in_equilibrium_set(final, beta),
         omega=final.omega,
@@ -300,15 +441,15 @@ def random_runs(
     runs: int,
     seed: int,
     *,
-    t_end: float = 10.0,
+    t_max: float = 120.0,
     workers: int = 1,
     **options,
 ) -> StickSlipResult:
     """:func:`simulate` from ``runs`` random initial states of paper 001, Sec. 5
-    (:func:`random_initial_conditions` with ``seed``); ``options`` as :func:`simulate`
-    takes them."""
+    (:func:`random_initial_conditions` with ``seed``), each until its balls rest, at most
+    ``t_max`` s; ``options`` as :func:`simulate` takes them."""
     q0, v0 = random_initial_conditions(params, runs, seed)
-    result = simulate(params, q0, v0, t_end=t_end, workers=workers, **options)
+    result = simulate(params, q0, v0, t_max=t_max, workers=workers, **options)
     return dataclasses.replace(result, seed=seed)
 
 
@@ -317,7 +458,7 @@ def _integrate(
     q0: NDArray,
     v0: NDArray,
     *,
-    t_end: float,
+    t_max: float,
     dt: float,
     profile: SpeedProfile,
     viscous: bool,
@@ -329,10 +470,12 @@ def _integrate(
 ):
     model = BalancerModel(params)
     system = _FrictionSystem(model, profile, viscous)
-    runs = q0.shape[0]
+    runs, n = q0.shape[0], params.balls
     q_out, v_out = q0.copy(), v0.copy()
     settled = np.zeros(runs, dtype=bool)
     settle_time = np.full(runs, np.nan)
+    rolling = np.zeros(runs, dtype=bool)
+    speed = np.full((runs, n), np.nan)
     # State of the runs still integrating, aligned with their original indices `active`.
     active = np.arange(runs)
     q, v = q0.copy(), v0.copy()
@@ -344,12 +487,18 @@ def _integrate(
     def keep_row(t, j):
         rows.append((t, q[j].copy(), v[j].copy(), profile.omega(t), v[j, 2:] == 0.0))
 
-    steps = math.ceil(t_end / dt - 1e-9)
+    steps = math.ceil(t_max / dt - 1e-9)
     check_every = max(1, round(0.01 / dt))  # test for settling every 10 ms
+    # Ball angles of the active runs after these numbers of steps: the rolling-mode windows.
+    window = round(ROLLING_WINDOW / dt)
+    mark_steps = (steps - 2 * window, steps - window) if 1 <= window <= steps // 2 else ()
+    marks: list[NDArray] = []
     t = 0.0
     for k in range(steps):
+        if k in mark_steps:
+            marks.append(q[:, 2:].copy())
         t = k * dt
-        h = min(dt, t_end - t)
+        h = min(dt, t_max - t)
         j = _position(active, record)
         if j is not None and k % record_every == 0:
             keep_row(t, j)
@@ -376,9 +525,13 @@ def _integrate(
             q_out[idx], v_out[idx] = q[done], v[done]
             keep = ~done
             active, q, v, a, since = active[keep], q[keep], v[keep], a[keep], since[keep]
+            marks = [m[keep] for m in marks]
             if active.size == 0:
                 break
     q_out[active], v_out[active] = q, v
+    if active.size and marks:
+        times = [s * dt for s in mark_steps] + [t_max]
+        rolling[active], speed[active] = _rolling_mode(params, profile, [*marks, q[:, 2:]], times)
     j = _position(active, record)
     if j is not None:
         keep_row(t, j)
@@ -386,7 +539,26 @@ def _integrate(
     if rows:
         t_arr, q_arr, v_arr, w_arr, s_arr = (np.asarray(x) for x in zip(*rows, strict=True))
         trajectory = Trajectory(t_arr, q_arr, v_arr, w_arr, s_arr)
-    return q_out, v_out, settled, settle_time, trajectory
+    return q_out, v_out, settled, settle_time, rolling, speed, trajectory
+
+
+def _rolling_mode(
+    params: FrictionParams, profile: SpeedProfile, angles: list[NDArray], times: list[float]
+) -> tuple[NDArray, NDArray]:
+    """Which runs are in the rolling mode (module docstring), and the balls' mean speeds
+    relative to the rotor over the last window (rad/s).
+
+    ``angles[w]`` (runs, n) are the continuous ball angles (rad) at ``times[w]`` (s), three
+    instants bounding the two windows.
+    """
+    w_d = damped_eigenfrequency(params)
+    locked = np.ones(angles[0].shape, dtype=bool)
+    for w in range(len(times) - 1):
+        turn = angles[w + 1] - angles[w]
+        relative = turn / (times[w + 1] - times[w])
+        absolute = relative + 0.5 * (profile.omega(times[w]) + profile.omega(times[w + 1]))
+        locked &= (np.abs(turn) >= 2 * np.pi) & (np.abs(absolute - w_d) <= ROLLING_BAND * w_d)
+    return np.any(locked, axis=1), relative
 
 
 def _position(active: NDArray, run: int | None) -> int | None:

@@ -100,8 +100,12 @@ def compare_startup(
 
     Direct: 0 to ``omega_final`` (default ``params.omega``) in ``spin_up`` s. Staged: 0 to
     ``omega_settle`` (default 1.1 ω_d) in ``spin_up`` s, held ``dwell`` s, then to
-    ``omega_final`` in ``final_ramp`` s. Both then run ``settle_after`` s at the final speed.
-    ``cancelled`` is passed to :func:`~autobalancer.friction.simulation.simulate`.
+    ``omega_final`` in ``final_ramp`` s. Both then run at the final speed until their balls
+    rest (the stopping rule of :mod:`~autobalancer.friction.simulation`), at most
+    ``settle_after`` s: a cap far shorter than the 120 s of
+    :func:`~autobalancer.friction.simulation.simulate`, so that a comparison takes seconds;
+    runs still moving then are reported as not settled. ``cancelled`` is passed to
+    :func:`~autobalancer.friction.simulation.simulate`.
     """
     w_final = params.omega if omega_final is None else float(omega_final)
     w_settle = 1.1 * damped_eigenfrequency(params) if omega_settle is None else float(omega_settle)
@@ -120,7 +124,7 @@ def compare_startup(
             params,
             q0,
             v0,
-            t_end=profile.end + settle_after,
+            t_max=profile.end + settle_after,
             dt=dt,
             profile=profile,
             workers=workers,

@@ -1187,12 +1187,13 @@ def response_cases_figure(
 
 def stick_slip_title(result: StickSlipResult) -> str:
     """The title of a recorded stick-slip run: Ω, μ, the seed of its initial state and
-    whether (and when) its balls came to rest."""
-    end = (
-        f"balls at rest from t = {result.settle_time[0]:.3g} s"
-        if result.settled[0]
-        else f"still slipping at t = {result.t_end:g} s"
-    )
+    whether (and when) its balls came to rest, or how they still move at the cap."""
+    if result.settled[0]:
+        end = f"balls at rest from t = {result.settle_time[0]:.3g} s"
+    elif result.rolling[0]:
+        end = f"in the rolling mode at t = {result.t_max:g} s"
+    else:
+        end = f"still slipping at t = {result.t_max:g} s"
     return (
         f"Stick-slip run {result.seed} at Ω = {result.omega:.4g} rad/s, "
         f"μ = {format_mu(result.mu)}: {end}"
@@ -1259,7 +1260,7 @@ def startup_figure(comparison: StartupComparison, *, width: int = 720, height: i
         ("staged", comparison.staged_profile, comparison.staged),
     ):
         color = styles[name][0]
-        times = [*profile.times, result.t_end]
+        times = [*profile.times, result.t_max]
         speeds = [*profile.speeds, profile.speeds[-1]]
         profiles.append(
             hv.Curve((times, speeds), kdims=[TIME], vdims=[SWEEP_DIMS["omega"]])
