@@ -16,6 +16,7 @@ from functools import lru_cache
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
 
 from autobalancer.errors import ConvergenceError
 from autobalancer.friction.equilibrium_set import EquilibriumSetMap, equilibrium_set_map
@@ -28,7 +29,7 @@ from autobalancer.friction.simulation import (
 )
 from autobalancer.friction.startup import StartupComparison, compare_startup
 from autobalancer.friction.viscous import ViscousEquilibrium, viscous_equilibria
-from autobalancer.presets import views
+from autobalancer.presets import shaft_speeds, views
 from autobalancer.results import Table
 from autobalancer.shaft.branch import (
     LinearisedBranch,
@@ -61,7 +62,6 @@ __all__ = [
     "REST_T_MAX",
     "SHAFT_MAP_DAMPINGS",
     "SHAFT_MAP_STEP",
-    "SHAFT_SPEEDS",
     "STABILITY_MAPS",
     "STARTUPS",
     "STICK_SLIPS",
@@ -80,6 +80,7 @@ __all__ = [
     "cached_stick_slip",
     "cached_sweep",
     "first_natural_frequency",
+    "shaft_grid",
 ]
 
 
@@ -181,15 +182,15 @@ def cached_startup(
 
 # -- flexible shaft (paper 000) --------------------------------------------------------------
 
-#: Speeds of the shaft's stability diagram, rad/s: (start, stop, count); the (ω, D) stability
-#: map uses every SHAFT_MAP_STEP-th of them and the ball drags SHAFT_MAP_DAMPINGS (start,
-#: stop, count; N m s): the views of the default preset (:func:`autobalancer.presets.views`).
-SHAFT_SPEEDS = views("flexible-shaft")["speeds"]
+#: The (ω, D) stability map uses every SHAFT_MAP_STEP-th speed of the stability diagram
+#: (:func:`shaft_grid`) and the ball drags SHAFT_MAP_DAMPINGS (start, stop, count; N m s):
+#: the views of the default preset (:func:`autobalancer.presets.views`).
 SHAFT_MAP_STEP = views("flexible-shaft")["map_speed_step"]
 SHAFT_MAP_DAMPINGS = views("flexible-shaft")["map_dampings"]
 
-#: Linearised balanced branches over SHAFT_SPEEDS by parameters (with the preset's ω and D:
-#: the branch starts at the preset's speed and does not depend on D, :func:`branch_key`),
+#: Linearised balanced branches over their speeds (:func:`shaft_grid`) by parameters (with
+#: the preset's ω and D: the branch starts at the preset's speed and does not depend on D,
+#: :func:`branch_key`),
 #: their (ω, D) maps by the same key, and stability diagrams by parameters with the
 #: preset's ω.
 BRANCHES, STABILITY_MAPS, SWEEPS = Finished(16), Finished(16), Finished(64)
@@ -206,18 +207,26 @@ EMIT_INTERVAL = 0.25
 
 
 def branch_key(params: ShaftParams, base: ShaftParams) -> ShaftParams:
-    """The key of the linearised branch of ``params``: with the preset's (``base``) ω and D."""
-    return params.replace(omega=base.omega, ball_damping=base.ball_damping)
+    """The key of the linearised branch of ``params``: with the preset's (``base``) ω and
+    its first balancer's D for every balancer (the branch does not depend on D; ``params``
+    may have another number of balancers than ``base``)."""
+    return params.replace(omega=base.omega, ball_damping=base.ball_damping[0])
+
+
+def shaft_grid(key: ShaftParams) -> NDArray:
+    """The speeds of the stability diagram of the branch key ``key`` (:func:`branch_key`:
+    the preset's ω), rad/s: :func:`~autobalancer.presets.shaft_speeds` of that ω."""
+    return np.linspace(*shaft_speeds(key.omega))
 
 
 def cached_branch(
     key: ShaftParams, cancelled: Callable[[], bool] | None = None
 ) -> LinearisedBranch:
-    """:func:`linearised_branch` of ``key`` over :data:`SHAFT_SPEEDS`, kept (0.1 s to
+    """:func:`linearised_branch` of ``key`` over :func:`shaft_grid`, kept (0.1 s to
     seconds); raises :class:`~autobalancer.errors.Cancelled` if ``cancelled()`` turns true
     (then nothing is kept)."""
     return BRANCHES.compute(
-        key, lambda: linearised_branch(key, np.linspace(*SHAFT_SPEEDS), cancelled=cancelled)
+        key, lambda: linearised_branch(key, shaft_grid(key), cancelled=cancelled)
     )
 
 
@@ -246,9 +255,9 @@ CAMPBELLS = Finished(16)
 
 def cached_campbell(key: ShaftParams) -> CampbellDiagram:
     """The Campbell diagram of the branch key ``key`` (:func:`branch_key`; the balls locked
-    do not feel ω or D) at every :data:`SHAFT_MAP_STEP`-th speed of :data:`SHAFT_SPEEDS`
+    do not feel ω or D) at every :data:`SHAFT_MAP_STEP`-th speed of :func:`shaft_grid`
     (rad/s), its eight lowest modes, kept."""
-    speeds = np.linspace(*SHAFT_SPEEDS)[::SHAFT_MAP_STEP]
+    speeds = shaft_grid(key)[::SHAFT_MAP_STEP]
     return CAMPBELLS.compute(key, lambda: campbell(key, speeds, modes=8))
 
 

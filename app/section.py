@@ -172,8 +172,14 @@ class Section(ABC):
     def refresh(self) -> bool:
         """Recompute the section from its inputs (sliders and card); False (and the alert
         shown, the plots keeping the last valid results) if one of them is invalid."""
+        return self.refresh_from(self.base)
+
+    def refresh_from(self, base: ParameterSet) -> bool:
+        """:meth:`refresh` with the inputs applied to ``base``."""
         try:
-            params = self.inputs.apply(self.parameters.apply(self.base))
+            params = self.inputs.apply(self.parameters.apply(base))
+            if not self.accepts(params):
+                raise ParameterError(f"these parameters are not a {self.kind} rotor")
         except AutobalancerError as exc:
             self._invalid(exc)
             return False

@@ -15,10 +15,10 @@ import time
 from collections.abc import Callable
 from typing import Any, ClassVar
 
-import numpy as np
 import panel as pn
 from panel.io import hold
 
+from autobalancer.errors import AutobalancerError, ParameterError
 from autobalancer.parameters import ParameterSet
 from autobalancer.presets import DEFAULTS, views
 from autobalancer.results import Table
@@ -44,7 +44,6 @@ from .background import Emit, Job
 from .cache import (
     BRANCHES,
     RESPONSES,
-    SHAFT_SPEEDS,
     STABILITY_MAPS,
     balanced_state,
     branch_key,
@@ -54,12 +53,13 @@ from .cache import (
     cached_stability_map,
     cached_sweep,
     first_natural_frequency,
+    shaft_grid,
 )
 from .live_plot import LivePlot, LiveResponse, LiveStability, LiveStabilityMap
 from .section import Section, checked_time, help_text
-from .state import ShaftInputs
+from .state import MAX_PAGE_BALANCERS, ShaftInputs
 from .summaries import response_summary, shaft_summary
-from .widgets import LiveMarkdown, csv_download, label
+from .widgets import WRAPPED_LABEL, LiveMarkdown, csv_download, label
 
 __all__ = ["DEFAULT_T_END", "MAX_T_END", "QUICK_STEP", "REFINE_AFTER", "ShaftSection"]
 
@@ -67,9 +67,9 @@ __all__ = ["DEFAULT_T_END", "MAX_T_END", "QUICK_STEP", "REFINE_AFTER", "ShaftSec
 DEFAULT_T_END = views("flexible-shaft")["t_end"]
 MAX_T_END = 20.0
 
-#: Every how many of :data:`~autobalancer.app.cache.SHAFT_SPEEDS` the quick diagram of a
-#: new balancer position is computed at (41 of the 161 speeds: a fast first look; the full
-#: diagram follows).
+#: Every how many of the speeds (:func:`~autobalancer.app.cache.shaft_grid`) the quick
+#: diagram of a new balancer position is computed at (41 of the 161 speeds: a fast first
+#: look; the full diagram follows).
 QUICK_STEP = 4
 
 #: Seconds a quick diagram of a new balancer position stays before the full branch is
@@ -104,13 +104,12 @@ class ShaftSection(Section):
 
     model = ShaftParams
     Inputs = ShaftInputs
-    kind = "two-balancer shaft"
-    fixed = frozenset({"balancers", "balls_per_balancer", "unbalances"})
+    kind = f"flexible-shaft (1 to {MAX_PAGE_BALANCERS} balancers)"
+    fixed = frozenset()
     slider_options: ClassVar[dict[str, dict[str, Any]]] = {
         "omega": {"css_classes": ["shaft-speed"]},
         "ball_damping": {"css_classes": ["shaft-drag"]},
-        "z1": {"css_classes": ["shaft-z1"]},
-        "z2": {"css_classes": ["shaft-z2"]},
+        **{f"z{k}": {"css_classes": [f"shaft-z{k}"]} for k in range(1, MAX_PAGE_BALANCERS + 1)},
     }
     parameters_title = "dashboard: flexible shaft"
     parameters_file = "shaft-parameters.toml"
@@ -124,6 +123,7 @@ class ShaftSection(Section):
             value=_checked_t_end(t_end),
             step=0.5,
             sizing_mode="stretch_width",
+            stylesheets=[WRAPPED_LABEL],
         )
         self.plot = LiveStability(width=640, height=400)
         self.map_plot = LiveStabilityMap(width=720, height=500)
@@ -188,8 +188,37 @@ class ShaftSection(Section):
 
     @staticmethod
     def accepts(params: ParameterSet) -> bool:
-        """Shaft presets with two balancers (the sliders set their positions)."""
-        return isinstance(params, ShaftParams) and params.balancers == 2
+        """Rotors with 1 to :data:`MAX_PAGE_BALANCERS` balancers (a slider sets each one's
+        position)."""
+        return isinstance(params, ShaftParams) and 1 <= params.balancers <= MAX_PAGE_BALANCERS
+
+    def refresh(self) -> bool:
+        """Recompute from the inputs; a new number of balancers typed in the card takes the
+        positions of the sliders (a new balancer starts where the last one is)."""
+        count = self.parameters.inputs["balancers"].value.strip()
+        base = self.base
+        if count.isdigit() and 1 <= int(count) <= MAX_PAGE_BALANCERS:
+            if int(count) != base.balancers:
+                n = int(count)
+                positions = self.inputs.positions(base.balancers)
+                positions += [positions[-1]] * (n - len(positions))
+                try:
+                    base = base.replace(balancers=n, balancer_z=positions[:n])
+                except AutobalancerError as exc:
+                    self._invalid(exc)
+                    return False
+        elif count.isdigit():
+            self._invalid(
+                ParameterError(f"the page shows 1 to {MAX_PAGE_BALANCERS} balancers (got {count})")
+            )
+            return False
+        self._show_position_sliders(base.balancers)
+        return self.refresh_from(base)
+
+    def _show_position_sliders(self, balancers: int) -> None:
+        """The position sliders of the rotor's balancers only."""
+        for k in range(MAX_PAGE_BALANCERS):
+            self.sliders[f"z{k + 1}"].visible = k < balancers
 
     def recompute(self, params: ShaftParams) -> None:
         """Show the diagrams and the balanced state of ``params``: in this callback when
@@ -264,7 +293,7 @@ class ShaftSection(Section):
         if not shown and BRANCHES.get(key) is None:
             shown_branch = self._shown_branch  # the nearby parameters' branch, as a start
             start = None if shown_branch is None else shown_branch.state_at(key.omega)
-            speeds = np.linspace(*SHAFT_SPEEDS)[::QUICK_STEP]
+            speeds = shaft_grid(key)[::QUICK_STEP]
             quick = linearised_branch(key, speeds, search=False, start=start)
             self._shown_branch = quick
             emit((params, quick.sweep(ShaftModel(params).ball_drag()), w1, None), 0.2)
@@ -353,7 +382,7 @@ class ShaftSection(Section):
         # Side by side where the window is wide enough, else the text below the plot.
         text = {"min_width": 280, "max_width": 560, "sizing_mode": "stretch_width"}
         return pn.Column(
-            pn.pane.Markdown("## Flexible shaft with two ball balancers (paper 000)"),
+            pn.pane.Markdown("## Flexible shaft with ball balancers (paper 000)"),
             self.alert,
             pn.Row(
                 controls,

@@ -18,9 +18,18 @@ import param
 
 from autobalancer.friction.params import FrictionParams
 from autobalancer.parameters import ParameterSet, Spec
+from autobalancer.presets import shaft_speeds
 from autobalancer.shaft.params import ShaftParams
 
-__all__ = ["FrictionInputs", "Inputs", "ShaftInputs", "SpecNumber", "spec_label", "spec_number"]
+__all__ = [
+    "MAX_PAGE_BALANCERS",
+    "FrictionInputs",
+    "Inputs",
+    "ShaftInputs",
+    "SpecNumber",
+    "spec_label",
+    "spec_number",
+]
 
 P = TypeVar("P", bound=ParameterSet)
 
@@ -108,7 +117,8 @@ class Inputs(param.Parameterized):
                 overrides[number.field] = value
             else:
                 items = overrides.setdefault(number.field, list(getattr(params, number.field)))
-                items[number.item] = value
+                if number.item < len(items):  # an item the parameters have
+                    items[number.item] = value
         return params.replace(**overrides)
 
     def show(self, params: ParameterSet) -> None:
@@ -118,7 +128,9 @@ class Inputs(param.Parameterized):
         for name in self.names():
             number = self.param[name]
             value = getattr(params, number.field)
-            values[name] = value[number.item or 0] if isinstance(value, tuple) else value
+            if isinstance(value, tuple):  # an item the parameters lack shows their last
+                value = value[min(number.item or 0, len(value) - 1)]
+            values[name] = value
             number.softbounds = self.soft_bounds(name, params, values[name])
         self.param.update(values)
 
@@ -138,18 +150,35 @@ class FrictionInputs(Inputs):
     ball_damping = spec_number(FrictionParams, "ball_damping", step=1e-7)
 
 
+#: Most balancers the page shows (a position slider each).
+MAX_PAGE_BALANCERS = 4
+
+
 class ShaftInputs(Inputs):
     """The flexible-shaft section's sliders: shaft speed ω, fluid drag D (of the balls of
-    both balancers) and the two balancers' positions z_b1, z_b2, whose range is the shaft
-    (0 to its length)."""
+    every balancer) and the positions z_b1 .. z_b4 of up to :data:`MAX_PAGE_BALANCERS`
+    balancers, whose range is the shaft (0 to its length); the sliders of balancers the
+    rotor does not have are hidden and set nothing."""
 
     omega = spec_number(ShaftParams, "omega", step=1.0)
     ball_damping = spec_number(ShaftParams, "ball_damping", step=0.1)
     z1 = spec_number(ShaftParams, "balancer_z", step=0.05, item=0, scope="balancer 1")
     z2 = spec_number(ShaftParams, "balancer_z", step=0.05, item=1, scope="balancer 2")
+    z3 = spec_number(ShaftParams, "balancer_z", step=0.05, item=2, scope="balancer 3")
+    z4 = spec_number(ShaftParams, "balancer_z", step=0.05, item=3, scope="balancer 4")
+
+    def positions(self, count: int) -> list[float | None]:
+        """The first ``count`` balancer positions of the sliders, m."""
+        return [getattr(self, f"z{k + 1}") for k in range(count)]
 
     def soft_bounds(self, name: str, params: ParameterSet, value: float) -> tuple[float, float]:
-        """Positions range over the shaft, from support 1 to ``shaft_length``, m."""
-        if self.param[name].field == "balancer_z":
+        """Positions range over the shaft, from its left end to ``shaft_length``, m; the
+        speed over the stability diagram's speeds (:func:`~autobalancer.presets.shaft_speeds`,
+        rad/s)."""
+        field = self.param[name].field
+        if field == "balancer_z":
             return 0.0, params.shaft_length
+        if field == "omega":
+            low, high = shaft_speeds(params.omega)[:2]
+            return min(low, value), max(high, value)
         return super().soft_bounds(name, params, value)

@@ -18,6 +18,7 @@ from autobalancer.presets import available, load
 from autobalancer.results import Table, write_csv
 
 __all__ = [
+    "WRAPPED_LABEL",
     "HTMLText",
     "LiveMarkdown",
     "ParameterPanel",
@@ -97,6 +98,10 @@ def _text(value: object) -> str:
     return f"{float(value):.10g}"
 
 
+#: A caption that wraps within its input's width (the card's descriptions are long).
+WRAPPED_LABEL = ":host label { white-space: normal; overflow-wrap: anywhere; }"
+
+
 class ParameterPanel:
     """A collapsed card listing a model's parameters (except ``exclude``, which the section's
     sliders set) with units and descriptions, one text input each.
@@ -126,11 +131,19 @@ class ParameterPanel:
                 value=_text(getattr(params, name)),
                 disabled=name in fixed,
                 sizing_mode="stretch_width",
+                stylesheets=[WRAPPED_LABEL],
             )
         self._on_change = on_change
         self._quiet = False
-        for widget in self.inputs.values():
-            widget.param.watch(self._changed, "value")
+        specs = params.specs()
+        #: The inputs of the per-item parameters of each count, by the count's name.
+        self._items: dict[str, list[str]] = {}
+        for name in self.inputs:
+            per = specs[name].per
+            if isinstance(per, str) and per in self.inputs:
+                self._items.setdefault(per, []).append(name)
+        for name, widget in self.inputs.items():
+            widget.param.watch(lambda event, name=name: self._changed(name, event), "value")
         self.card = pn.Card(
             *self.inputs.values(),
             title="Model parameters",
@@ -138,9 +151,30 @@ class ParameterPanel:
             sizing_mode="stretch_width",
         )
 
-    def _changed(self, _event: param.parameterized.Event) -> None:
-        if not self._quiet:
-            self._on_change()
+    def _changed(self, name: str, event: param.parameterized.Event) -> None:
+        if self._quiet:
+            return
+        if name in self._items:
+            self._resize_items(name, event.new)
+        self._on_change()
+
+    def _resize_items(self, count: str, text: str) -> None:
+        """A new number ``text`` of items of ``count``: the lists typed for its per-item
+        parameters keep their first items and repeat their last for new ones (a single
+        value applies to every item anyway)."""
+        try:
+            n = int(text)
+        except ValueError:
+            return  # the model reports the bad count
+        self._quiet = True
+        try:
+            for name in self._items[count]:
+                parts = [part.strip() for part in self.inputs[name].value.split(",")]
+                if len(parts) > 1 and len(parts) != n and n >= 1:
+                    parts = parts[:n] + [parts[-1]] * (n - len(parts))
+                    self.inputs[name].value = ", ".join(parts)
+        finally:
+            self._quiet = False
 
     def apply(self, params: ParameterSet) -> ParameterSet:
         """``params`` with every editable input's value (raises ParameterError if invalid)."""

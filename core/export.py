@@ -28,7 +28,7 @@ import numpy as np
 
 from autobalancer.errors import AutobalancerError, ParameterError
 from autobalancer.parameters import ParameterSet
-from autobalancer.presets import DEFAULTS, load, views
+from autobalancer.presets import DEFAULTS, load, shaft_speeds, views
 from autobalancer.results import Table, write_csv
 from autobalancer.shaft.response import concat_tables
 from autobalancer.views import FORMATS, figures, render
@@ -45,10 +45,11 @@ __all__ = [
 FRICTION_VIEWS, SHAFT_VIEWS = views("friction"), views("flexible-shaft")
 
 
-def map_speeds() -> tuple[float, float, int]:
+def map_speeds(omega: float | None = None) -> tuple[float, float, int]:
     """The speeds of the (ω, D) map: every ``map_speed_step``-th of the stability
-    diagram's speeds (start, stop, count; rad/s)."""
-    start, stop, count = SHAFT_VIEWS["speeds"]
+    diagram's speeds (start, stop, count; rad/s), of a rotor operating at ``omega``
+    (:func:`~autobalancer.presets.shaft_speeds`; None: the default preset's)."""
+    start, stop, count = SHAFT_VIEWS["speeds"] if omega is None else shaft_speeds(omega)
     step = SHAFT_VIEWS["map_speed_step"]
     if (count - 1) % step:
         raise AutobalancerError(f"views: map_speed_step {step} must divide count - 1 = {count - 1}")
@@ -491,12 +492,24 @@ def export(
     params = default_params(spec) if params is None else params
     if params.model != spec.model:
         raise ParameterError(f"figure '{name}' needs {spec.model} parameters")
-    obj, table = spec.build(params, **{**spec.options, **(options or {})})
+    chosen = {**spec.options, **_rotor_speeds(spec, params), **(options or {})}
+    obj, table = spec.build(params, **chosen)
     title = _title(obj)
     render(obj, fmt, path, title)
     data = path.with_suffix(".csv")
     write_csv(table, data)
     return {"figure": name, "format": fmt, "path": str(path), "csv": str(data), "title": title}
+
+
+def _rotor_speeds(spec: FigureSpec, params: ParameterSet) -> dict[str, Any]:
+    """The default speeds of a shaft figure for the rotor of ``params``: the stability
+    diagram's (:func:`~autobalancer.presets.shaft_speeds`; thinned for the (ω, D) map)."""
+    if spec.model != "flexible-shaft" or "omega_range" not in spec.options:
+        return {}
+    count = spec.options["omega_range"][2]
+    if spec.name == "shaft-stability-map":
+        return {"omega_range": map_speeds(params.omega)}
+    return {"omega_range": (*shaft_speeds(params.omega)[:2], count)}
 
 
 # -- the papers' figures ---------------------------------------------------------------------

@@ -26,7 +26,17 @@ from autobalancer.friction.params import FrictionParams
 from autobalancer.parameters import ParameterSet
 from autobalancer.shaft.params import ShaftParams
 
-__all__ = ["DEFAULTS", "MODELS", "Preset", "available", "is_path", "load", "parse", "views"]
+__all__ = [
+    "DEFAULTS",
+    "MODELS",
+    "Preset",
+    "available",
+    "is_path",
+    "load",
+    "parse",
+    "shaft_speeds",
+    "views",
+]
 
 #: Parameter class of each model name a preset may give.
 MODELS: dict[str, type[ParameterSet]] = {
@@ -153,3 +163,19 @@ def views(model: str) -> dict[str, Any]:
         else:
             out[key] = value
     return out
+
+
+#: A rotor's stability diagram reaches this multiple of its operating speed at least.
+SPEED_MARGIN = 1.1
+
+
+def shaft_speeds(omega: float) -> tuple[float, float, int]:
+    """The speeds of the stability diagram of a rotor operating at ``omega`` (rad/s):
+    ``(start, stop, count)``, rad/s. The default preset's ``speeds`` (10 to 330 rad/s for
+    paper 000's rotor), reaching twice ``omega`` instead where :data:`SPEED_MARGIN` times
+    ``omega`` lies beyond them (a machine of one's own, such as ``ross-example`` at
+    600 rad/s: 10 to 1200 rad/s)."""
+    start, stop, count = views(ShaftParams.model)["speeds"]
+    if SPEED_MARGIN * omega > stop:
+        stop = 2.0 * omega
+    return start, stop, count

@@ -193,7 +193,7 @@ def test_create_app_builds_a_document():
     assert tabs[1].objects == []
     tabs.active = 1
     (section,) = tabs[1].objects
-    assert "Flexible shaft with two ball balancers" in section[0].object
+    assert "Flexible shaft with ball balancers" in section[0].object
 
 
 def test_dashboard_starts_from_the_preset(dash, params):
@@ -576,11 +576,11 @@ def shaft():
 def test_the_shaft_tab_shows_the_campbell_diagram_of_its_rotor(shaft):
     """The locked-ball Campbell diagram of the rotor shown (not of ω or D), from a worker;
     a new balancer position gives the new rotor's; the data download is its CSV."""
-    from autobalancer.app.cache import SHAFT_MAP_STEP, SHAFT_SPEEDS
+    from autobalancer.app.cache import SHAFT_MAP_STEP, shaft_grid
     from autobalancer.shaft.campbell_diagram import campbell
 
     wait_for(shaft.campbell_job)
-    speeds = np.linspace(*SHAFT_SPEEDS)[::SHAFT_MAP_STEP]
+    speeds = shaft_grid(shaft.base)[::SHAFT_MAP_STEP]
     want = campbell(shaft.base, speeds, modes=8)
     np.testing.assert_array_equal(shaft.campbell.frequency, want.frequency)
     assert "Campbell diagram" in render(shaft.campbell_plot.object).title.text
@@ -651,11 +651,11 @@ def test_shaft_section_updates_and_reports_bad_positions(shaft):
 
 
 def test_shaft_diagrams_follow_speed_and_drag_in_the_callback_and_in_place(shaft):
-    from autobalancer.app.cache import SHAFT_SPEEDS
+    from autobalancer.app.cache import shaft_grid
     from autobalancer.shaft.branch import stability_sweep
     from autobalancer.shaft.equilibria import balanced_equilibrium
 
-    speeds = np.linspace(*SHAFT_SPEEDS)
+    speeds = shaft_grid(shaft.base)
 
     shaft.reset_inputs()  # the preset's inputs (the test above moved them)
     wait_for(shaft.job)
@@ -682,9 +682,7 @@ def test_shaft_diagrams_follow_speed_and_drag_in_the_callback_and_in_place(shaft
     assert plot.source("Growth").data is not curve and stability.source("Growth_map").data is image
     assert list(stability.source("Current").data["ball_damping"]) == [5.0]
     # ... and it is the sweep solved and linearised at that drag from scratch.
-    direct = stability_sweep(
-        shaft.params.replace(omega=shaft.base.omega), np.linspace(*SHAFT_SPEEDS)
-    )
+    direct = stability_sweep(shaft.params.replace(omega=shaft.base.omega), shaft_grid(shaft.base))
     np.testing.assert_allclose(
         plot.source("Growth").data["max_real_eigenvalue"],
         direct.max_real_eigenvalue,
@@ -951,6 +949,8 @@ def test_the_sliders_are_built_from_the_parameters_specs(dash, shaft):
         "ball_damping": "D, fluid drag per ball (N m s)",
         "z1": "z_b1, axial position (m, balancer 1)",
         "z2": "z_b2, axial position (m, balancer 2)",
+        "z3": "z_b3, axial position (m, balancer 3)",
+        "z4": "z_b4, axial position (m, balancer 4)",
     }
     ranges = [(s.start, s.end, s.step) for s in (*dash.sliders.values(), *shaft.sliders.values())]
     assert ranges == [
@@ -959,8 +959,7 @@ def test_the_sliders_are_built_from_the_parameters_specs(dash, shaft):
         (0.0, 1e-4, 1e-7),
         (10.0, 330.0, 1.0),
         (0.0, 10.0, 0.1),
-        (0.0, 2.0, 0.05),
-        (0.0, 2.0, 0.05),
+        *[(0.0, 2.0, 0.05)] * 4,
     ]
     omega = dash.sliders["omega"]
     description = FrictionParams.specs()["omega"].description
@@ -1012,7 +1011,8 @@ def test_shaft_parameters_and_reset(shaft):
     wait_for(shaft.job)
     wait_for(shaft.response_job)
     assert shaft.params == base and not shaft.alert.visible
-    assert shaft.parameters.inputs["balls_per_balancer"].disabled
+    # the counts are typed too (balancers, balls, unbalances: the page follows them)
+    assert not any(shaft.parameters.inputs[k].disabled for k in ("balancers", "unbalances"))
 
 
 def test_a_cancelled_start_up_comparison_stops_at_once_and_is_not_kept(dash):
@@ -1032,7 +1032,7 @@ def test_a_cancelled_start_up_comparison_stops_at_once_and_is_not_kept(dash):
 def test_a_new_balancer_position_shows_a_quick_diagram_then_the_full_one(shaft):
     """The quick diagram (every QUICK_STEP-th speed, no searches, Newton's method started
     from the branch shown) agrees with the full one at its speeds, which follows."""
-    from autobalancer.app.cache import SHAFT_SPEEDS
+    from autobalancer.app.cache import shaft_grid
     from autobalancer.app.shaft_section import QUICK_STEP
     from autobalancer.shaft.branch import stability_sweep
 
@@ -1046,7 +1046,7 @@ def test_a_new_balancer_position_shows_a_quick_diagram_then_the_full_one(shaft):
     finally:
         shaft.job.on_partial = show
     sweeps = [computed[1] for computed in shown]
-    speeds = np.linspace(*SHAFT_SPEEDS)
+    speeds = shaft_grid(shaft.base)
     assert len(sweeps[0].omega) == len(speeds[::QUICK_STEP])
     assert all(len(s.omega) == speeds.size for s in sweeps[1:]) and len(sweeps) >= 2
     params = shaft.params
@@ -1079,3 +1079,56 @@ def test_shaft_summary_without_a_balanced_state_says_why_and_where_the_balls_res
     stable = next(e for e in found.equilibria if e.stable)
     assert "| unbalanced state | stable |" in text
     assert f"{stable.target_function_mm2:.4g} mm²" in text
+
+
+def test_a_machine_of_ones_own_gets_its_own_speed_range():
+    """ROSS's example rotor at 600 rad/s (the preset ross-example): the stability diagram,
+    the (ω, D) map and the speed slider reach twice its speed (paper 000's rotor keeps
+    10 to 330 rad/s), so the dashed line of ω and the star lie on the plots."""
+    from autobalancer.app.shaft_section import ShaftSection
+
+    section = ShaftSection("ross-example", t_end=0.1)
+    wait_for(section.job)
+    assert section.plot.sweep.omega[0] == 10.0 and section.plot.sweep.omega[-1] == 1200.0
+    assert section.map_plot.result.omega.max() == 1200.0
+    assert section.inputs.param["omega"].softbounds == (10.0, 1200.0)
+    assert section.plot.line("Speed").location == 600.0
+    assert "balanced state" in section.summary.object
+    paper = ShaftSection(t_end=0.1)
+    assert paper.inputs.param["omega"].softbounds == (10.0, 330.0)
+
+
+def test_balancers_are_added_and_removed_in_the_card():
+    """Typing a number of balancers in the card: a new balancer starts where the last one
+    is (its slider appears), lists typed per balancer keep their items and repeat the last,
+    a removed one's slider hides; outside 1 to 4 the alert says why and the results stay."""
+    from autobalancer.app.shaft_section import ShaftSection
+    from autobalancer.shaft.equilibria import balanced_equilibrium
+
+    section = ShaftSection(t_end=0.1)
+    wait_for(section.job)
+    card = section.parameters.inputs
+    card["ball_mass"].value = "0.51, 0.4"
+    wait_for(section.job)
+    card["balancers"].value = "3"
+    wait_for(section.job)
+    assert not section.alert.visible
+    assert section.params.balancers == 3 and section.params.balancer_z == (0.5, 1.5, 1.5)
+    assert section.params.ball_mass == (0.51, 0.4, 0.4) and card["ball_mass"].value == (
+        "0.51, 0.4, 0.4"
+    )
+    assert [section.sliders[f"z{k}"].visible for k in range(1, 5)] == [True, True, True, False]
+    with param.edit_constant(section.sliders["z3"]):  # onto balancer 1 (there is a
+        section.sliders["z3"].param.update(value=0.5, value_throttled=0.5)  # balanced state)
+    wait_for(section.job)
+    assert section.params.balancer_z == (0.5, 1.5, 0.5)
+    want = balanced_equilibrium(section.params)
+    assert f"{want.target_function_mm2:.4g} mm²" in section.summary.object
+    card["balancers"].value = "1"
+    wait_for(section.job)
+    assert section.params.balancers == 1 and section.params.balancer_z == (0.5,)
+    assert [section.sliders[f"z{k}"].visible for k in range(1, 5)] == [True, False, False, False]
+    shown = section.params
+    card["balancers"].value = "5"
+    assert section.alert.visible and "1 to 4 balancers (got 5)" in section.alert.object
+    assert section.params == shown

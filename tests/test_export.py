@@ -325,3 +325,28 @@ def test_figures_writes_index_with_every_png(papers):
     with open(out_dir / "paper001-fig11.csv", newline="", encoding="utf-8") as fh:
         header = next(csv.reader(fh))
     assert header == ["mu", "beta1", "beta2", "in_set", "amplitude"]
+
+
+def test_shaft_figures_of_a_machine_of_ones_own_span_its_speeds(tmp_path):
+    """The default speeds follow the rotor (presets.shaft_speeds): ross-example runs at
+    600 rad/s, so its diagrams reach 1200 rad/s; paper 000's keep 10 to 330 rad/s; an
+    explicit omega_range wins."""
+    from autobalancer.export import export
+    from autobalancer.presets import load, shaft_speeds
+
+    assert shaft_speeds(300.0) == (10.0, 330.0, 161) and shaft_speeds(600.0)[1] == 1200.0
+    ross = load("ross-example").params
+    for name, count in (("campbell", 161), ("shaft-stability-map", 41)):
+        written = export(name, "svg", tmp_path / f"{name}.svg", params=ross)
+        with open(written["csv"], encoding="utf-8") as rows:
+            omega = {float(row["omega"]) for row in csv.DictReader(rows)}
+        assert (min(omega), max(omega), len(omega)) == (10.0, 1200.0, count)
+    written = export(
+        "unbalance-response",
+        "svg",
+        tmp_path / "u.svg",
+        params=ross,
+        options={"omega_range": (20.0, 40.0, 3)},
+    )
+    with open(written["csv"], encoding="utf-8") as rows:
+        assert [float(row["omega"]) for row in csv.DictReader(rows)] == [20.0, 30.0, 40.0]
