@@ -206,3 +206,26 @@ def test_a_rotor_that_cannot_be_built_says_why(changes, message):
         return
     with pytest.raises(ParameterError, match=message):
         ShaftParams(**changes)
+
+
+@pytest.mark.parametrize(
+    "changes",
+    [
+        {},  # paper 000's rotor: a small whirl, the chord method settles at once
+        {"unbalance_mass": 25.0, "unbalance_eccentricity": 0.4},  # metres of whirl near ω₁
+        {"support_damping": 0.0},  # undamped: K₀ is singular at the critical speeds
+    ],
+)
+def test_the_unbalance_response_is_the_equilibrium_without_balls(changes):
+    """A second route: at each speed the response is the equilibrium find_equilibria finds
+    for the rotor without balls (Newton's method with its searches), to 1e-8."""
+    from autobalancer.shaft.equilibria import find_equilibria
+    from autobalancer.shaft.forced_response import unbalance_response
+
+    p = load("flexible-shaft").params.replace(**changes)
+    speeds = np.array([20.0, 45.0, 52.5, 60.0, 150.0, 300.0])
+    response = unbalance_response(p, speeds)
+    for k, w in enumerate(speeds):
+        found = find_equilibria(p.replace(omega=float(w)), balls=False).equilibria
+        want = [found[0].amplitudes[name] for name in response.stations]
+        np.testing.assert_allclose(response.amplitude[k], want, rtol=1e-8, atol=1e-15)

@@ -5,13 +5,18 @@ so the rotor's steady response to them is a state at rest in that frame,
 
 .. math:: R(q, 0, 0;\, \omega) = 0,
 
-solved at every speed by Newton's method from the straight shaft (:mod:`.newton`, all
-speeds in one batch). For a small whirl its first step is already the linear response
-:math:`q = -K(\omega)^{-1} R(0;\, \omega)` with :math:`K = \partial R/\partial q` (the
-shaft, the supports, the centrifugal softening :math:`-\omega^2 M`, the supports' damping
-seen from the turning frame, the disks' gyroscopic stiffening): the synchronous response
-that ROSS's ``run_unbalance_response`` computes in the fixed frame, here with the exact
-kinematics of the disks and the unbalance masses themselves part of the rotor.
+solved at every speed (all speeds in one batch) from the straight shaft by the chord
+method: the first step is the linear response :math:`q_1 = -K_0^{-1} R(0;\, \omega)`
+with :math:`K_0 = \partial R/\partial q` at :math:`q = 0` (the shaft, the supports, the
+centrifugal softening :math:`-\omega^2 M`, the supports' damping seen from the turning
+frame, the disks' gyroscopic stiffening), the synchronous response that ROSS's
+``run_unbalance_response`` computes in the fixed frame; then
+:math:`q_{k+1} = q_k - K_0^{-1} R(q_k)` corrects the exact kinematics of the disks and of
+the unbalance masses (part of the rotor here), which contracts by the factor
+:math:`|K_0^{-1}(K(q) - K_0)| = O(|q|/\ell)` per step, until a step is below
+:data:`~autobalancer.shaft.newton.TOL` of the state's scales. A speed where it does not
+settle in :data:`CHORD_STEPS` steps (a whirl of the size of the rotor) goes on with
+Newton's method (:mod:`.newton`).
 
 In the fixed frame every node then whirls on a circle at the drive speed: of radius
 :math:`|x_k + i y_k|` (m) and at the phase :math:`\arg(x_k + i y_k)` (rad) from the
@@ -29,14 +34,17 @@ from numpy.typing import NDArray
 
 from autobalancer.errors import ParameterError
 from autobalancer.results import Result, Table
+from autobalancer.shaft import compiled
 from autobalancer.shaft.model import ShaftModel
-from autobalancer.shaft.newton import newton
+from autobalancer.shaft.newton import TOL, Scales, newton
 from autobalancer.shaft.params import ShaftParams
 
-__all__ = ["MAX_SPEEDS", "UnbalanceResponse", "unbalance_response"]
+__all__ = ["CHORD_STEPS", "MAX_SPEEDS", "UnbalanceResponse", "unbalance_response"]
 
 #: Most speeds of one response.
 MAX_SPEEDS = 100_000
+#: Chord steps before Newton's method takes over at a speed.
+CHORD_STEPS = 8
 
 
 @dataclass(frozen=True)
@@ -87,17 +95,48 @@ def unbalance_response(params: ShaftParams, omegas: NDArray) -> UnbalanceRespons
             f"the speeds must be 1 to {MAX_SPEEDS} finite values > 0 rad/s (got {omegas.size})"
         )
     model = ShaftModel(params, balls=False)
-    found = newton(model, np.zeros((omegas.size, model.ndof)), omega=omegas)
+    q = _chord(model, omegas)
+    m = model.plane
+    D = model.layout.beam.deflection_map[list(model.layout.station_nodes)]  # (stations, m)
+    whirl = (q[:, :m] + 1j * q[:, m : 2 * m]) @ D.T
+    return UnbalanceResponse(
+        omega=omegas, stations=params.stations(), amplitude=np.abs(whirl), phase=np.angle(whirl)
+    )
+
+
+def _chord(model: ShaftModel, omegas: NDArray) -> NDArray:
+    """The states at rest (speeds, ndof) of ``model`` at the speeds ``omegas`` by the
+    chord method from the straight shaft, Newton's method where it does not settle
+    (module docstring)."""
+    data = compiled.pack(model)
+    scales = Scales.of(model)
+    q = np.zeros((omegas.size, model.ndof))
+    K = compiled.static_jacobians(q, omegas, data, 0)
+    r = compiled.static_residuals(q, omegas, data)
+    done = np.zeros(omegas.size, dtype=bool)
+    for _ in range(CHORD_STEPS):
+        try:
+            step = -np.linalg.solve(K, r[..., None])[..., 0]
+        except np.linalg.LinAlgError:  # K₀ singular at a speed (an undamped critical one)
+            break
+        q = q + step
+        finite = np.isfinite(q).all(axis=1)
+        size = np.abs(step / scales.of_states(np.where(finite[:, None], q, 0.0))).max(axis=1)
+        done = finite & (size <= TOL)
+        if done.all():
+            return q
+        r = compiled.static_residuals(np.where(finite[:, None], q, 0.0), omegas, data)
+    left = np.flatnonzero(~done)
+    start = np.where(np.isfinite(q[left]), q[left], 0.0)
+    found = newton(model, start, omega=omegas[left])
     if not found.converged.all():
-        bad = np.flatnonzero(~found.converged)
-        reason = found.reason[bad[0]] or "no convergence within the iterations"
+        bad = left[np.flatnonzero(~found.converged)]
+        reason = found.reason[np.flatnonzero(~found.converged)[0]] or (
+            "no convergence within the iterations"
+        )
         raise ParameterError(
             f"the unbalance response did not converge at {bad.size} of {omegas.size} speeds "
             f"(first at ω = {omegas[bad[0]]:g} rad/s: {reason})"
         )
-    m = model.plane
-    D = model.layout.beam.deflection_map[list(model.layout.station_nodes)]  # (stations, m)
-    whirl = (found.q[:, :m] + 1j * found.q[:, m : 2 * m]) @ D.T
-    return UnbalanceResponse(
-        omega=omegas, stations=params.stations(), amplitude=np.abs(whirl), phase=np.angle(whirl)
-    )
+    q[left] = found.q
+    return q
