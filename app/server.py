@@ -29,6 +29,7 @@ container health checks.
 from __future__ import annotations
 
 import argparse
+import ipaddress
 import os
 import signal
 from collections.abc import Callable, Iterable, Mapping
@@ -66,7 +67,7 @@ ENV_NUM_THREADS = "AUTOBALANCER_NUM_THREADS"
 #: Path of the liveness endpoint (Panel's ``liveness`` option of the Bokeh server).
 LIVENESS_PATH = "/liveness"
 
-_WILDCARD_ADDRESSES = frozenset({"", "0.0.0.0", "::", "[::]"})
+_WILDCARD_ADDRESSES = frozenset({"", "0.0.0.0", "::"})
 
 
 @dataclass(frozen=True)
@@ -109,10 +110,44 @@ def _origins(entries: Iterable[str], name: str) -> tuple[str, ...]:
             if "://" in item:
                 item = urlsplit(item).netloc
             item = item.rstrip("/")
-            if not item or "/" in item or any(c.isspace() for c in item):
-                raise ParameterError(f"{name}: expected host[:port] entries, got {entry!r}")
+            if item.startswith("["):
+                raise ParameterError(
+                    f"{name}: Bokeh's server cannot allow an IPv6 literal ({item[:100]!r}); "
+                    "open the page by a host name (localhost:PORT) and allow that"
+                )
+            if not item or "/" in item or any(c.isspace() for c in item) or not _valid(item):
+                raise ParameterError(
+                    f"{name}: expected host[:port] entries, got {str(entry)[:100]!r}"
+                )
             origins.append(item)
     return tuple(dict.fromkeys(origins))
+
+
+def _valid(origin: str) -> bool:
+    """Whether ``origin`` is a host (a name, an IPv4 address or ``*``) with an optional
+    port in [0, 65535]."""
+    try:
+        parts = urlsplit(f"//{origin}")
+        port = parts.port
+    except ValueError:
+        return False
+    host = parts.hostname
+    return bool(host) and ":" not in host and (port is None or 0 <= port <= 65535)
+
+
+def _listen_address(address: str) -> str:
+    """``address`` without the brackets of an IPv6 literal (``[::1]`` -> ``::1``), checked:
+    an IPv6 literal, or an IPv4 address or host name (empty: every interface)."""
+    bare = address[1:-1] if address.startswith("[") and address.endswith("]") else address
+    wrong = ParameterError(f"address: not an IP address or host name: {address[:100]!r}")
+    if ":" in bare:
+        try:
+            ipaddress.IPv6Address(bare)
+        except ValueError:
+            raise wrong from None
+    elif any(c.isspace() or c in "/[]" for c in bare):
+        raise wrong
+    return bare
 
 
 def server_options(
@@ -138,7 +173,7 @@ def server_options(
         port_number = _int(port, "port", 0, 65535)
     if address is None:
         address = _env(env, ENV_ADDRESS) or DEFAULT_ADDRESS
-    address = address.strip()
+    address = _listen_address(address.strip())
 
     if allow_websocket_origin is not None:
         origins = _origins(allow_websocket_origin, "allow_websocket_origin")
@@ -147,9 +182,12 @@ def server_options(
     else:
         origins = ()
     if not origins:
-        hosts = (
-            ("localhost", "127.0.0.1") if address in _WILDCARD_ADDRESSES else (address, "localhost")
-        )
+        if address in _WILDCARD_ADDRESSES:
+            hosts: tuple[str, ...] = ("localhost", "127.0.0.1")
+        elif ":" in address:  # IPv6: Bokeh takes no IPv6 literal origin, localhost serves
+            hosts = ("localhost",)
+        else:
+            hosts = (address, "localhost")
         origins = tuple(dict.fromkeys(f"{host}:{port_number}" for host in hosts))
 
     if num_procs is None:

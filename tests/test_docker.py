@@ -715,6 +715,15 @@ def test_server_options_for_all_interfaces_allow_the_loopback_names():
     assert options.allow_websocket_origin == ("localhost:7000", "127.0.0.1:7000")
 
 
+def test_an_ipv6_address_listens_and_allows_localhost():
+    """Bokeh's server takes no IPv6 literal origin (it splits on ':'), so the page of a
+    server on ::1 is opened as localhost (issue 17: ``serve --address ::1`` crashed)."""
+    for address in ("::1", "[::1]"):
+        options = server_options(address=address, port=7000, environ={})
+        assert options.address == "::1"
+        assert options.allow_websocket_origin == ("localhost:7000",)
+
+
 @pytest.mark.parametrize(
     ("kwargs", "environ", "message"),
     [
@@ -727,6 +736,10 @@ def test_server_options_for_all_interfaces_allow_the_loopback_names():
         ({"num_threads": True}, {}, "num_threads"),
         ({}, {"AUTOBALANCER_ALLOW_WEBSOCKET_ORIGIN": "a.example/path"}, "ALLOW_WEBSOCKET"),
         ({"allow_websocket_origin": ["a b"]}, {}, "allow_websocket_origin"),
+        ({"allow_websocket_origin": ["::::"]}, {}, "expected host"),
+        ({"allow_websocket_origin": ["host:99999"]}, {}, "expected host"),
+        ({"allow_websocket_origin": ["[::1]:5006"]}, {}, "cannot allow an IPv6 literal"),
+        ({"address": ":::x"}, {}, "not an IP address"),
     ],
 )
 def test_server_options_reject_bad_values(kwargs, environ, message):
