@@ -80,12 +80,16 @@ def _plugins() -> dict[str, Command]:
 
 def cmd_presets(args: argparse.Namespace) -> dict:
     from autobalancer.presets import available, load
+    from autobalancer.results import write_csv
 
-    return {
-        "presets": [
-            {"name": n, "model": load(n).model, "title": load(n).title} for n in available()
-        ]
-    }
+    rows = [{"name": n, "model": load(n).model, "title": load(n).title} for n in available()]
+    if args.out:  # the table: one row per preset
+        try:
+            write_csv({key: [row[key] for row in rows] for key in rows[0]}, args.out)
+        except OSError as exc:
+            raise ParameterError(f"cannot write {args.out}: {exc.strerror}") from None
+        return {"presets": rows, "csv": args.out}
+    return {"presets": rows}
 
 
 def cmd_frequencies(args: argparse.Namespace) -> Result:

@@ -269,3 +269,15 @@ def test_values_that_would_overflow_or_reach_numpy_are_one_clear_line(argv, mess
     assert done.returncode == 2 and done.stdout == ""
     (line,) = done.stderr.strip().splitlines()
     assert message in line, line
+
+
+def test_presets_writes_its_table_with_out(tmp_path, capsys):
+    """``--out`` is not ignored (issue 17): the presets as a table, or one line where the
+    file cannot be written."""
+    out = tmp_path / "presets.csv"
+    assert main(["presets", "--out", str(out), "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["csv"] == str(out)
+    lines = out.read_text(encoding="utf-8").splitlines()
+    assert lines[0] == "name,model,title" and any(line.startswith("cd-drive,") for line in lines)
+    assert main(["presets", "--out", str(tmp_path / "missing" / "x.csv")]) == 2
+    assert "cannot write" in capsys.readouterr().err
