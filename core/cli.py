@@ -31,7 +31,18 @@ class _Parser(argparse.ArgumentParser):
     """An argument parser whose errors are one line on stderr and exit status 2."""
 
     def error(self, message: str) -> NoReturn:
-        self.exit(2, f"{self.prog}: error: {message}\n")
+        self.exit(2, f"{self.prog}: error: {_one_line(message)}\n")
+
+
+#: Longest error message printed, characters (an input is echoed shortened, not whole).
+MESSAGE_LIMIT = 1500
+
+
+def _one_line(text: str) -> str:
+    """``text`` on one line (its whitespace runs, newlines too, as single spaces), at most
+    :data:`MESSAGE_LIMIT` characters."""
+    text = " ".join(str(text).split())
+    return text if len(text) <= MESSAGE_LIMIT else text[: MESSAGE_LIMIT - 1] + "…"
 
 
 def _preset_params(args: argparse.Namespace, model: str):
@@ -580,7 +591,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 result.to_csv(out)
             result = {**result.to_dict(), **({"csv": out} if out else {})}
     except AutobalancerError as exc:
-        print(f"autobalancer: error: {exc}", file=sys.stderr)
+        print(f"autobalancer: error: {_one_line(exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         return 130

@@ -281,3 +281,23 @@ def test_presets_writes_its_table_with_out(tmp_path, capsys):
     assert lines[0] == "name,model,title" and any(line.startswith("cd-drive,") for line in lines)
     assert main(["presets", "--out", str(tmp_path / "missing" / "x.csv")]) == 2
     assert "cannot write" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["frequencies", "--set", "omega=a\nb"],
+        ["frequencies", "--set", "nope" + "x" * 5000 + "=1"],
+        ["stability", "--omega", "1:2:x\ny"],
+    ],
+)
+def test_an_error_is_one_short_line_whatever_the_input(argv, capsys):
+    """A newline or a huge input in an argument: still one line, at most 1500 characters
+    (issue 17: two-line errors, and one of 137 KB)."""
+    try:
+        status = main(argv)
+    except SystemExit as exit:  # argparse's errors end the program
+        status = exit.code
+    assert status == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and len(err) <= 1500 + len("autobalancer: error: \n") + 20
