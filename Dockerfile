@@ -40,9 +40,10 @@ USER 10001:10001
 WORKDIR /home/autobalancer
 EXPOSE 5006
 
-# Compile the time integrator's numba kernels once, into the user's cache (~/.cache/numba),
-# so that the first time response in a running container does not wait ~15 s for them.
-RUN autobalancer simulate --t-end 0.002
+# Compile the numba kernels once, into the user's cache (~/.cache/numba), so that the first
+# time response and the first stick-slip run in a running container do not wait ~15 s and
+# ~11 s for them.
+RUN autobalancer simulate --t-end 0.002 && autobalancer friction-sim --runs 1 --t-max 0.01
 
 # GET /liveness answers 200 while the server runs (curl is not in slim images).
 HEALTHCHECK --interval=30s --timeout=5s --start-period=30s --retries=3 \

@@ -164,7 +164,7 @@ def test_200_runs_come_to_rest_with_the_reference_settle_time_distribution(cd_dr
     5.24 s, 90 % 63.4 s, largest 69.6 s; below the reference median 47.5 %, below its 90th
     percentile 85.5 %, within 10 s 54.5 %. The median itself is loose (2.47 s for seed 1,
     5.24 s here): it falls in the gap between the runs that rest within a few seconds and
-    those that leave the rolling mode after 10-100 s. About 75 s on two busy cores.
+    those that leave the rolling mode after 10-100 s. About 5 s on two busy cores.
     """
     result = random_runs(cd_drive, 200, seed=2, t_max=120.0, workers=2)
     n = result.settled.size

@@ -11,9 +11,13 @@ stepper uses the acceleration of the previous step (an O(h) consistent explicit 
 
 Runs to rest
 ------------
-Every run is integrated until its balls rest, at most until the cap ``t_max`` (s). Many runs
-advance together as one batch (split over worker processes when asked to) and a run leaves
-the batch as soon as it has settled. The settle test is made every 10 ms of simulated time
+Every run is integrated until its balls rest, at most until the cap ``t_max`` (s), by itself
+in the compiled stepper of :mod:`autobalancer.friction.compiled` (the runs split over worker
+processes when asked to), so that a run costs what its own settle time needs. The numpy
+integrator :func:`_integrate_reference` advances all runs as one batch of
+:func:`~autobalancer.numerics.moreau_jean.moreau_jean_step` until the last one rests; the
+compiled step repeats its operations in its order, and a test compares both. The settle
+test is made every 10 ms of simulated time
 once the speed profile has ended (:math:`t \ge t_p`, ``profile.end``); run k has settled at
 such a time t when both
 
@@ -78,7 +82,8 @@ from typing import ClassVar
 import numpy as np
 from numpy.typing import NDArray
 
-from autobalancer.errors import Cancelled, ParameterError
+from autobalancer.errors import Cancelled, ConvergenceError, ParameterError
+from autobalancer.friction import compiled
 from autobalancer.friction.equilibrium_set import (
     amplitude_without_balancer,
     damped_eigenfrequency,
@@ -111,6 +116,13 @@ ROLLING_WINDOW = 1.0
 #: Relative half-width of the band around ω_d in which a rolling ball's mean absolute speed
 #: must lie.
 ROLLING_BAND = 0.1
+#: Simulated time between two returns of the compiled integrator when nothing is polled, s:
+#: KeyboardInterrupt is handled between returns, within about a second of wall time for a
+#: thousand runs.
+CHUNK = 1.0
+#: Pieces per worker process that the runs are split into: a worker that finishes its piece
+#: takes the next, so that the workers finish together whatever the runs' settle times.
+PIECES_PER_WORKER = 8
 
 
 class _FrictionSystem:
@@ -376,7 +388,8 @@ def simulate(
     record : int, optional
         Index of a run whose time response is kept (every ``record_every`` steps).
     workers : int
-        Processes (> 1 splits the runs; not with ``record`` or ``cancelled``).
+        Processes (> 1 splits the runs into :data:`PIECES_PER_WORKER` pieces per process;
+        not with ``record`` or ``cancelled``).
     cancelled : callable, optional
         Polled every 10 ms of simulated time (in this process, so only with ``workers`` =
         1); when it returns True, :class:`~autobalancer.errors.Cancelled` is raised.
@@ -401,7 +414,10 @@ def simulate(
     options = dict(t_max=t_max, dt=dt, profile=profile, viscous=viscous, hold=hold, rtol=rtol)
     runs = q0.shape[0]
     if workers > 1 and runs >= 2 * workers and record is None and cancelled is None:
-        chunks = np.array_split(np.arange(runs), workers)
+        chunks = np.array_split(np.arange(runs), min(runs, PIECES_PER_WORKER * workers))
+        # No runs: compiles (or loads) the kernel here once, before the workers start, so that
+        # they inherit it or load what this process compiled, instead of each compiling it.
+        _integrate(params, q0[:0], v0[:0], **options)
         with ProcessPoolExecutor(max_workers=workers) as pool:
             futures = [pool.submit(_integrate, params, q0[c], v0[c], **options) for c in chunks]
             parts = [f.result() for f in futures]
@@ -453,6 +469,13 @@ def random_runs(
     return dataclasses.replace(result, seed=seed)
 
 
+def _mark_steps(steps: int, dt: float) -> tuple[int, ...]:
+    """The steps before which the ball angles bound the two rolling-mode windows of
+    :data:`ROLLING_WINDOW` before the cap (none when the cap is shorter than two)."""
+    window = round(ROLLING_WINDOW / dt)
+    return (steps - 2 * window, steps - window) if 1 <= window <= steps // 2 else ()
+
+
 def _integrate(
     params: FrictionParams,
     q0: NDArray,
@@ -467,7 +490,88 @@ def _integrate(
     record: int | None = None,
     record_every: int = 10,
     cancelled: Callable[[], bool] | None = None,
-):
+) -> tuple[NDArray, NDArray, NDArray, NDArray, NDArray, NDArray, Trajectory | None]:
+    """Every run from ``(q0[k], v0[k])`` to rest or ``t_max``, each by itself in compiled
+    code (:func:`autobalancer.friction.compiled.advance`).
+
+    Returns the final states ``q``, ``v``, the ``settled`` flags, ``settle_time`` (s),
+    ``rolling`` flags, mean ball speeds over the last window (rad/s) and the recorded
+    :class:`Trajectory` of run ``record`` (or None), exactly as
+    :func:`_integrate_reference`. The kernel returns every :data:`CHUNK` s of simulated
+    time, or with ``cancelled`` after every step k with k mod (10 ms / dt) = 0, where the
+    reference polls it: ``cancelled()`` is called there if some run made that step.
+    """
+    runs, d = q0.shape
+    steps = math.ceil(t_max / dt - 1e-9)
+    mark_steps = _mark_steps(steps, dt)
+    data = compiled.pack(
+        params,
+        profile,
+        viscous,
+        t_max=t_max,
+        dt=dt,
+        hold=hold,
+        rtol=rtol,
+        marks=mark_steps,
+        record_every=record_every,
+    )
+    q, v = np.array(q0, dtype=float, order="C"), np.array(v0, dtype=float, order="C")
+    since, settle_time = np.full(runs, np.nan), np.full(runs, np.nan)
+    step, status = np.zeros(runs, dtype=np.int64), np.zeros(runs, dtype=np.int8)
+    marks = np.full((runs, 2, d - 2), np.nan)
+    target = record if record is not None and 0 <= record < runs else -1
+    rows = np.empty((steps // record_every + 2 if target >= 0 else 0, 2 + 2 * d))
+    count = np.zeros(1, dtype=np.int64)
+    state = (q, v, np.zeros_like(q), since, step, status, settle_time, marks, target, rows, count)
+    every = data.check_every if cancelled is not None else max(1, round(CHUNK / dt))
+    for stop in [*range(1, steps, every), steps]:
+        compiled.advance(data, *state, stop)
+        failed = np.flatnonzero(status == compiled.FAILED)
+        if failed.size:
+            t = compiled.step_end(step[failed[0]], data.dt, data.t_max)
+            raise ConvergenceError(
+                f"friction impulse problem unsolved in run {failed[0]} at t = {t:.6g} s"
+            )
+        polled = cancelled is not None and (stop - 1) % every == 0 and np.any(step >= stop)
+        if polled and cancelled():
+            t = compiled.step_end(stop - 1, data.dt, data.t_max)
+            raise Cancelled(f"stick-slip simulation cancelled at t = {t:.3g} s")
+        if not np.any(status == compiled.MOVING):
+            break
+    settled, capped = status == compiled.SETTLED, status == compiled.CAPPED
+    rolling = np.zeros(runs, dtype=bool)
+    speed = np.full((runs, d - 2), np.nan)
+    if capped.any() and mark_steps:
+        times = [s * dt for s in mark_steps] + [t_max]
+        angles = [marks[capped, 0], marks[capped, 1], q[capped, 2:]]
+        rolling[capped], speed[capped] = _rolling_mode(params, profile, angles, times)
+    trajectory = None
+    if count[0]:
+        kept = rows[: count[0]]
+        t, q_rec, v_rec, w = kept[:, 0], kept[:, 1 : 1 + d], kept[:, 1 + d : 1 + 2 * d], kept[:, -1]
+        columns = (t, q_rec, v_rec, w, v_rec[:, 2:] == 0.0)
+        trajectory = Trajectory(*(np.ascontiguousarray(x) for x in columns))
+    return q, v, settled, settle_time, rolling, speed, trajectory
+
+
+def _integrate_reference(
+    params: FrictionParams,
+    q0: NDArray,
+    v0: NDArray,
+    *,
+    t_max: float,
+    dt: float,
+    profile: SpeedProfile,
+    viscous: bool,
+    hold: float,
+    rtol: float,
+    record: int | None = None,
+    record_every: int = 10,
+    cancelled: Callable[[], bool] | None = None,
+) -> tuple[NDArray, NDArray, NDArray, NDArray, NDArray, NDArray, Trajectory | None]:
+    """:func:`_integrate` in numpy: all runs advance as one batch of
+    :func:`~autobalancer.numerics.moreau_jean.moreau_jean_step`, a run leaving it when it
+    has settled, until the last one rests (the reference of the compiled integrator)."""
     model = BalancerModel(params)
     system = _FrictionSystem(model, profile, viscous)
     runs, n = q0.shape[0], params.balls
@@ -490,8 +594,7 @@ def _integrate(
     steps = math.ceil(t_max / dt - 1e-9)
     check_every = max(1, round(0.01 / dt))  # test for settling every 10 ms
     # Ball angles of the active runs after these numbers of steps: the rolling-mode windows.
-    window = round(ROLLING_WINDOW / dt)
-    mark_steps = (steps - 2 * window, steps - window) if 1 <= window <= steps // 2 else ()
+    mark_steps = _mark_steps(steps, dt)
     marks: list[NDArray] = []
     t = 0.0
     for k in range(steps):
