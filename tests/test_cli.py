@@ -262,6 +262,16 @@ def test_a_preset_file_gives_the_results_of_the_same_parameters(capsys, tmp_path
             "no balanced state at ω = 300 rad/s",
         ),
         (("deflected-shape", "--points", "0"), "expected an integer >= 1, got 0"),
+        # the step options, checked together (issue 17: OverflowError, ZeroDivisionError,
+        # a numba TypingError, 3.7 GB and a MemoryError)
+        (("simulate", "--t-end", "1e308"), "at most 1e+08 steps"),
+        (("simulate", "--t-end", "0.01", "--sample", "1e308"), "must not exceed t_end"),
+        (("simulate", "--t-end", "1e-300"), "must not exceed t_end"),
+        (("simulate", "--t-end", "0.01", "--h", "1e-300"), "at most 1e+08 steps"),
+        (("simulate", "--t-end", "1e30"), "2e+06 samples"),
+        (("friction-sim", "--runs", "1", "--dt", "5e-324"), "a run takes at most 1e+08"),
+        (("friction-sim", "--runs", "1000000000000"), "runs must be from 1 to 1e+06"),
+        (("friction-startup", "--runs", "1000000000000"), "runs must be from 1 to 1e+06"),
     ],
 )
 def test_values_that_would_overflow_or_reach_numpy_are_one_clear_line(argv, message):
@@ -301,3 +311,16 @@ def test_an_error_is_one_short_line_whatever_the_input(argv, capsys):
     assert status == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and len(err) <= 1500 + len("autobalancer: error: \n") + 20
+
+
+def test_a_step_larger_than_the_sample_interval_steps_by_the_sample():
+    """``h`` beyond ``sample``: a step is a sample interval (it divided by zero), so the
+    samples still come every ``sample`` s."""
+    import numpy as np
+
+    from autobalancer.presets import load
+    from autobalancer.shaft.response import simulate
+
+    response = simulate(load("flexible-shaft").params, 0.01, h=1e308)
+    np.testing.assert_allclose(np.diff(response.t), 2e-4, rtol=1e-9)
+    assert response.t.size == 51

@@ -97,6 +97,8 @@ from autobalancer.profiles import SpeedProfile
 from autobalancer.results import Result, Table
 
 __all__ = [
+    "MAX_RUNS",
+    "MAX_STEPS",
     "ROLLING_BAND",
     "ROLLING_WINDOW",
     "SECTION5_RANGES",
@@ -110,6 +112,9 @@ __all__ = [
 #: Half-widths of the uniform initial-condition box of paper 001, Sec. 5 (SI units);
 #: ball angles are drawn from [0, 2π).
 SECTION5_RANGES = {"position": 5.75e-4, "velocity": 0.0209, "ball_speed": 182.0}
+
+#: Most steps of one run (36 s of computing at 0.36 µs a step) and most runs of one call.
+MAX_STEPS, MAX_RUNS = 10**8, 10**6
 
 #: Length of each of the two windows before the cap over which the rolling mode is tested, s.
 ROLLING_WINDOW = 1.0
@@ -410,6 +415,11 @@ def simulate(
         raise ParameterError(
             f"t_max ({t_max:g} s) must be at least two time steps (2 dt = {2 * dt:g} s)"
         )
+    if t_max / dt > MAX_STEPS:
+        raise ParameterError(
+            f"t_max / dt = {t_max / dt:.3g} steps: a run takes at most {MAX_STEPS:.0e} "
+            "(a larger dt or a shorter t_max)"
+        )
     profile = profile or SpeedProfile.constant(params.omega)
     options = dict(t_max=t_max, dt=dt, profile=profile, viscous=viscous, hold=hold, rtol=rtol)
     runs = q0.shape[0]
@@ -464,6 +474,8 @@ def random_runs(
     """:func:`simulate` from ``runs`` random initial states of paper 001, Sec. 5
     (:func:`random_initial_conditions` with ``seed``), each until its balls rest, at most
     ``t_max`` s; ``options`` as :func:`simulate` takes them."""
+    if not 1 <= runs <= MAX_RUNS:
+        raise ParameterError(f"runs must be from 1 to {MAX_RUNS:.0e} (got {runs})")
     q0, v0 = random_initial_conditions(params, runs, seed)
     result = simulate(params, q0, v0, t_max=t_max, workers=workers, **options)
     return dataclasses.replace(result, seed=seed)

@@ -18,7 +18,7 @@ import numpy as np
 from autobalancer.errors import ParameterError
 from autobalancer.friction.equilibrium_set import damped_eigenfrequency
 from autobalancer.friction.params import FrictionParams
-from autobalancer.friction.simulation import StickSlipResult, simulate
+from autobalancer.friction.simulation import MAX_RUNS, StickSlipResult, simulate
 from autobalancer.profiles import SpeedProfile
 from autobalancer.results import Result, Table
 
@@ -111,6 +111,8 @@ def compare_startup(
     w_settle = 1.1 * damped_eigenfrequency(params) if omega_settle is None else float(omega_settle)
     if not w_final > 0 or not w_settle > 0:
         raise ParameterError("start-up speeds must be > 0 rad/s")
+    if not 1 <= runs <= MAX_RUNS:
+        raise ParameterError(f"runs must be from 1 to {MAX_RUNS:.0e} (got {runs})")
     direct = SpeedProfile.ramp(0.0, w_final, spin_up)
     staged = SpeedProfile.staged(
         w_settle, w_final, spin_up=spin_up, dwell=dwell, final_ramp=final_ramp

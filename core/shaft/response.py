@@ -251,6 +251,32 @@ class Samples:
     ball_angles: NDArray
 
 
+#: Most steps and most samples of one time response (100 s of computing at about 1 µs a
+#: step; about 1 GB of samples for the largest rotors).
+MAX_STEPS, MAX_SAMPLES = 10**8, 2 * 10**6
+
+
+def _steps(t_end: float, h: float, sample: float) -> tuple[int, int]:
+    """Steps per sample k and samples n of a response to ``t_end`` (s) with steps of at
+    most ``h`` (s) and a sample every ``sample`` s (k steps of t_end / (k n) each), checked
+    together: positive, sample at most t_end, at most :data:`MAX_STEPS` steps and
+    :data:`MAX_SAMPLES` samples."""
+    for name, value in (("t_end", t_end), ("h", h), ("sample", sample)):
+        if not (math.isfinite(value) and value > 0):
+            raise ParameterError(f"{name} must be a time > 0 s (got {value!r})")
+    if sample > t_end:
+        raise ParameterError(f"sample ({sample:g} s) must not exceed t_end ({t_end:g} s)")
+    if t_end / h > MAX_STEPS or t_end / sample > MAX_SAMPLES:
+        raise ParameterError(
+            f"t_end / h = {t_end / h:.3g} steps and t_end / sample = {t_end / sample:.3g} "
+            f"samples: a response takes at most {MAX_STEPS:.0e} steps and {MAX_SAMPLES:.0e} "
+            "samples (a larger h or sample, or a shorter t_end)"
+        )
+    h = min(h, sample)  # a sample is a whole number of steps
+    k = max(1, round(sample / h))
+    return k, max(1, math.ceil(t_end / (h * k) - 1e-9))
+
+
 def stream_response(
     params: ShaftParams,
     t_end: float,
@@ -272,17 +298,13 @@ def stream_response(
     ``profile`` drives the shaft at ω(t) instead of the constant ``params.omega``.
     ``cancelled()`` is polled between chunks.
     """
-    if not (np.isfinite(sample) and sample > 0) or not (np.isfinite(h) and h > 0):
-        raise ParameterError(f"step and sample must be > 0 s (got h = {h!r}, sample = {sample!r})")
-    if not (np.isfinite(t_end) and t_end > 0):
-        raise ParameterError(f"t_end must be > 0 s (got {t_end!r})")
+    k, samples = _steps(t_end, h, sample)
     model = ShaftModel(params, balls=balls)
     q0, v0 = initial if initial is not None else initial_state(model)
     if q0.shape != (model.ndof,) or v0.shape != (model.ndof,):
         raise ParameterError(f"initial state needs {model.ndof} coordinates (got {q0.shape})")
     speeds = (profile.times, profile.speeds) if profile is not None else ((0.0,), None)
-    k = max(1, round(sample / h))
-    step = t_end / (k * int(np.ceil(t_end / (h * k) - 1e-9)))
+    step = t_end / (k * samples)
     first = True
     for part in stream(
         system(model, *speeds),
