@@ -1,12 +1,8 @@
 """The compiled stick-slip runs (autobalancer.friction.compiled) equal the numpy reference."""
 
-import os
-import subprocess
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
+from bounds_checked import run_bounds_checked
 
 from autobalancer.errors import Cancelled
 from autobalancer.friction.simulation import (
@@ -147,13 +143,4 @@ for balls in (1, 2, 3):
     random_runs(p, 2, 2, t_max=0.5, profile=ramp, cancelled=lambda: False)
 print("ok")
 """
-    env = dict(os.environ, NUMBA_BOUNDSCHECK="1", NUMBA_OPT="0", NUMBA_CACHE_DIR=str(tmp_path))
-    run = subprocess.run(
-        [sys.executable, "-c", script],
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=600,
-        cwd=Path(__file__).parents[1],
-    )
-    assert run.returncode == 0 and run.stdout.strip() == "ok", run.stderr[-2000:]
+    run_bounds_checked(script, tmp_path)

@@ -1,12 +1,8 @@
 """The compiled equations and stepping loop equal the numpy model and the Python loop."""
 
-import os
-import subprocess
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
+from bounds_checked import run_bounds_checked
 from whole_response import integrate
 
 from autobalancer.numerics.generalized_alpha import GeneralizedAlpha
@@ -132,16 +128,4 @@ for overrides in LAYOUTS:
         simulate(load("flexible-shaft").params.replace(**overrides), 2e-3, h=1e-4, balls=balls)
 print("ok")
 """
-    # NUMBA_OPT=0: LLVM does not optimise (the compilation, all of this test's time, takes
-    # 45 s instead of 65 s). The bounds checks are numba's own code, emitted before LLVM
-    # sees the function, so the same accesses are checked either way.
-    env = dict(os.environ, NUMBA_BOUNDSCHECK="1", NUMBA_OPT="0", NUMBA_CACHE_DIR=str(tmp_path))
-    run = subprocess.run(
-        [sys.executable, "-c", script],
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=600,
-        cwd=Path(__file__).parents[1],
-    )
-    assert run.returncode == 0 and run.stdout.strip() == "ok", run.stderr[-2000:]
+    run_bounds_checked(script, tmp_path)
