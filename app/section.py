@@ -179,7 +179,7 @@ class Section(ABC):
         try:
             params = self.inputs.apply(self.parameters.apply(base))
             if not self.accepts(params):
-                raise ParameterError(f"these parameters are not a {self.kind} rotor")
+                raise ParameterError(f"these parameters are not a {self.kind} preset")
         except AutobalancerError as exc:
             self._invalid(exc)
             return False

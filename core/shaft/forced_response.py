@@ -120,20 +120,17 @@ def _chord(model: ShaftModel, omegas: NDArray) -> NDArray:
         except np.linalg.LinAlgError:  # K₀ singular at a speed (an undamped critical one)
             break
         q = q + step
-        finite = np.isfinite(q).all(axis=1)
-        size = np.abs(step / scales.of_states(np.where(finite[:, None], q, 0.0))).max(axis=1)
-        done = finite & (size <= TOL)
+        q[~np.isfinite(q).all(axis=1)] = 0.0  # diverged: Newton's method starts it again
+        done = np.abs(step / scales.of_states(q)).max(axis=1) <= TOL  # NaN: not done
         if done.all():
             return q
-        r = compiled.static_residuals(np.where(finite[:, None], q, 0.0), omegas, data)
+        r = compiled.static_residuals(q, omegas, data)
     left = np.flatnonzero(~done)
-    start = np.where(np.isfinite(q[left]), q[left], 0.0)
-    found = newton(model, start, omega=omegas[left])
+    found = newton(model, q[left], omega=omegas[left])
     if not found.converged.all():
-        bad = left[np.flatnonzero(~found.converged)]
-        reason = found.reason[np.flatnonzero(~found.converged)[0]] or (
-            "no convergence within the iterations"
-        )
+        failed = np.flatnonzero(~found.converged)
+        bad = left[failed]
+        reason = found.reason[failed[0]] or "no convergence within the iterations"
         raise ParameterError(
             f"the unbalance response did not converge at {bad.size} of {omegas.size} speeds "
             f"(first at ω = {omegas[bad[0]]:g} rad/s: {reason})"
