@@ -150,6 +150,7 @@ def test_a_run_to_rest_stops_once_at_rest_over_the_window(fast):
     s = run.scales
     assert run.settled and run.reason is None and run.restarts == 0
     assert run.measure <= run.tol == REST_TOL
+    assert run.growth < 0  # beside the stable balanced state
     assert s.window <= run.t - run.t_rest < s.window + s.stride * s.h
     assert run.t < 0.5 * s.max_time  # stopped at rest, long before the time limit
     # the criterion on the same samples of a fixed-time run: above tol just before t_rest,
@@ -203,6 +204,39 @@ def test_a_run_that_cannot_come_to_rest_says_so(fast):
         simulate_to_rest(fast, tol=0.0)
     with pytest.raises(ParameterError, match="initial state"):
         simulate_to_rest(fast, initial=(np.zeros(3), np.zeros(3)))
+
+
+def test_balls_creeping_past_a_saddle_are_not_at_rest():
+    """ROSS's example rotor on a third, softer support, with a hollow middle: from Table 2's
+    start the balls of both balancers creep towards (0, π), an unstable equilibrium that
+    grows at only 0.005 1/s. Their rates stay below the rest measure's tolerance over a
+    window from t = 3.3 s on, where the rule without the equilibrium's stability stopped
+    (0.056 rad from the saddle); the run goes on, and says why it is not at rest."""
+    params = load("ross-example").params.replace(
+        supports=3,
+        support_z=(0.0, 0.75, 1.5),
+        support_stiffness=(1e6, 3e5, 1e6),
+        shaft_radius=(0.025, 0.025, 0.03, 0.03, 0.025, 0.025),
+        shaft_inner_radius=(0.0, 0.0, 0.01, 0.01, 0.0, 0.0),
+    )
+    saddle = [e for e in equilibria(params) if not e.stable]
+    run = simulate_to_rest(params, max_time=10.0)
+    assert not run.settled and run.t == pytest.approx(10.0)
+    assert "beside an unstable equilibrium" in run.reason
+    growth = float(run.reason.split("max Re λ = ")[1].split(" ")[0])
+    assert 0 < growth < 0.01
+    # the state is near one of the unstable equilibria found by the search (balls of a
+    # balancer in either order)
+    here = np.array(run.ball_angles)
+
+    def apart(angles):
+        there = np.array(angles)
+        return max(
+            min(np.abs(np.angle(np.exp(1j * (a - b)))).max() for b in (t, t[::-1]))
+            for a, t in zip(here, there, strict=True)
+        )
+
+    assert min(apart(e.ball_angles) for e in saddle) < 0.1
 
 
 def test_the_default_step_resolves_the_rotating_frame_motion(fast):

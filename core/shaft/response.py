@@ -36,13 +36,15 @@ from autobalancer.numerics.generalized_alpha import (
     compiled_steps,
     stream,
 )
+from autobalancer.numerics.stability import growth_and_stability
 from autobalancer.profiles import SpeedProfile
 from autobalancer.results import Result, Table
 from autobalancer.shaft import compiled
 from autobalancer.shaft.equilibria import ball_angle_rows, station_whirl
+from autobalancer.shaft.linearisation import eigenvalues, linearise
 from autobalancer.shaft.modal import natural_frequencies
 from autobalancer.shaft.model import ShaftModel
-from autobalancer.shaft.newton import mass_centre_offset
+from autobalancer.shaft.newton import mass_centre_offset, newton
 from autobalancer.shaft.params import ShaftParams
 
 __all__ = [
@@ -538,11 +540,13 @@ class RestScales:
 class RestResponse(Result):
     """The end of a run of :func:`simulate_to_rest`.
 
-    ``settled``: the rest criterion held over the whole window; then ``t_rest`` (s) is
-    the sample where it began to hold and ``t`` the first sample a window or more after
-    it; otherwise ``t_rest`` is None, ``t`` (s) where the run stopped and ``reason`` says
-    why. ``q``, ``v``: the state at ``t`` (SI); ``measure``: the rest measure there
-    (:func:`rest_measure`, ≤ ``tol`` when settled); ``restarts``: how often the
+    ``settled``: the rest criterion held over the whole window, beside an equilibrium that
+    is not unstable; then ``t_rest`` (s) is the sample where it began to hold and ``t`` the
+    first sample a window or more after it; otherwise ``t_rest`` is None, ``t`` (s) where
+    the run stopped and ``reason`` says why. ``growth`` (1/s): max Re λ of the equilibrium
+    that Newton's method finds from the state at ``t`` (None when it finds none, or the
+    run did not come to rest). ``q``, ``v``: the state at ``t`` (SI); ``measure``: the rest
+    measure there (:func:`rest_measure`, ≤ ``tol`` when settled); ``restarts``: how often the
     integration started again after Newton's method had failed; ``amplitudes`` (m) the
     station whirl radii and ``ball_angles`` (rad, from the first unbalance, per balancer)
     at ``t``; ``scales`` as used; ``tol`` the criterion's tolerance.
@@ -560,6 +564,7 @@ class RestResponse(Result):
     ball_angles: list[list[float]]
     scales: RestScales
     tol: float
+    growth: float | None = None
 
     FIELDS: ClassVar[dict[str, str]] = {
         "settled": "whether the state came to rest in the rotating frame",
@@ -568,6 +573,10 @@ class RestResponse(Result):
         "measure": "the rest measure at the end (at most tol when settled)",
         "tol": "tolerance of the rest criterion",
         "reason": "why the run did not come to rest (null when it did)",
+        "growth": (
+            "max Re λ of the equilibrium beside the resting state, 1/s (null: none found, "
+            "or not at rest)"
+        ),
         "restarts": "how often the integration restarted after Newton's method failed",
         "amplitudes": "station whirl radii at the end, m",
         "ball_angles": "ball angles at the end, rad per balancer, from the first unbalance",
@@ -585,7 +594,8 @@ class RestResponse(Result):
     def _dict(self) -> dict:
         return {
             **{k: getattr(self, k) for k in ("settled", "t_rest", "t", "measure", "tol")},
-            **{k: getattr(self, k) for k in ("reason", "restarts", "amplitudes", "ball_angles")},
+            **{k: getattr(self, k) for k in ("reason", "growth", "restarts", "amplitudes")},
+            "ball_angles": self.ball_angles,
             "target_function_mm2": self.target_function_mm2,
             "scales": dataclasses.asdict(self.scales),
         }
@@ -848,7 +858,13 @@ def simulate_to_rest(
         raise ParameterError(f"initial state needs {model.ndof} coordinates (got {q0.shape})")
 
     def end(
-        t: float, x: NDArray, v: NDArray, measure: float, t_rest: float | None, reason: str | None
+        t: float,
+        x: NDArray,
+        v: NDArray,
+        measure: float,
+        t_rest: float | None,
+        reason: str | None,
+        growth: float | None = None,
     ) -> RestResponse:
         return RestResponse(
             settled=reason is None,
@@ -863,9 +879,13 @@ def simulate_to_rest(
             ball_angles=ball_angle_rows(model, x[None])[0].tolist(),
             scales=scales,
             tol=tol,
+            growth=growth,
         )
 
     since: float | None = None  # since when the criterion has held; None: it does not
+    # the last time a window of rest was refused because the equilibrium beside it is
+    # unstable, and that equilibrium's growth rate (1/s)
+    refused: tuple[float, float] | None = None
     segments = _Segments(model, q0, v0, scales, rho_inf)
     last = (0.0, q0, v0, float(rest_measure(model, q0[None], v0[None], scales.floor)[0]))
     try:
@@ -876,10 +896,17 @@ def simulate_to_rest(
             moving = np.maximum.accumulate(np.where(still, -1, np.arange(t.size)))
             carried = t[0] if since is None else since
             start = np.where(moving >= 0, t[np.minimum(moving + 1, t.size - 1)], carried)
-            done = still & (t - start >= scales.window * (1 - 1e-12))
-            if done.any():
+            while True:
+                if refused is not None:  # a new window from the refusal on
+                    start = np.maximum(start, refused[0])
+                done = still & (t - start >= scales.window * (1 - 1e-12))
+                if not done.any():
+                    break
                 i = int(np.argmax(done))
-                return end(t[i], x[i], v[i], measure[i], float(start[i]), None)
+                growth, stable = _beside(model, x[i])
+                if stable:
+                    return end(t[i], x[i], v[i], measure[i], float(start[i]), None, growth)
+                refused = (float(t[i]), growth)
             since = float(start[-1]) if still[-1] else None
             last = (float(t[-1]), x[-1], v[-1], float(measure[-1]))
     except ConvergenceError as error:
@@ -891,9 +918,29 @@ def simulate_to_rest(
         if since is None
         else f"at rest only since t = {since:.6g} s, less than the window {scales.window:.6g} s"
     )
+    if refused is not None:
+        state += (
+            f"; still at t = {refused[0]:.6g} s, but beside an unstable equilibrium "
+            f"(max Re λ = {refused[1]:.3g} 1/s), so not at rest"
+        )
     return end(
         *last,
         None,
         f"not at rest by max_time = {scales.max_time:.6g} s ({revolutions:.6g} revolutions): "
         + state,
     )
+
+
+def _beside(model: ShaftModel, x: NDArray) -> tuple[float | None, bool]:
+    """(growth, not unstable) of the equilibrium beside a still state ``x``: Newton's
+    method from x, then max Re λ (1/s) of its linearisation and the stability rule of
+    :mod:`autobalancer.numerics.stability`. A state still by the rest measure may only be
+    creeping past a saddle whose slowest motions are far slower than the measure can see
+    (a growth rate σ leaves the rates at about σ times the distance), so a window of rest
+    counts only beside an equilibrium that is not unstable. Where Newton's method finds
+    none (growth None), the rest measure decides alone."""
+    solved = newton(model, x[None])
+    if not solved.converged[0]:
+        return None, True
+    growth, stable = growth_and_stability(eigenvalues(*linearise(model, solved.q)))
+    return float(growth[0]), bool(stable[0])
