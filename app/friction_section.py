@@ -4,7 +4,8 @@ set, a stick-slip run, where random starts come to rest and the start-up strateg
 The map of a new input takes a few milliseconds (1.5 ms + 3 ms for the viscous equilibria
 on the 256² grid, cached): it is computed in the input's callback and drawn by
 :class:`~autobalancer.app.live_plot.LiveMap`, patched in place. The simulations run on
-worker threads (:class:`~autobalancer.app.background.Job`).
+worker threads (:class:`~autobalancer.app.background.Job`), the basin map (where the balls
+rest from a grid of starts) with its progress.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ from typing import Any, ClassVar
 import panel as pn
 from panel.io import hold
 
+from autobalancer.friction.basins import BasinMap
 from autobalancer.friction.equilibrium_set import EquilibriumSetMap
 from autobalancer.friction.params import FrictionParams
 from autobalancer.friction.simulation import StickSlipResult
@@ -22,10 +24,17 @@ from autobalancer.friction.startup import StartupComparison
 from autobalancer.friction.viscous import ViscousEquilibrium
 from autobalancer.parameters import ParameterSet
 from autobalancer.presets import DEFAULTS, views
-from autobalancer.views.figures import startup_figure
+from autobalancer.views.figures import basin_map_figure, startup_figure
 
 from .background import Job
-from .cache import cached_equilibria, cached_map, cached_rests, cached_startup, cached_stick_slip
+from .cache import (
+    cached_basins,
+    cached_equilibria,
+    cached_map,
+    cached_rests,
+    cached_startup,
+    cached_stick_slip,
+)
 from .live_plot import LiveMap
 from .section import Section, checked_int, checked_time, help_text
 from .state import FrictionInputs
@@ -33,13 +42,16 @@ from .summaries import startup_markdown, summary_markdown
 from .widgets import LiveMarkdown, csv_download, label
 
 __all__ = [
+    "DEFAULT_BASIN_GRID",
     "DEFAULT_GRID",
     "DEFAULT_PRESET",
+    "MAX_BASIN_GRID",
     "MAX_REST_RUNS",
     "MAX_STARTUP_RUNS",
     "MAX_STICK_SLIP_T_MAX",
     "SYNCHRONOUS_GRID",
     "FrictionSection",
+    "basin_markdown",
 ]
 
 #: Preset the page starts from, and the grid points per axis of the (β1, β2) map.
@@ -59,6 +71,10 @@ MAX_REST_RUNS = 64
 
 #: Rough wall-clock time of one run of both start-ups on one core, s (for the message).
 STARTUP_SECONDS_PER_RUN = 2.5
+
+#: Initial angles per ball of the page's basin map: the default (32², about 1 s on one
+#: core) and the most (64², about 4 s at the preset).
+DEFAULT_BASIN_GRID, MAX_BASIN_GRID = 32, 64
 
 
 class FrictionSection(Section):
@@ -84,12 +100,16 @@ class FrictionSection(Section):
         result), where they came to rest: dots on the map while those parameters are shown.
     runs, compare, startup_plot, startup_summary, startup
         The start-up comparison of paper 001, Sec. 7 (button :attr:`compare`).
-    download_data, download_run, download_rests, download_startup
+    basin_grid, map_basins, basin_plot, basin_summary, basins
+        The basin map (:func:`~autobalancer.friction.basins.basin_map`, button
+        :attr:`map_basins`): where the balls rest from every start on a grid of
+        ``basin_grid`` initial angles per ball, beside the equilibrium-set map.
+    download_data, download_run, download_rests, download_startup, download_basins
         CSV of each plot's data (enabled once the data exist).
-    job, sim_job, rest_job, startup_job : Job
+    job, sim_job, rest_job, startup_job, basin_job : Job
         The map (on a worker thread only for grids finer than :data:`SYNCHRONOUS_GRID`),
-        the stick-slip run, the resting positions and the start-up comparison, each on a
-        worker thread.
+        the stick-slip run, the resting positions, the start-up comparison and the basin
+        map, each on a worker thread.
     """
 
     model = FrictionParams
@@ -169,6 +189,22 @@ class FrictionSection(Section):
         self.startup: StartupComparison | None = None
         self.download_startup = csv_download(
             lambda: self.startup.columns(), "startup-runs.csv", "start-up runs"
+        )
+
+        self.basin_grid = pn.widgets.IntInput(
+            **label(f"initial angles per ball (2 to {MAX_BASIN_GRID})"),
+            value=DEFAULT_BASIN_GRID,
+            sizing_mode="stretch_width",
+        )
+        self.map_basins = pn.widgets.Button(**label("Map where the balls rest"))
+        self.map_basins.on_click(lambda _event: self.run_basins())
+        self.basin_plot = pn.pane.HoloViews(None, linked_axes=False)
+        self.basin_summary = pn.pane.Markdown("", sizing_mode="stretch_width")
+        self.basin_help = pn.pane.Markdown(help_text("basins"), sizing_mode="stretch_width")
+        self.basin_job = Job(self._show_basins, self._invalid)
+        self.basins: BasinMap | None = None
+        self.download_basins = csv_download(
+            lambda: self.basins.columns(), "basin-map.csv", "basin map"
         )
         self._show(self._compute(self.base))  # the first page arrives complete
 
@@ -272,6 +308,33 @@ class FrictionSection(Section):
         self.startup_plot.object = startup_figure(comparison)
         self.startup_summary.object = startup_markdown(comparison)
 
+    def run_basins(self) -> bool:
+        """Map where the balls rest from every start of a grid of initial ball angles at
+        the current parameters off the event loop, with progress (the button); False
+        (alert shown) if the grid size is invalid."""
+        grid = self.checked(
+            lambda: checked_int(self.basin_grid.value, "basin grid", 2, MAX_BASIN_GRID)
+        )
+        if grid is None:
+            return False
+        params, grid_of_set = self.params, self.grid
+        self.basin_summary.object = (
+            f"Simulating {grid * (grid + 1) // 2} starts to rest (mirrored: {grid}² points) …"
+        )
+
+        def work(emit, cancelled) -> tuple:
+            result = cached_basins(params, grid, emit, cancelled)
+            outline = cached_map(params, grid_of_set)
+            return result, basin_map_figure(result, outline, width=1000, height=500)
+
+        self.basin_job.start(work)
+        return True
+
+    def _show_basins(self, computed: tuple) -> None:
+        self.basins, self.basin_plot.object = computed
+        self.download_basins.disabled = False
+        self.basin_summary.object = basin_markdown(self.basins)
+
     def sidebar(self) -> list[pn.viewable.Viewable]:
         """The page's sidebar: how to use it, then the inputs."""
         intro = pn.pane.Markdown(help_text("friction-intro"), sizing_mode="stretch_width")
@@ -283,6 +346,19 @@ class FrictionSection(Section):
         return pn.Column(
             self.alert,
             pn.Row(self.plot.pane, pn.Column(self.summary.view, self.help, **side)),
+            pn.pane.Markdown("### Basins of attraction: where the balls rest from each start"),
+            self.basin_job.progress,
+            # Below the map, at the page's width: its two panels do not fit beside it.
+            pn.Row(
+                pn.Column(self.basin_grid, width=260),
+                pn.Column(self.map_basins, width=220, align="end"),
+                pn.Column(self.download_basins, width=300, align="end"),
+            ),
+            self.basin_plot,
+            pn.Row(
+                pn.Column(self.basin_summary, width=360),
+                pn.Column(self.basin_help, **side),
+            ),
             pn.pane.Markdown("### Stick-slip time response"),
             self.sim_job.progress,
             pn.Row(
@@ -310,3 +386,21 @@ class FrictionSection(Section):
             ),
             sizing_mode="stretch_width",
         )
+
+
+def basin_markdown(result: BasinMap) -> str:
+    """The basin map's numbers: the share of the starts per class and the settle times."""
+    data = result.to_dict()
+    times = (
+        f"settle time median {data['settle_time_median']:.3g} s, 90 % "
+        f"{data['settle_time_p90']:.3g} s, longest {data['settle_time_max']:.3g} s"
+        if data["settle_time_median"] is not None
+        else "no start came to rest"
+    )
+    return (
+        f"**{result.grid}² starts** ({result.runs} simulated, at most {result.t_max:g} s each):\n\n"
+        f"* at rest, whirl ≤ without balancer: {data['fraction_better']:.1%}\n"
+        f"* at rest, whirl > without balancer: {data['fraction_worse']:.1%}\n"
+        f"* still moving at {result.t_max:g} s: {data['fraction_moving']:.1%}\n\n"
+        f"{times}."
+    )

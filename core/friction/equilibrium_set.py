@@ -20,6 +20,7 @@ The ball angles where this holds for every ball form the equilibrium set.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import ClassVar
@@ -29,6 +30,7 @@ from numpy.typing import NDArray
 
 from autobalancer.errors import ParameterError
 from autobalancer.friction.params import FrictionParams
+from autobalancer.parallel import map_pieces
 from autobalancer.results import Result, Table
 
 __all__ = [
@@ -49,7 +51,10 @@ def receptance(params: FrictionParams, omega: float | None = None) -> complex:
     """H(Ω) = Ω² / (k - MΩ² + i bΩ), whirl of B per unit unbalance (m per kg m)."""
     w = params.omega if omega is None else omega
     p = params
-    return w**2 / (p.support_stiffness - p.total_mass * w**2 + 1j * p.support_damping * w)
+    den = p.support_stiffness - p.total_mass * w**2 + 1j * p.support_damping * w
+    if den == 0:  # undamped (b = 0) at the natural frequency: no bounded whirl
+        return complex(math.inf, 0.0)
+    return w**2 / den
 
 
 def whirl(params: FrictionParams, beta: NDArray, omega: float | None = None) -> NDArray:
@@ -185,12 +190,7 @@ def equilibrium_set_map(
     """Evaluate Eq. 7 on an N x N grid of ball angles (two balls), vectorised; at the
     speed ``omega`` (rad/s) instead of the parameters' if given; with ``covering`` also
     :func:`covering_friction` (on at most 512 points)."""
-    if params.balls != 2:
-        raise ParameterError(
-            f"the (beta1, beta2) map needs exactly 2 balls (got balls = {params.balls})"
-        )
-    if not 2 <= grid <= 8192:
-        raise ParameterError(f"grid must be between 2 and 8192 points (got {grid})")
+    _check_map(params, grid)
     p = params if omega is None else params.replace(omega=omega)
     beta = 2 * np.pi * np.arange(grid) / grid
     in_set, amplitude = _map_two_balls(p, beta)
@@ -205,6 +205,17 @@ def equilibrium_set_map(
         omega_d=damped_eigenfrequency(p),
         covering_mu=covering_friction(p, min(grid, 512)) if covering else None,
     )
+
+
+def _check_map(params: FrictionParams, grid: int) -> None:
+    """Refuse a map of other than two balls, or of a grid outside 2..8192 points."""
+    if params.balls != 2:
+        raise ParameterError(
+            f"the (beta1, beta2) map needs exactly 2 balls (got balls = {params.balls})"
+        )
+    integer = isinstance(grid, int | np.integer) and not isinstance(grid, bool)
+    if not (integer and 2 <= grid <= 8192):
+        raise ParameterError(f"grid must be between 2 and 8192 points, an integer (got {grid!r})")
 
 
 def _map_two_balls(p: FrictionParams, beta: NDArray, block: int = 32) -> tuple[NDArray, NDArray]:
@@ -303,18 +314,36 @@ def set_fraction_sweep(
     mu: NDArray | None = None,
     omega: NDArray | None = None,
     grid: int = 256,
+    workers: int = 1,
+    scheduler: str | None = None,
 ) -> SetFractionSweep:
     """Fractions of the plane in the set, and worse than without balancer, over μ or Ω.
 
-    Give exactly one of ``mu`` (a common friction coefficient) or ``omega`` (rad/s).
+    Give exactly one of ``mu`` (a common friction coefficient) or ``omega`` (rad/s). Each
+    value is one piece of :func:`autobalancer.parallel.map_pieces`: here, on ``workers``
+    local processes, or on the Dask cluster at ``scheduler`` (the same numbers wherever).
     """
     if (mu is None) == (omega is None):
         raise ParameterError("give exactly one of mu or omega to sweep")
     name = "mu" if mu is not None else "omega"
-    values = np.asarray(mu if mu is not None else omega, dtype=float)
-    fin, fworse = [], []
-    for value in values:
-        result = equilibrium_set_map(params.replace(**{name: float(value)}), grid)
-        fin.append(result.fraction_in_set)
-        fworse.append(result.fraction_worse_than_without)
-    return SetFractionSweep(name, values, np.asarray(fin), np.asarray(fworse))
+    try:
+        values = np.asarray(mu if mu is not None else omega, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name} must be a list of numbers") from None
+    if values.ndim != 1 or values.size == 0:
+        raise ParameterError(f"{name} must be a list of at least one value")
+    _check_map(params, grid)
+    fractions = map_pieces(
+        functools.partial(_fractions, params, name, grid),
+        [float(v) for v in values],
+        workers=workers,
+        scheduler=scheduler,
+    )
+    fin, fworse = (np.array(x) for x in zip(*fractions, strict=True))
+    return SetFractionSweep(name, values, fin, fworse)
+
+
+def _fractions(params: FrictionParams, name: str, grid: int, value: float) -> tuple[float, float]:
+    """(in the set, worse than without) fractions of the plane with ``name`` = ``value``."""
+    result = equilibrium_set_map(params.replace(**{name: value}), grid)
+    return result.fraction_in_set, result.fraction_worse_than_without

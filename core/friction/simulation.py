@@ -73,9 +73,10 @@ shorter than two windows no run is classified as rolling.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
+import numbers
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from typing import ClassVar
 
@@ -93,6 +94,8 @@ from autobalancer.friction.equilibrium_set import (
 from autobalancer.friction.model import BalancerModel
 from autobalancer.friction.params import FrictionParams
 from autobalancer.numerics.moreau_jean import moreau_jean_step
+from autobalancer.parallel import check_workers, map_pieces
+from autobalancer.parameters import check_integer
 from autobalancer.profiles import SpeedProfile
 from autobalancer.results import Result, Table
 
@@ -115,6 +118,8 @@ SECTION5_RANGES = {"position": 5.75e-4, "velocity": 0.0209, "ball_speed": 182.0}
 
 #: Most steps of one run (36 s of computing at 0.36 µs a step) and most runs of one call.
 MAX_STEPS, MAX_RUNS = 10**8, 10**6
+#: Largest seed of the random initial states (NumPy's generator takes 0 to 2³² − 1 here).
+MAX_SEED = 2**32 - 1
 
 #: Length of each of the two windows before the cap over which the rolling mode is tested, s.
 ROLLING_WINDOW = 1.0
@@ -262,6 +267,8 @@ class StickSlipResult(Result):
             "rolling, speed1.. (rad/s, relative to the rotor, over the last second)"
         ),
     }
+    #: Missing where: not settled, or settled before the last window.
+    MISSING: ClassVar[frozenset[str]] = frozenset({"runs.settle_time", "runs.speed*"})
 
     beta: NDArray
     amplitude: NDArray
@@ -368,6 +375,7 @@ def simulate(
     record: int | None = None,
     record_every: int = 10,
     workers: int = 1,
+    scheduler: str | None = None,
     cancelled: Callable[[], bool] | None = None,
 ) -> StickSlipResult:
     """Integrate every run from ``(q0[k], v0[k])`` until its balls rest, at most ``t_max`` s.
@@ -393,8 +401,13 @@ def simulate(
     record : int, optional
         Index of a run whose time response is kept (every ``record_every`` steps).
     workers : int
-        Processes (> 1 splits the runs into :data:`PIECES_PER_WORKER` pieces per process;
+        Local processes (> 1 splits the runs into :data:`PIECES_PER_WORKER` pieces per
+        process, run on a local Dask cluster: :func:`autobalancer.parallel.map_pieces`;
         not with ``record`` or ``cancelled``).
+    scheduler : str, optional
+        Address of a running Dask scheduler to run the pieces on instead (``workers`` then
+        only sets the number of pieces, at least two per :data:`PIECES_PER_WORKER`). The
+        results are the same bit for bit however the runs are split.
     cancelled : callable, optional
         Polled every 10 ms of simulated time (in this process, so only with ``workers`` =
         1); when it returns True, :class:`~autobalancer.errors.Cancelled` is raised.
@@ -409,7 +422,8 @@ def simulate(
     if not (np.all(np.isfinite(q0)) and np.all(np.isfinite(v0))):
         raise ParameterError("initial states must be finite")
     for name, value in (("t_max", t_max), ("dt", dt), ("hold", hold), ("rtol", rtol)):
-        if not (math.isfinite(value) and value > 0):
+        number = isinstance(value, numbers.Real) and not isinstance(value, bool)
+        if not (number and math.isfinite(value) and value > 0):
             raise ParameterError(f"{name} must be a finite number > 0 (got {value!r})")
     if t_max < 2 * dt:
         raise ParameterError(
@@ -423,14 +437,20 @@ def simulate(
     profile = profile or SpeedProfile.constant(params.omega)
     options = dict(t_max=t_max, dt=dt, profile=profile, viscous=viscous, hold=hold, rtol=rtol)
     runs = q0.shape[0]
-    if workers > 1 and runs >= 2 * workers and record is None and cancelled is None:
-        chunks = np.array_split(np.arange(runs), min(runs, PIECES_PER_WORKER * workers))
-        # No runs: compiles (or loads) the kernel here once, before the workers start, so that
-        # they inherit it or load what this process compiled, instead of each compiling it.
+    check_workers(workers, scheduler)
+    elsewhere = scheduler is not None or (workers > 1 and runs >= 2 * workers)
+    if elsewhere and record is None and cancelled is None:
+        pieces = PIECES_PER_WORKER * (workers if scheduler is None else max(workers, 2))
+        chunks = np.array_split(np.arange(runs), min(runs, pieces))
+        # No runs: compiles (or loads) the kernel here once, before the workers start, so
+        # that they load what this process compiled instead of each compiling it.
         _integrate(params, q0[:0], v0[:0], **options)
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            futures = [pool.submit(_integrate, params, q0[c], v0[c], **options) for c in chunks]
-            parts = [f.result() for f in futures]
+        parts = map_pieces(
+            functools.partial(_integrate_piece, params, options),
+            [(q0[c], v0[c]) for c in chunks],
+            workers=workers,
+            scheduler=scheduler,
+        )
         q, v, settled, settle_time, rolling, speed = (
             np.concatenate(x) for x in zip(*[p[:6] for p in parts], strict=True)
         )
@@ -474,8 +494,8 @@ def random_runs(
     """:func:`simulate` from ``runs`` random initial states of paper 001, Sec. 5
     (:func:`random_initial_conditions` with ``seed``), each until its balls rest, at most
     ``t_max`` s; ``options`` as :func:`simulate` takes them."""
-    if not 1 <= runs <= MAX_RUNS:
-        raise ParameterError(f"runs must be from 1 to {MAX_RUNS:.0e} (got {runs})")
+    runs = check_integer("runs", runs, 1, MAX_RUNS)
+    seed = check_integer("seed", seed, 0, MAX_SEED)
     q0, v0 = random_initial_conditions(params, runs, seed)
     result = simulate(params, q0, v0, t_max=t_max, workers=workers, **options)
     return dataclasses.replace(result, seed=seed)
@@ -537,7 +557,15 @@ def _integrate(
     state = (q, v, np.zeros_like(q), since, step, status, settle_time, marks, target, rows, count)
     every = data.check_every if cancelled is not None else max(1, round(CHUNK / dt))
     for stop in [*range(1, steps, every), steps]:
-        compiled.advance(data, *state, stop)
+        try:
+            compiled.advance(data, *state, stop)
+        except ZeroDivisionError:  # a step of extreme inputs met an exact 0 (numba raises)
+            t = compiled.step_end(int(step.max()), data.dt, data.t_max)
+            raise ConvergenceError(
+                f"a stick-slip step divided by zero by t = {t:.6g} s: the parameters are "
+                "beyond what the time step dt resolves (a smaller dt, or values nearer "
+                "their typical ranges)"
+            ) from None
         failed = np.flatnonzero(status == compiled.FAILED)
         if failed.size:
             t = compiled.step_end(step[failed[0]], data.dt, data.t_max)
@@ -564,6 +592,11 @@ def _integrate(
         columns = (t, q_rec, v_rec, w, v_rec[:, 2:] == 0.0)
         trajectory = Trajectory(*(np.ascontiguousarray(x) for x in columns))
     return q, v, settled, settle_time, rolling, speed, trajectory
+
+
+def _integrate_piece(params: FrictionParams, options: dict, piece: tuple[NDArray, NDArray]):
+    """:func:`_integrate` of one piece ``(q0, v0)`` of the runs (a worker's task)."""
+    return _integrate(params, *piece, **options)
 
 
 def _integrate_reference(

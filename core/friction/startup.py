@@ -18,7 +18,8 @@ import numpy as np
 from autobalancer.errors import ParameterError
 from autobalancer.friction.equilibrium_set import damped_eigenfrequency
 from autobalancer.friction.params import FrictionParams
-from autobalancer.friction.simulation import MAX_RUNS, StickSlipResult, simulate
+from autobalancer.friction.simulation import MAX_RUNS, MAX_SEED, StickSlipResult, simulate
+from autobalancer.parameters import check_integer, check_number
 from autobalancer.profiles import SpeedProfile
 from autobalancer.results import Result, Table
 
@@ -94,6 +95,7 @@ def compare_startup(
     settle_after: float = 3.0,
     dt: float = 2.5e-4,
     workers: int = 1,
+    scheduler: str | None = None,
     cancelled: Callable[[], bool] | None = None,
 ) -> StartupComparison:
     """Simulate a direct and a staged start-up from the same random ball angles.
@@ -104,15 +106,22 @@ def compare_startup(
     rest (the stopping rule of :mod:`~autobalancer.friction.simulation`), at most
     ``settle_after`` s: a cap far shorter than the 120 s of
     :func:`~autobalancer.friction.simulation.simulate`, so that a comparison takes seconds;
-    runs still moving then are reported as not settled. ``cancelled`` is passed to
-    :func:`~autobalancer.friction.simulation.simulate`.
+    runs still moving then are reported as not settled. ``workers``, ``scheduler`` and
+    ``cancelled`` are passed to :func:`~autobalancer.friction.simulation.simulate`.
     """
+    runs = check_integer("runs", runs, 1, MAX_RUNS)
+    seed = check_integer("seed", seed, 0, MAX_SEED)
+    for name, value in (("omega_final", omega_final), ("omega_settle", omega_settle)):
+        if value is not None:
+            check_number(name, value, "rad/s", gt=0)
+    for name, value in (("spin_up", spin_up), ("final_ramp", final_ramp), ("dt", dt)):
+        check_number(name, value, "s", gt=0)
+    for name, value in (("dwell", dwell), ("settle_after", settle_after)):
+        check_number(name, value, "s", ge=0)
     w_final = params.omega if omega_final is None else float(omega_final)
     w_settle = 1.1 * damped_eigenfrequency(params) if omega_settle is None else float(omega_settle)
     if not w_final > 0 or not w_settle > 0:
         raise ParameterError("start-up speeds must be > 0 rad/s")
-    if not 1 <= runs <= MAX_RUNS:
-        raise ParameterError(f"runs must be from 1 to {MAX_RUNS:.0e} (got {runs})")
     direct = SpeedProfile.ramp(0.0, w_final, spin_up)
     staged = SpeedProfile.staged(
         w_settle, w_final, spin_up=spin_up, dwell=dwell, final_ramp=final_ramp
@@ -130,6 +139,7 @@ def compare_startup(
             dt=dt,
             profile=profile,
             workers=workers,
+            scheduler=scheduler,
             cancelled=cancelled,
         )
         for profile in (direct, staged)

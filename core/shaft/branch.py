@@ -11,6 +11,7 @@ gives the stability for any ball drag without solving again); :func:`stability_s
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 from collections.abc import Callable
@@ -22,6 +23,8 @@ from numpy.typing import NDArray
 
 from autobalancer.errors import Cancelled, ParameterError
 from autobalancer.numerics.stability import growth_and_stability
+from autobalancer.parallel import check_workers, map_pieces
+from autobalancer.parameters import MAGNITUDE
 from autobalancer.results import Result, Table
 from autobalancer.shaft.balancing import linear_balancing
 from autobalancer.shaft.ball_groups import grouped_starts
@@ -304,6 +307,8 @@ class StabilitySweep(Result):
         "natural_frequency": "the rotor's first natural frequency at rest without balls, rad/s",
         "operating_speed": "the drive speed of the parameters, rad/s (null if none)",
     }
+    #: Missing where: no balanced state at a speed; no operating speed.
+    MISSING: ClassVar[frozenset[str]] = frozenset({"max_real_eigenvalue", "operating_speed"})
 
     omega: NDArray
     max_real_eigenvalue: NDArray
@@ -350,6 +355,10 @@ class StabilityMap(Result):
         "operating_speed": "the drive speed of the parameters, rad/s",
         "operating_damping": "the ball drag of the parameters' first balancer, N m s",
     }
+    #: Missing where: no balanced state at a point; no operating point.
+    MISSING: ClassVar[frozenset[str]] = frozenset(
+        {"max_real_eigenvalue", "operating_speed", "operating_damping"}
+    )
 
     omega: NDArray
     ball_damping: NDArray
@@ -408,22 +417,62 @@ def stability_sweep(params: ShaftParams, omegas: NDArray) -> StabilitySweep:
     return linearised_branch(params, omegas).sweep(speed=params.omega)
 
 
-def stability_map(params: ShaftParams, omegas: NDArray, dampings: NDArray) -> StabilityMap:
+#: Most (drag, speed) points of a stability map, each an eigenvalue problem.
+MAX_MAP_POINTS = 1_000_000
+
+
+def stability_map(
+    params: ShaftParams,
+    omegas: NDArray,
+    dampings: NDArray,
+    *,
+    workers: int = 1,
+    scheduler: str | None = None,
+) -> StabilityMap:
     """Stability of the balanced state over speeds ``omegas`` (rad/s, > 0) and ball drags
-    ``dampings`` (N m s, >= 0, applied to every balancer): paper 000, Fig. 5b."""
+    ``dampings`` (N m s, >= 0, applied to every balancer): paper 000, Fig. 5b.
+
+    The balanced branch is followed over the speeds here, once; its eigenvalues at the
+    drags are pieces of :func:`autobalancer.parallel.map_pieces` (here, on ``workers``
+    local processes, or on the Dask cluster at ``scheduler``; the same numbers wherever).
+    """
+    check_workers(workers, scheduler)
     branch = linearised_branch(params, _speeds(omegas))
-    return branch_stability_map(branch, dampings, params)
+    return branch_stability_map(branch, dampings, params, workers=workers, scheduler=scheduler)
 
 
 def branch_stability_map(
-    branch: LinearisedBranch, dampings: NDArray, params: ShaftParams | None = None
+    branch: LinearisedBranch,
+    dampings: NDArray,
+    params: ShaftParams | None = None,
+    *,
+    workers: int = 1,
+    scheduler: str | None = None,
 ) -> StabilityMap:
     """:func:`stability_map` of an already linearised branch over ball drags ``dampings``
     (N m s; ``params``: the operating point to mark)."""
-    dampings = np.asarray(dampings, dtype=float)
-    if dampings.ndim != 1 or not np.all(np.isfinite(dampings)) or np.any(dampings < 0):
-        raise ParameterError(f"ball drags must be finite and >= 0 N m s (got {dampings})")
-    rows = [branch.growth(d) for d in dampings]
+    try:
+        dampings = np.asarray(dampings, dtype=float)
+    except (TypeError, ValueError):
+        raise ParameterError(f"ball drags must be numbers (got {dampings!r})") from None
+    inside = np.isfinite(dampings) & (dampings >= 0) & (dampings <= MAGNITUDE)
+    if dampings.ndim != 1 or not np.all(inside):
+        raise ParameterError(
+            f"ball drags must be >= 0 and at most 1e50 N m s (got {_shorten(dampings)})"
+        )
+    if dampings.size * branch.omega.size > MAX_MAP_POINTS:
+        raise ParameterError(
+            f"{dampings.size} drags x {branch.omega.size} speeds: a stability map has at most "
+            f"{MAX_MAP_POINTS:.0e} points (fewer drags or speeds)"
+        )
+    pieces = workers if scheduler is None else max(workers, 2)
+    parts = map_pieces(
+        functools.partial(_growth_rows, branch),
+        [d for d in np.array_split(dampings, max(1, min(dampings.size, pieces))) if d.size],
+        workers=workers,
+        scheduler=scheduler,
+    )
+    rows = [row for part in parts for row in part]
     shape = (dampings.size, branch.omega.size)
     return StabilityMap(
         branch.omega,
@@ -435,9 +484,26 @@ def branch_stability_map(
     )
 
 
+def _growth_rows(branch: LinearisedBranch, dampings: NDArray) -> list[tuple[NDArray, NDArray]]:
+    """:meth:`LinearisedBranch.growth` at each of the drags ``dampings`` (N m s)."""
+    return [branch.growth(d) for d in dampings]
+
+
 def _speeds(omegas: NDArray) -> NDArray:
-    """Drive speeds as a 1-D array, checked: finite and > 0 rad/s."""
-    omegas = np.atleast_1d(np.asarray(omegas, dtype=float))
-    if omegas.ndim != 1 or not omegas.size or not np.all(np.isfinite(omegas) & (omegas > 0)):
-        raise ParameterError(f"drive speeds must be finite and > 0 rad/s (got {omegas})")
+    """Drive speeds as a 1-D array, checked: finite, > 0 rad/s and from 1/MAGNITUDE to
+    MAGNITUDE (:data:`~autobalancer.parameters.MAGNITUDE`; ω² of a speed 5e-324 is 0)."""
+    try:
+        omegas = np.atleast_1d(np.asarray(omegas, dtype=float))
+    except (TypeError, ValueError):
+        raise ParameterError(f"drive speeds must be numbers (got {omegas!r})") from None
+    inside = np.isfinite(omegas) & (omegas >= 1 / MAGNITUDE) & (omegas <= MAGNITUDE)
+    if omegas.ndim != 1 or not omegas.size or not np.all(inside):
+        raise ParameterError(
+            f"drive speeds must be > 0 rad/s, from 1e-50 to 1e50 (got {_shorten(omegas)})"
+        )
     return omegas
+
+
+def _shorten(values: NDArray) -> str:
+    """``values`` as text, at most a few of them."""
+    return np.array2string(np.asarray(values), threshold=6, edgeitems=2)
