@@ -23,3 +23,8 @@ class ConvergenceError(AutobalancerError, RuntimeError):
 
 class Cancelled(AutobalancerError):
     """A computation stopped early because its caller's ``cancelled()`` returned True."""
+
+
+class NonFiniteError(AutobalancerError, ArithmeticError):
+    """A result is NaN or infinite where it must be a number: the inputs lie outside what
+    the model can compute in floating point (an overflow)."""

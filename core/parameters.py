@@ -24,13 +24,14 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from typing import Any, ClassVar, Self
 
 from autobalancer.errors import ParameterError
 
-__all__ = ["MAGNITUDE", "ParameterSet", "Spec", "param"]
+__all__ = ["MAGNITUDE", "ParameterSet", "Spec", "check_integer", "check_number", "param"]
 
 #: Largest size of a parameter's value, and the reciprocal of the smallest nonzero one.
 MAGNITUDE = 1e50
@@ -120,6 +121,35 @@ def param(
         default_tuple = tuple(default)
         return dataclasses.field(default_factory=lambda: default_tuple, metadata={"spec": spec})
     return dataclasses.field(default=default, metadata={"spec": spec})
+
+
+def check_integer(name: str, value: Any, low: int, high: int) -> int:
+    """``value`` as an int where it is an integer from ``low`` to ``high`` (an argument of
+    an analysis, e.g. a count of runs or points); else a ParameterError naming ``name``
+    and the range."""
+    number = isinstance(value, numbers.Real) and not isinstance(value, bool)
+    if not (number and math.isfinite(value) and value == int(value) and low <= value <= high):
+        raise ParameterError(f"{name} must be from {low:g} to {high:g}, an integer (got {value!r})")
+    return int(value)
+
+
+def check_number(
+    name: str,
+    value: Any,
+    unit: str = "",
+    *,
+    gt: float | None = None,
+    ge: float | None = None,
+    le: float | None = None,
+) -> float:
+    """``value`` as a float where it is a finite number inside the bounds and, if nonzero,
+    from 1/:data:`MAGNITUDE` to :data:`MAGNITUDE` in size (an argument of an analysis, e.g.
+    a time); else a ParameterError naming ``name`` and the range."""
+    spec = Spec(unit, "", gt=gt, ge=ge, le=le)
+    number = isinstance(value, numbers.Real) and not isinstance(value, bool)
+    if not (number and spec.admits(float(value))):
+        raise ParameterError(f"{name} must be {spec.range_text()} (got {value!r})")
+    return float(value)
 
 
 def _as_number(name: str, value: Any, spec: Spec) -> float | int:

@@ -14,7 +14,11 @@ a :class:`Result`: its numbers as attributes (NumPy arrays, SI units), and
   only then (the solvers never load the plotting libraries).
 
 Missing values are NaN in the arrays and in the tables, and become None once, in
-:func:`jsonable`, on their way to JSON.
+:func:`jsonable`, on their way to JSON. Only the keys a result names in
+:attr:`Result.MISSING` may be missing; a NaN or an infinity anywhere else (an overflow on
+extreme inputs) makes :meth:`Result.to_dict` raise
+:class:`~autobalancer.errors.NonFiniteError` naming the key, so no result ever shows
+``null`` for a number it promises.
 """
 
 from __future__ import annotations
@@ -25,14 +29,15 @@ import json
 import math
 import os
 from collections.abc import Mapping, Sequence
+from fnmatch import fnmatchcase
 from pathlib import Path
 from typing import IO, Any, ClassVar
 
 import numpy as np
 
-from autobalancer.errors import AutobalancerError, ParameterError
+from autobalancer.errors import AutobalancerError, NonFiniteError, ParameterError
 
-__all__ = ["Result", "Table", "jsonable", "write_csv"]
+__all__ = ["Result", "Table", "jsonable", "non_finite", "write_csv"]
 
 #: A table: column name -> equal-length 1-D values (numbers, bools or text).
 Table = dict[str, Sequence[Any]]
@@ -54,6 +59,37 @@ def jsonable(value: Any) -> Any:
     if isinstance(value, float | np.floating):
         return float(value) if math.isfinite(value) else None
     return value
+
+
+def non_finite(value: Any, missing: frozenset[str] = frozenset(), key: str = "") -> str | None:
+    """The first key (dotted: ``runs.settle_time``; a list's items under the list's key)
+    under which ``value`` holds a NaN or an infinity that no pattern of ``missing``
+    (:func:`fnmatch.fnmatchcase`, e.g. ``runs.speed*``) allows; None if there is none."""
+    if isinstance(value, Mapping):
+        for k, v in value.items():
+            found = non_finite(v, missing, f"{key}.{k}" if key else str(k))
+            if found is not None:
+                return found
+        return None
+    if isinstance(value, np.ndarray):
+        if value.dtype.kind not in "fc" or np.isfinite(value).all():
+            return None
+        return None if _allowed(key, missing) else key
+    if isinstance(value, list | tuple):
+        for v in value:
+            found = non_finite(v, missing, key)
+            if found is not None:
+                return found
+        return None
+    if isinstance(value, float | np.floating | complex | np.complexfloating):
+        if np.isfinite(value) or _allowed(key, missing):
+            return None
+        return key
+    return None
+
+
+def _allowed(key: str, missing: frozenset[str]) -> bool:
+    return any(fnmatchcase(key, pattern) for pattern in missing)
 
 
 def _cell(value: Any) -> str:
@@ -109,6 +145,10 @@ class Result:
     FIELDS: ClassVar[Mapping[str, str]] = {}
     #: Keys of :attr:`FIELDS` that only some results have.
     OPTIONAL: ClassVar[frozenset[str]] = frozenset()
+    #: Keys whose values may be missing (NaN in the arrays, null in JSON), as patterns of
+    #: dotted keys (``runs.settle_time``, ``runs.speed*``; a list's items count under the
+    #: list's key). A NaN or infinity under any other key is an error (:meth:`to_dict`).
+    MISSING: ClassVar[frozenset[str]] = frozenset()
 
     def _dict(self) -> dict[str, Any]:
         raise NotImplementedError
@@ -118,8 +158,20 @@ class Result:
         raise NotImplementedError
 
     def to_dict(self) -> dict[str, Any]:
-        """The result as JSON-ready Python values (keys: :attr:`FIELDS`), SI units."""
-        return jsonable(self._dict())
+        """The result as JSON-ready Python values (keys: :attr:`FIELDS`), SI units; None
+        only where :attr:`MISSING` allows a value to be missing.
+
+        Raises :class:`~autobalancer.errors.NonFiniteError` where any other value is NaN
+        or infinite (an overflow of extreme inputs)."""
+        values = self._dict()
+        key = non_finite(values, self.MISSING)
+        if key is not None:
+            raise NonFiniteError(
+                f"the result '{key}' is not a finite number: the parameters are beyond what "
+                "the model computes in floating point (choose values nearer their typical "
+                "ranges)"
+            )
+        return jsonable(values)
 
     @classmethod
     def schema(cls) -> dict[str, Any]:

@@ -341,6 +341,8 @@ def _friction_impulse(W, v_free, bound, P, previous, stick, G, x):
     n = P.size
     for i in range(n):
         P[i] = 0.0
+        if not W[i, i] > 0.0:  # 0 or NaN (extreme inputs): unsolved, not a division by 0
+            return False
     for _ in range(SWEEPS):
         for i in range(n):
             previous[i] = P[i]
@@ -360,6 +362,8 @@ def _friction_impulse(W, v_free, bound, P, previous, stick, G, x):
             G[i, j] = W[i, j] if stick[i] else (1.0 if i == j else 0.0)
         x[i] = -v_free[i] if stick[i] else np.sign(P[i]) * bound[i]
     for k in range(n):
+        if G[k, k] == 0.0:  # a singular active set: unsolved
+            return False
         for i in range(k + 1, n):
             factor = G[i, k] / G[k, k]
             for c in range(k, n):

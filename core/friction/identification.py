@@ -17,6 +17,7 @@ F_T is counted and drops out of μ.)
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 from typing import ClassVar
 
@@ -37,13 +38,18 @@ def friction_from_slip(
     inertia: float,
 ) -> float:
     """μ = |F_T| / F_N from the drive acceleration (rad/s^2) and speed (rad/s) at slip (Eq. 8)."""
-    if not omega_slip > 0:
-        raise ParameterError(f"omega_slip must be > 0 rad/s (got {omega_slip!r})")
+    for name, value in (("omega_dot_slip", omega_dot_slip), ("omega_slip", omega_slip)):
+        if isinstance(value, bool) or not isinstance(value, numbers.Real):
+            raise ParameterError(f"{name} must be a number (got {value!r})")
+    if not omega_slip > 0 or omega_slip == math.inf:
+        raise ParameterError(f"omega_slip must be a finite number > 0 rad/s (got {omega_slip!r})")
+    if not math.isfinite(omega_dot_slip):
+        raise ParameterError(f"omega_dot_slip must be a finite number (got {omega_dot_slip!r})")
     for name, value in (("mass", mass), ("race_radius", race_radius), ("diameter", diameter)):
         if not value > 0:
             raise ParameterError(f"{name} must be > 0 (got {value!r})")
     friction = (mass * race_radius - 2.0 * inertia / diameter) * omega_dot_slip
-    normal = mass * race_radius * omega_slip**2
+    normal = mass * race_radius * omega_slip * omega_slip  # inf, not OverflowError
     mu = abs(friction) / normal if normal > 0 else math.inf
     if not math.isfinite(mu):
         raise ParameterError(

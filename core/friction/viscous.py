@@ -158,6 +158,8 @@ def viscous_equilibria(params: FrictionParams) -> list[ViscousEquilibrium]:
             z = complex(whirl(params, beta))
             if kind == "balanced":
                 z = 0j  # exactly: U(beta) = 0 up to round-off
+            elif not (np.all(np.isfinite(beta)) and np.isfinite(z)):
+                continue  # undamped at the natural frequency: no bounded whirl
             state = np.concatenate([[z.real, z.imag], beta, np.zeros(model.ndof)])
             residual = float(np.max(np.abs(_static_force(model, state))))
             eig = np.linalg.eigvals(jacobian(model, state, params.omega))

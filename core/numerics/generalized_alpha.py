@@ -45,6 +45,7 @@ shaft: :mod:`autobalancer.shaft.response`). Results are streamed in chunks
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any, NamedTuple
@@ -68,7 +69,9 @@ class GeneralizedAlpha:
     rho_inf: float = 0.8
 
     def __post_init__(self) -> None:
-        if not 0.0 <= self.rho_inf <= 1.0:
+        rho = self.rho_inf
+        number = isinstance(rho, numbers.Real) and not isinstance(rho, bool)
+        if not (number and 0.0 <= self.rho_inf <= 1.0):
             raise ParameterError(f"rho_inf must be between 0 and 1 (got {self.rho_inf!r})")
 
     @property

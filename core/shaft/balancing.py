@@ -80,13 +80,29 @@ class BalancingProblem:
         for k in np.flatnonzero(still):
             cols.append(self.G[:, k].transpose(0, 2, 1))
         A = np.concatenate(cols, axis=2)
-        x = np.linalg.solve(A, rhs[..., None])[..., 0]
+        x = _solve(A, rhs)
         u = np.zeros((B, d))
         u[:, free] = x[:, : free.size]
         c = np.broadcast_to(forces, (B, forces.shape[1])).astype(complex)
         for i, k in enumerate(np.flatnonzero(still)):
             c[:, k] = x[:, free.size + 2 * i] + 1j * x[:, free.size + 2 * i + 1]
         return u, c
+
+
+def _solve(A: NDArray, b: NDArray) -> NDArray:
+    """x with A x = b for a batch (B, d, d), (B, d); NaN rows where A is singular (a
+    speed without a balancing solution, or parameters too far apart in scale for the
+    floating-point numbers)."""
+    try:
+        return np.linalg.solve(A, b[..., None])[..., 0]
+    except np.linalg.LinAlgError:
+        x = np.full(b.shape, np.nan)
+        for k in range(A.shape[0]):
+            try:
+                x[k] = np.linalg.solve(A[k], b[k])
+            except np.linalg.LinAlgError:
+                pass
+        return x
 
 
 def problem(model: ShaftModel, omega: NDArray) -> BalancingProblem:

@@ -47,6 +47,7 @@ from numpy.typing import NDArray
 from scipy.optimize import linear_sum_assignment
 
 from autobalancer.errors import ParameterError
+from autobalancer.parameters import check_integer
 from autobalancer.results import Result, Table
 from autobalancer.shaft import compiled
 from autobalancer.shaft.branch import balanced_branch
@@ -95,6 +96,8 @@ class CampbellDiagram(Result):
         "forward": "whether each mode whirls forward (in the sense of the spin) at each speed",
         "critical_speeds": "drive speeds where a forward mode's frequency equals the speed, rad/s",
     }
+    #: Missing where: a mode that does not exist at a speed.
+    MISSING: ClassVar[frozenset[str]] = frozenset({"frequency", "damping"})
 
     omega: NDArray
     balls: str
@@ -164,8 +167,7 @@ def campbell(
         raise ParameterError(
             f"the speeds must be 1 to {MAX_SPEEDS} finite values > 0 rad/s (got {omegas.size})"
         )
-    if not 1 <= modes <= MAX_MODES:
-        raise ParameterError(f"modes must be from 1 to {MAX_MODES} (got {modes})")
+    modes = check_integer("modes", modes, 1, MAX_MODES)
     model = ShaftModel(params)
     keep = kept(model, balls)
     data = compiled.pack(model)

@@ -124,6 +124,8 @@ class EquilibriumSet(Result):
             "(rs1² + rb1² + rim1², mm²), residual (Newton's last scaled correction)"
         ),
     }
+    #: Missing where: a set built without a speed (its default, NaN).
+    MISSING: ClassVar[frozenset[str]] = frozenset({"omega"})
 
     equilibria: list[ShaftEquilibrium]
     no_balance_reason: str | None

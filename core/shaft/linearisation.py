@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
+from autobalancer.errors import ParameterError
 from autobalancer.shaft import compiled
 from autobalancer.shaft.model import ShaftModel
 
@@ -37,5 +38,11 @@ def eigenvalues(K: NDArray, C: NDArray, M: NDArray) -> NDArray:
     B, d, _ = K.shape
     A = np.zeros((B, 2 * d, 2 * d))
     A[:, :d, d:] = np.eye(d)
-    A[:, d:, :] = -np.linalg.solve(M, np.concatenate([K, C], axis=2))
+    try:
+        A[:, d:, :] = -np.linalg.solve(M, np.concatenate([K, C], axis=2))
+    except np.linalg.LinAlgError:
+        raise ParameterError(
+            "the rotor's linearised mass matrix is singular in floating point: the "
+            "parameters lie too far apart in scale (values nearer their typical ranges)"
+        ) from None
     return np.linalg.eigvals(A)

@@ -69,6 +69,7 @@ from numpy.typing import NDArray
 from scipy.linalg import cholesky, eigh
 from scipy.linalg.lapack import dgejsv
 
+from autobalancer.errors import ParameterError
 from autobalancer.results import Result, Table
 from autobalancer.shaft.layout import Layout, layout
 from autobalancer.shaft.params import ShaftParams
@@ -189,7 +190,19 @@ def _flexible_masters(lay: Layout) -> list[int]:
 def _split_stiffness_factor(lay: Layout) -> NDArray:
     r"""Lower Cholesky factor of :func:`split_stiffness_matrix` (√(N/m) and so on): the
     rigid block first, so its small pivots are not lost beside the shaft's."""
-    return cholesky(split_stiffness_matrix(lay), lower=True)
+    return _cholesky(split_stiffness_matrix(lay), "stiffness matrix", "stiffnesses")
+
+
+def _cholesky(A: NDArray, what: str, entries: str) -> NDArray:
+    """The lower Cholesky factor of the symmetric ``A``; a ParameterError where it is not
+    positive definite in floating point (entries of extreme inputs far apart in scale)."""
+    try:
+        return cholesky(A, lower=True)
+    except np.linalg.LinAlgError:
+        raise ParameterError(
+            f"the rotor's {what} is not positive definite in floating point: its {entries} "
+            "lie too far apart in scale (values nearer their typical ranges)"
+        ) from None
 
 
 def _both_planes(block: NDArray) -> NDArray:
@@ -263,7 +276,7 @@ def natural_frequencies(params: ShaftParams, *, balls: bool = False) -> NDArray:
     M = T.T @ rest_mass_matrix(params, lay, balls=balls) @ T
     M = 0.5 * (M + M.T)
     L_K = _both_planes(_split_stiffness_factor(lay))
-    G = _forward_substitution(cholesky(M, lower=True), L_K)
+    G = _forward_substitution(_cholesky(M, "mass matrix", "masses and inertias"), L_K)
     omega = _jacobi_singular_values(G)
     if omega is None:
         omega = _two_formulation_frequencies(_both_planes(split_stiffness_matrix(lay)), M)

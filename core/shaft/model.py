@@ -56,6 +56,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from autobalancer.errors import ParameterError
 from autobalancer.shaft.layout import Layout, layout
 from autobalancer.shaft.params import ShaftParams
 
@@ -95,6 +96,8 @@ class ShaftModel:
     disks: tuple[_Disk, ...] = field(init=False)
 
     def __post_init__(self) -> None:
+        if not isinstance(self.balls, bool | np.bool_):
+            raise ParameterError(f"balls must be True or False (got {self.balls!r})")
         p = self.params
         lay = layout(p)
         points = [

@@ -18,6 +18,7 @@ import dataclasses
 import hashlib
 import inspect
 import math
+import numbers
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import ClassVar
@@ -129,8 +130,9 @@ def initial_state(model: ShaftModel, deflection: float = 1e-8) -> tuple[NDArray,
     the balls of each balancer at 0 and π (p balls: evenly spread)."""
     q = model.spread_state()
     masters = model.layout.beam.masters
-    for k in range(model.layout.nodes):  # every deflection is a master coordinate
-        q[masters.index(("w", k))] = deflection
+    for k in range(model.layout.nodes):  # a free end without mass is condensed out
+        if ("w", k) in masters:
+            q[masters.index(("w", k))] = deflection
     return q, np.zeros(model.ndof)
 
 
@@ -163,6 +165,8 @@ class ShaftResponse(Result):
             "the largest and no ball moved faster than 1e-3 rad/s"
         ),
     }
+    #: Missing where: a response built without them (their defaults, NaN).
+    MISSING: ClassVar[frozenset[str]] = frozenset({"omega", "h", "rho_inf"})
 
     t: NDArray
     q: NDArray
@@ -264,7 +268,8 @@ def _steps(t_end: float, h: float, sample: float) -> tuple[int, int]:
     together: positive, sample at most t_end, at most :data:`MAX_STEPS` steps and
     :data:`MAX_SAMPLES` samples."""
     for name, value in (("t_end", t_end), ("h", h), ("sample", sample)):
-        if not (math.isfinite(value) and value > 0):
+        number = isinstance(value, numbers.Real) and not isinstance(value, bool)
+        if not (number and math.isfinite(value) and value > 0):
             raise ParameterError(f"{name} must be a time > 0 s (got {value!r})")
     if sample > t_end:
         raise ParameterError(f"sample ({sample:g} s) must not exceed t_end ({t_end:g} s)")

@@ -38,6 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from autobalancer.errors import ParameterError
+from autobalancer.parameters import check_integer
 from autobalancer.results import Result, Table
 from autobalancer.shaft import compiled
 from autobalancer.shaft.campbell_diagram import BALLS, kept, modes_at, states
@@ -76,8 +77,7 @@ def along(lay: Layout, z: NDArray) -> NDArray:
 
 def _positions(params: ShaftParams, points: int) -> NDArray:
     """``points`` equally spaced positions along the shaft and every station's, m."""
-    if not 2 <= points <= MAX_POINTS:
-        raise ParameterError(f"points must be from 2 to {MAX_POINTS} (got {points})")
+    points = check_integer("points", points, 2, MAX_POINTS)
     z = np.linspace(0.0, params.shaft_length, points)
     return np.unique(np.concatenate([z, list(params.stations().values()), params.disk_z]))
 
@@ -102,6 +102,8 @@ class ModeShapes(Result):
         "shape": "each mode's deflection along the shaft, 1 where it is largest",
         "stations": "position of each station (rs1, rs2, rb1.., rim1..), m",
     }
+    #: Missing where: a mode of frequency 0.
+    MISSING: ClassVar[frozenset[str]] = frozenset({"log_decrement"})
 
     omega: float
     balls: str
@@ -138,8 +140,7 @@ def mode_shapes(
     there must be a balanced state at that speed."""
     if balls not in BALLS:
         raise ParameterError(f"balls must be one of {', '.join(BALLS)} (got {balls!r})")
-    if not 1 <= modes <= MAX_MODES:
-        raise ParameterError(f"modes must be from 1 to {MAX_MODES} (got {modes})")
+    modes = check_integer("modes", modes, 1, MAX_MODES)
     z = _positions(params, points)
     model = ShaftModel(params)
     w = params.omega
@@ -185,6 +186,8 @@ class DeflectedShape(Result):
         "state": "the state with balls: balanced/unbalanced, stable/unstable (or none)",
         "stations": "position of each station (rs1, rs2, rb1.., rim1..), m",
     }
+    #: Missing where: no equilibrium with balls.
+    MISSING: ClassVar[frozenset[str]] = frozenset({"whirl"})
 
     omega: float
     z: NDArray
