@@ -56,6 +56,7 @@ from .cache import (
     shaft_grid,
 )
 from .live_plot import LivePlot, LiveResponse, LiveStability, LiveStabilityMap
+from .placement_panel import PlacementPanel
 from .section import Section, checked_time, help_text
 from .state import MAX_PAGE_BALANCERS, ShaftInputs
 from .summaries import response_summary, shaft_summary
@@ -100,6 +101,8 @@ class ShaftSection(Section):
         The time responses; they grow while :attr:`response_job` streams them.
     job, response_job : Job
         The stability computations and the time responses, each off the event loop.
+    placement : PlacementPanel
+        Where to put two balancers for an unbalance known within ranges.
     """
 
     model = ShaftParams
@@ -178,6 +181,7 @@ class ShaftSection(Section):
         self.shapes_help = pn.pane.Markdown(help_text("shaft-shapes"), **text)
         self.shapes_job = Job(self._show_shapes, self._invalid)
         self.response_job = Job(self._response_done, self._invalid, self._response_partial)
+        self.placement = PlacementPanel(lambda: self.params)
         # Known results at once (with the section), else from a worker thread.
         self.refresh()
         cached = RESPONSES.get((self.base, self.t_end.value))
@@ -214,6 +218,11 @@ class ShaftSection(Section):
             return False
         self._show_position_sliders(base.balancers)
         return self.refresh_from(base)
+
+    def reset_inputs(self) -> None:
+        """Every input back to the preset's values, the placement design's ranges too."""
+        super().reset_inputs()
+        self.placement.reset(self.base)
 
     def _show_position_sliders(self, balancers: int) -> None:
         """The position sliders of the rotor's balancers only."""
@@ -410,6 +419,7 @@ class ShaftSection(Section):
                 pn.Column(self.shapes_help, **text),
                 sizing_mode="stretch_width",
             ),
+            self.placement.view(),
             pn.pane.Markdown("### Time responses"),
             self.response_job.progress,
             pn.FlexBox(

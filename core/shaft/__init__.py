@@ -15,6 +15,9 @@ The analyses (each returns a :class:`~autobalancer.results.Result`):
 :func:`simulate_to_rest`    the same until the state is at rest in the rotating frame
 :func:`compare_responses`   the responses with and without balls, side by side
 :func:`from_ross`           the parameters of a ROSS rotor (the optional extra ``[ross]``)
+:func:`design_placement`    where to put two balancers for an unknown unbalance
+:func:`friction_set_map`    where Coulomb friction holds a balancer's balls (β1, β2)
+:func:`friction_set_fractions` the same fractions of all balls' angles, by sampling
 =========================== ============================================================
 
 Modules: :mod:`.params` (parameters), :mod:`.beam` (assembled, condensed shaft
@@ -25,7 +28,8 @@ Campbell diagram), :mod:`.shapes` (mode shapes and the deflected shape along the
 :mod:`.linearisation` (linearisation at rest), :mod:`.equilibria` (equilibria at one speed),
 :mod:`.branch` (the balanced branch over speeds, stability sweeps and maps),
 :mod:`.response` (time responses), :mod:`.forced_response` (the steady whirl without
-balls), :mod:`.ross` (rotors from ROSS).
+balls), :mod:`.ross` (rotors from ROSS), :mod:`.placement` (balancer placement),
+:mod:`.friction_set` (equilibrium sets with Coulomb friction).
 """
 
 from __future__ import annotations
@@ -34,11 +38,15 @@ import importlib
 from typing import Any
 
 __all__ = [
+    "UnbalanceRange",
     "campbell",
     "compare_responses",
     "deflected_shape",
+    "design_placement",
     "find_equilibria",
     "frequencies",
+    "friction_set_fractions",
+    "friction_set_map",
     "from_ross",
     "mode_shapes",
     "simulate",
@@ -62,6 +70,10 @@ _API = {
     "simulate": ("response", "simulate"),
     "simulate_to_rest": ("response", "simulate_to_rest"),
     "compare_responses": ("response", "compare_responses"),
+    "design_placement": ("placement", "design_placement"),
+    "UnbalanceRange": ("placement", "UnbalanceRange"),
+    "friction_set_map": ("friction_set", "friction_set_map"),
+    "friction_set_fractions": ("friction_set", "friction_set_fractions"),
 }
 
 
