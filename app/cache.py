@@ -19,6 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from autobalancer.errors import ConvergenceError
+from autobalancer.friction.basins import BasinMap, basin_map
 from autobalancer.friction.equilibrium_set import EquilibriumSetMap, equilibrium_set_map
 from autobalancer.friction.params import FrictionParams
 from autobalancer.friction.simulation import (
@@ -29,7 +30,7 @@ from autobalancer.friction.simulation import (
 )
 from autobalancer.friction.startup import StartupComparison, compare_startup
 from autobalancer.friction.viscous import ViscousEquilibrium, viscous_equilibria
-from autobalancer.presets import shaft_speeds, views
+from autobalancer.presets import shaft_drags, shaft_speeds, views
 from autobalancer.results import Table
 from autobalancer.shaft.branch import (
     LinearisedBranch,
@@ -54,13 +55,14 @@ from .background import Emit
 
 __all__ = [
     "BALANCED",
+    "BASINS",
+    "BASIN_T_MAX",
     "BRANCHES",
     "CAMPBELLS",
     "EMIT_INTERVAL",
     "RESPONSES",
     "RESTS",
     "REST_T_MAX",
-    "SHAFT_MAP_DAMPINGS",
     "SHAFT_MAP_STEP",
     "STABILITY_MAPS",
     "STARTUPS",
@@ -69,6 +71,7 @@ __all__ = [
     "Finished",
     "balanced_state",
     "branch_key",
+    "cached_basins",
     "cached_branch",
     "cached_campbell",
     "cached_equilibria",
@@ -180,13 +183,41 @@ def cached_startup(
     )
 
 
+#: Cap on the simulated time of each run of a basin map on the page, s (from its starts the
+#: preset's runs rest within 3 s; the command line's cap is 120 s).
+BASIN_T_MAX = 20.0
+
+#: Finished basin maps by (parameters, grid).
+BASINS = Finished(8)
+
+
+def cached_basins(
+    params: FrictionParams,
+    grid: int,
+    emit: Emit | None = None,
+    cancelled: Callable[[], bool] | None = None,
+) -> BasinMap:
+    """:func:`~autobalancer.friction.basins.basin_map` on ``grid`` points per angle, each run
+    at most :data:`BASIN_T_MAX` s, in this thread (one worker), the fraction done emitted
+    after each piece of runs (``emit(None, fraction)``); kept once finished; ``cancelled``
+    stops it (it raises :class:`~autobalancer.errors.Cancelled`)."""
+
+    def progress(fraction: float) -> None:
+        if emit is not None:
+            emit(None, fraction)
+
+    return BASINS.compute(
+        (params, grid),
+        lambda: basin_map(params, grid, t_max=BASIN_T_MAX, progress=progress, cancelled=cancelled),
+    )
+
+
 # -- flexible shaft (paper 000) --------------------------------------------------------------
 
 #: The (ω, D) stability map uses every SHAFT_MAP_STEP-th speed of the stability diagram
-#: (:func:`shaft_grid`) and the ball drags SHAFT_MAP_DAMPINGS (start, stop, count; N m s):
-#: the views of the default preset (:func:`autobalancer.presets.views`).
+#: (:func:`shaft_grid`; the views of the default preset, :func:`autobalancer.presets.views`)
+#: and the ball drags of :func:`autobalancer.presets.shaft_drags`.
 SHAFT_MAP_STEP = views("flexible-shaft")["map_speed_step"]
-SHAFT_MAP_DAMPINGS = views("flexible-shaft")["map_dampings"]
 
 #: Linearised balanced branches over their speeds (:func:`shaft_grid`) by parameters (with
 #: the preset's ω and D: the branch starts at the preset's speed and does not depend on D,
@@ -232,11 +263,12 @@ def cached_branch(
 
 def cached_stability_map(key: ShaftParams, branch: LinearisedBranch) -> StabilityMap:
     """The (ω, D) stability map of ``branch`` (of parameters ``key``), kept: every
-    :data:`SHAFT_MAP_STEP`-th speed, the drags :data:`SHAFT_MAP_DAMPINGS`."""
+    :data:`SHAFT_MAP_STEP`-th speed, the drags of
+    :func:`~autobalancer.presets.shaft_drags` of ``key`` (N m s)."""
     return STABILITY_MAPS.compute(
         key,
         lambda: branch_stability_map(
-            branch.thinned(SHAFT_MAP_STEP), np.linspace(*SHAFT_MAP_DAMPINGS)
+            branch.thinned(SHAFT_MAP_STEP), np.linspace(*shaft_drags(key))
         ),
     )
 

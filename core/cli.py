@@ -3,8 +3,10 @@
 ``autobalancer COMMAND [--preset NAME] [--set KEY=VALUE ...] [--json] [--out PATH]``
 
 Results are printed as text, or with ``--json`` as exactly one JSON object on stdout in SI
-units (rad, rad/s, m, s). Bad input exits with status 2 and one line on stderr.
-Heavy modules are imported inside the commands, so ``--help`` starts fast.
+units (rad, rad/s, m, s). Bad input exits with status 2 and one line on stderr; any other
+exception (a bug, or a check still missing) with status 1 and one line naming it
+(``--debug``: its traceback). Heavy modules are imported inside the commands, so
+``--help`` starts fast.
 """
 
 from __future__ import annotations
@@ -14,6 +16,7 @@ import json
 import math
 import os
 import sys
+import traceback
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -28,10 +31,13 @@ __all__ = ["main"]
 
 
 class _Parser(argparse.ArgumentParser):
-    """An argument parser whose errors are one line on stderr and exit status 2."""
+    """An argument parser whose errors are one line on stderr and exit status 2, starting
+    ``autobalancer: error:`` as every error does (a command's name after it)."""
 
     def error(self, message: str) -> NoReturn:
-        self.exit(2, f"{self.prog}: error: {_one_line(message)}\n")
+        command = self.prog.partition(" ")[2]
+        where = f"{command}: " if command else ""
+        self.exit(2, f"autobalancer: error: {where}{_one_line(message)}\n")
 
 
 #: Longest error message printed, characters (an input is echoed shortened, not whole).
@@ -116,16 +122,19 @@ def cmd_equilibria(args: argparse.Namespace) -> Result:
 
 
 def _speeds(args: argparse.Namespace):
-    """The drive speeds of ``--omega START:STOP:COUNT``, rad/s: > 0 and at most
+    """The drive speeds of ``--omega START:STOP:COUNT``, rad/s: > 0, at least
+    1/:data:`~autobalancer.parameters.MAGNITUDE` (ω² of 5e-324 is 0) and at most
     :data:`~autobalancer.parameters.MAGNITUDE` (where ω² of any mass overflows)."""
     import numpy as np
 
     from autobalancer.parameters import MAGNITUDE
 
     start, stop, count = args.omega
-    if not (0 < start <= MAGNITUDE and 0 < stop <= MAGNITUDE):
+    low = 1 / MAGNITUDE
+    if not (low <= start <= MAGNITUDE and low <= stop <= MAGNITUDE):
         raise ParameterError(
-            f"--omega speeds must be > 0 and at most 1e50 rad/s (got {start:g}:{stop:g})"
+            "--omega speeds must be > 0, at least 1e-50 and at most 1e50 rad/s "
+            f"(got {start:g}:{stop:g})"
         )
     return np.linspace(start, stop, count)
 
@@ -134,6 +143,62 @@ def cmd_stability(args: argparse.Namespace) -> Result:
     from autobalancer.shaft.branch import stability_sweep
 
     return stability_sweep(_shaft_params(args), _speeds(args))
+
+
+def cmd_stability_map(args: argparse.Namespace) -> Result:
+    import numpy as np
+
+    from autobalancer.parameters import MAGNITUDE
+    from autobalancer.shaft.branch import stability_map
+
+    start, stop, count = args.damping
+    if not (0 <= start <= MAGNITUDE and 0 <= stop <= MAGNITUDE):
+        raise ParameterError(
+            f"--damping drags must be >= 0 and at most 1e50 N m s (got {start:g}:{stop:g})"
+        )
+    return stability_map(
+        _shaft_params(args), _speeds(args), np.linspace(start, stop, count), **_where(args, 1)
+    )
+
+
+def _span(text: str) -> tuple[float, float]:
+    """A or A:B, finite numbers: one value or a (low, high) range (checked by the analysis)."""
+    parts = text.split(":")
+    try:
+        values = [float(part) for part in parts]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected A or A:B, got {text!r}") from None
+    if len(values) not in (1, 2) or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"expected finite A or A:B, got {text!r}")
+    return values[0], values[-1]
+
+
+def cmd_design_placement(args: argparse.Namespace) -> Result:
+    import numpy as np
+
+    from autobalancer.shaft.placement import UnbalanceRange, design_placement
+
+    unknown = UnbalanceRange(
+        z=args.unbalance_z,
+        mass=args.unbalance_mass,
+        angle=args.unbalance_angle,
+        cases=args.cases,
+        seed=args.seed,
+    )
+    return design_placement(
+        _shaft_params(args),
+        z_grid=None if args.grid is None else np.linspace(*args.grid),
+        unbalances=unknown,
+        speeds=None if args.speeds is None else np.linspace(*args.speeds),
+        objective=args.objective,
+        **_where(args, 1),
+    )
+
+
+def cmd_shaft_friction_set(args: argparse.Namespace) -> Result:
+    from autobalancer.shaft.friction_set import friction_set_map
+
+    return friction_set_map(_shaft_params(args), args.mu, balancer=args.balancer, grid=args.grid)
 
 
 def cmd_campbell(args: argparse.Namespace) -> Result:
@@ -160,7 +225,10 @@ def cmd_import_ross(args: argparse.Namespace) -> dict:
     title = f"Imported from the ROSS rotor {Path(args.rotor).name}"
     if anisotropic == "average":
         title += " (anisotropic bearings averaged)"
-    Path(args.out).write_text(params.to_toml(title), encoding="utf-8")
+    try:
+        Path(args.out).write_text(params.to_toml(title), encoding="utf-8")
+    except OSError as exc:
+        raise ParameterError(f"cannot write {args.out}: {exc.strerror or exc}") from None
     return {
         "out": args.out,
         "sections": params.sections,
@@ -220,7 +288,7 @@ def cmd_friction_sweep(args: argparse.Namespace) -> Result:
         )
     name = "omega" if args.omega is not None else "mu"
     values = np.linspace(*getattr(args, name))
-    return set_fraction_sweep(params, grid=args.grid, **{name: values})
+    return set_fraction_sweep(params, grid=args.grid, **{name: values}, **_where(args, 1))
 
 
 def cmd_friction_equilibria(args: argparse.Namespace) -> Result:
@@ -229,8 +297,12 @@ def cmd_friction_equilibria(args: argparse.Namespace) -> Result:
     return analyse_viscous(_friction_params(args))
 
 
-def _workers(args: argparse.Namespace) -> int:
-    return args.workers if args.workers else min(2, os.cpu_count() or 1)
+def _where(args: argparse.Namespace, default: int | None = None) -> dict:
+    """``workers`` and ``scheduler`` of a sweep (:mod:`autobalancer.parallel`): ``--workers``
+    (default ``default``, else up to 2) local processes, or the Dask cluster of
+    ``--scheduler``."""
+    workers = args.workers or default or min(2, os.cpu_count() or 1)
+    return {"workers": workers, "scheduler": args.scheduler}
 
 
 def cmd_friction_sim(args: argparse.Namespace) -> Result:
@@ -242,7 +314,7 @@ def cmd_friction_sim(args: argparse.Namespace) -> Result:
         args.runs,
         args.seed,
         t_max=args.t_max,
-        workers=_workers(args),
+        **_where(args),
         **options,
     )
 
@@ -255,7 +327,7 @@ def cmd_friction_startup(args: argparse.Namespace) -> Result:
         runs=args.runs,
         seed=args.seed,
         omega_final=args.omega_final,
-        workers=_workers(args),
+        **_where(args),
     )
 
 
@@ -265,11 +337,30 @@ def cmd_friction_identify(args: argparse.Namespace) -> Result:
     return identify_friction(_friction_params(args), args.omega_dot_slip, args.omega_slip)
 
 
+def cmd_friction_basins(args: argparse.Namespace) -> Result:
+    from autobalancer.friction.basins import basin_map
+
+    options = {"dt": args.dt} if args.dt is not None else {}
+    return basin_map(
+        _friction_params(args),
+        args.grid,
+        t_max=args.t_max,
+        table=args.table,
+        **_where(args),
+        **options,
+    )
+
+
 def cmd_export(args: argparse.Namespace) -> dict | None:
     """One figure as PNG, SVG or HTML with its data as CSV next to it; or --list the names."""
     from autobalancer.export import FIGURES, export, split_assignments
 
     if args.list:
+        given = {"--figure": args.figure, "--out": args.out, "--format": args.format}
+        given.update({"--preset": args.preset, "--set": args.set})
+        unused = [option for option, value in given.items() if value is not None]
+        if unused:  # refused, not ignored (issue 17)
+            raise ParameterError(f"--list lists the figures and takes no {unused[0]}")
         if not args.json:
             for name in FIGURES:
                 print(name)
@@ -282,9 +373,12 @@ def cmd_export(args: argparse.Namespace) -> dict | None:
     if args.figure not in FIGURES:
         raise ParameterError(f"unknown figure '{args.figure}'; known: {', '.join(FIGURES)}")
     spec = FIGURES[args.figure]
-    fmt = args.format or Path(args.out).suffix.lstrip(".").lower()
+    suffix = Path(args.out).suffix.lstrip(".").lower()
+    fmt = args.format or suffix
     if fmt not in ("png", "svg", "html"):
         raise ParameterError(f"unknown format '{fmt}'; give --format png, svg or html")
+    if args.format and suffix in ("png", "svg", "html") and suffix != fmt:
+        raise ParameterError(f"--format {fmt} contradicts the file name {Path(args.out).name}")
     options, assignments = split_assignments(spec, args.set or [])
     params_args = argparse.Namespace(**{**vars(args), "set": assignments})
     params = (
@@ -302,14 +396,15 @@ def cmd_figures(args: argparse.Namespace) -> dict:
     return export_papers(args.out, quick=args.quick)
 
 
-def _common(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--preset", help="preset name (see `autobalancer presets`)")
-    parser.add_argument(
-        "--set",
-        action="append",
-        metavar="KEY=VALUE",
-        help="override a preset parameter; lists are comma-separated (repeatable)",
-    )
+def _common(parser: argparse.ArgumentParser, parameters: bool = True) -> None:
+    if parameters:
+        parser.add_argument("--preset", help="preset name (see `autobalancer presets`)")
+        parser.add_argument(
+            "--set",
+            action="append",
+            metavar="KEY=VALUE",
+            help="override a preset parameter; lists are comma-separated (repeatable)",
+        )
     parser.add_argument("--json", action="store_true", help="print one JSON object (SI units)")
     parser.add_argument("--out", metavar="PATH", help="also write the data behind the result (CSV)")
 
@@ -397,6 +492,18 @@ def build_parser() -> argparse.ArgumentParser:
         "frequencies": (cmd_frequencies, "flexible shaft: natural frequencies at rest"),
         "equilibria": (cmd_equilibria, "flexible shaft: equilibria and their stability"),
         "stability": (cmd_stability, "flexible shaft: max Re(eigenvalue) against speed"),
+        "stability-map": (
+            cmd_stability_map,
+            "flexible shaft: stability over speed and ball drag (Fig. 5b)",
+        ),
+        "shaft-friction-set": (
+            cmd_shaft_friction_set,
+            "flexible shaft: where Coulomb friction holds one balancer's two balls",
+        ),
+        "design-placement": (
+            cmd_design_placement,
+            "flexible shaft: where to put two balancers for an unknown unbalance",
+        ),
         "campbell": (cmd_campbell, "flexible shaft: natural frequencies and damping against speed"),
         "unbalance-response": (
             cmd_unbalance_response,
@@ -414,6 +521,7 @@ def build_parser() -> argparse.ArgumentParser:
         "friction-sim": (cmd_friction_sim, "stick-slip runs from random initial conditions"),
         "friction-startup": (cmd_friction_startup, "direct against staged start-up"),
         "friction-identify": (cmd_friction_identify, "friction coefficient from a slip test"),
+        "friction-basins": (cmd_friction_basins, "where the balls rest from a grid of starts"),
         "import-ross": (cmd_import_ross, "a rotor saved by ROSS as a flexible-shaft preset file"),
         "export": (cmd_export, "write one figure as PNG, SVG or HTML, with its data as CSV"),
         "figures": (cmd_figures, "regenerate the papers' figures with an index.html"),
@@ -423,7 +531,7 @@ def build_parser() -> argparse.ArgumentParser:
         p = sub.add_parser(name, help=help_text, description=help_text)
         p.set_defaults(func=func)
         if name not in ("export", "figures", "import-ross"):
-            _common(p)
+            _common(p, parameters=name != "presets")  # presets has no parameters to set
         parsers[name] = p
     for name, command in _plugins().items():
         p = sub.add_parser(name, help=command.help, description=command.help)
@@ -446,7 +554,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="OMEGA0:DURATION",
         help="run-up: the drive speed rises linearly from OMEGA0 (rad/s) to omega in DURATION s",
     )
-    for name in ("stability", "campbell", "unbalance-response"):
+    for name in ("stability", "stability-map", "campbell", "unbalance-response"):
         parsers[name].add_argument(
             "--omega", type=_range, metavar="START:STOP:COUNT", required=True, help="speeds, rad/s"
         )
@@ -481,6 +589,88 @@ def build_parser() -> argparse.ArgumentParser:
         parsers[name].add_argument(
             "--grid", type=_positive_int, default=256, help="points per angle"
         )
+    parsers["stability-map"].add_argument(
+        "--damping",
+        type=_range,
+        metavar="START:STOP:COUNT",
+        required=True,
+        help="ball drags D of every balancer, N m s",
+    )
+    friction_set = parsers["shaft-friction-set"]
+    friction_set.add_argument(
+        "--mu", type=_finite_float, required=True, help="friction coefficient of every ball"
+    )
+    friction_set.add_argument(
+        "--balancer", type=_positive_int, default=1, help="the balancer mapped (1)"
+    )
+    friction_set.add_argument(
+        "--grid", type=_positive_int, default=256, help="points per angle, 2 to 1024 (256)"
+    )
+    placement = parsers["design-placement"]
+    placement.add_argument(
+        "--grid",
+        type=_range,
+        metavar="START:STOP:COUNT",
+        help="positions tried for each balancer, m (40 equal steps inside the supports)",
+    )
+    placement.add_argument(
+        "--unbalance-z",
+        type=_span,
+        metavar="A[:B]",
+        help="axial position of the unknown unbalance, or its range, m (the preset's)",
+    )
+    placement.add_argument(
+        "--unbalance-mass",
+        type=_span,
+        metavar="A[:B]",
+        help="its mass, or its range, kg, at the preset's eccentricity (the preset's)",
+    )
+    placement.add_argument(
+        "--unbalance-angle",
+        type=_span,
+        metavar="A[:B]",
+        default=(0.0, 0.0),
+        help="its angle, or its range, rad (0)",
+    )
+    placement.add_argument(
+        "--cases",
+        type=_positive_int,
+        default=20,
+        help="unbalance cases: the corners of the ranges, then random samples (20)",
+    )
+    placement.add_argument(
+        "--seed", type=_seed, default=0, help="random seed of the cases, 0 to 2^32 - 1 (0)"
+    )
+    placement.add_argument(
+        "--speeds",
+        type=_range,
+        metavar="START:STOP:COUNT",
+        help="speeds where the balanced state must be stable besides omega, rad/s",
+    )
+    placement.add_argument(
+        "--objective",
+        choices=("worst", "expected"),
+        default="worst",
+        help="minimise the worst or the mean target function over the cases (worst)",
+    )
+    # sweeps (autobalancer.parallel), with their default number of local processes
+    sweeps = {"friction-sim": "up to 2", "friction-startup": "up to 2"}
+    sweeps |= {"friction-basins": "up to 2", "friction-sweep": "1", "stability-map": "1"}
+    sweeps["design-placement"] = "1"
+    for name, default in sweeps.items():
+        parsers[name].add_argument(
+            "--workers",
+            type=_positive_int,
+            default=None,
+            help=f"local Dask worker processes ({default})",
+        )
+        parsers[name].add_argument(
+            "--scheduler",
+            metavar="ADDRESS",
+            default=None,
+            help="run the pieces on the Dask cluster of this scheduler (tcp://host:8786) "
+            "instead of local processes",
+        )
     sweep = parsers["friction-sweep"]
     sweep.add_argument("--omega", type=_range, metavar="START:STOP:COUNT", help="speeds, rad/s")
     sweep.add_argument(
@@ -491,9 +681,6 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--runs", type=_positive_int, default=100, help="number of runs")
         p.add_argument(
             "--seed", type=_seed, default=0, help="random seed, 0 to 2^32 - 1 (reproducible)"
-        )
-        p.add_argument(
-            "--workers", type=_positive_int, default=None, help="processes (default: up to 2)"
         )
     parsers["friction-startup"].set_defaults(runs=16)
     parsers["friction-startup"].add_argument(
@@ -512,6 +699,24 @@ def build_parser() -> argparse.ArgumentParser:
         "--omega-dot-slip", type=_finite_float, required=True, help="rad/s^2 at slip"
     )
     ident.add_argument("--omega-slip", type=_positive_float, required=True, help="rad/s at slip")
+    # friction-basins: its arguments in a block of their own.
+    basins = parsers["friction-basins"]
+    basins.add_argument(
+        "--grid", type=_positive_int, default=32, help="initial angles per ball, 2 to 1024 (32)"
+    )
+    basins.add_argument(
+        "--t-max",
+        type=_positive_float,
+        default=120.0,
+        help="cap on the simulated time of each run, s; a run stops once its balls rest (120)",
+    )
+    basins.add_argument("--dt", type=_positive_float, default=None, help="time step, s (5e-4)")
+    basins.add_argument(
+        "--table",
+        choices=("origin", "whirl"),
+        default="origin",
+        help="the table's start, at rest: at the origin or on the whirl of the start (origin)",
+    )
     ross = parsers["import-ross"]
     ross.add_argument("rotor", metavar="ROTOR_FILE", help="a rotor saved by ROSS's Rotor.save")
     ross.add_argument("--out", metavar="PATH", required=True, help="the preset file to write")
@@ -549,6 +754,13 @@ def build_parser() -> argparse.ArgumentParser:
     papers.add_argument("--out", metavar="DIR", required=True, help="output folder")
     papers.add_argument("--quick", action="store_true", help="coarse grids, few runs (preview)")
     papers.add_argument("--json", action="store_true", help="print one JSON object")
+    for p in (parser, *sub.choices.values()):  # before the command or after it
+        p.add_argument(
+            "--debug",
+            action="store_true",
+            default=False if p is parser else argparse.SUPPRESS,
+            help="show the traceback of an internal error",
+        )
     return parser
 
 
@@ -575,31 +787,72 @@ def _fmt(value: Any) -> str:
     return str(value)
 
 
+#: Exit status of bad input (an AutobalancerError: one line naming the cause).
+EXIT_ERROR = 2
+#: Exit status of an internal error (any other exception: a bug or a missing check).
+EXIT_INTERNAL = 1
+#: Exit status when the reader of the output went away (128 + SIGPIPE, as a shell has it).
+EXIT_PIPE = 141
+
+
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the command line; returns the exit status."""
+    """Run the command line; returns the exit status: 0, :data:`EXIT_ERROR` for bad input
+    and :data:`EXIT_INTERNAL` for any unexpected exception (each one line on stderr;
+    ``--debug``: the traceback of an internal error), 130 when interrupted,
+    :data:`EXIT_PIPE` when the output's reader went away."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    from autobalancer.results import Result, jsonable  # after --help (numpy)
-
     try:
-        result = args.func(args)
-        if result is None:
-            return 0
-        if isinstance(result, Result):
-            out = getattr(args, "out", None)
-            if out:
-                result.to_csv(out)
-            result = {**result.to_dict(), **({"csv": out} if out else {})}
+        _run(args)
     except AutobalancerError as exc:
         print(f"autobalancer: error: {_one_line(exc)}", file=sys.stderr)
-        return 2
+        return EXIT_ERROR
     except KeyboardInterrupt:
         return 130
-    if args.json:
+    except BrokenPipeError:  # the reader stopped early (`| head`): nothing left to say
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_PIPE
+    except Exception as exc:
+        if getattr(args, "debug", False):
+            traceback.print_exc()
+        else:
+            what = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+            print(
+                f"autobalancer: error: internal error: {_one_line(what)} "
+                "(run with --debug for the traceback)",
+                file=sys.stderr,
+            )
+        return EXIT_INTERNAL
+    return 0
+
+
+def _run(args: argparse.Namespace) -> None:
+    """Run the command of ``args`` and print its result (text, or JSON with ``--json``).
+
+    A result's numbers are checked before anything is written: NaN or infinite values
+    raise :class:`~autobalancer.errors.NonFiniteError` (:meth:`Result.to_dict`, which
+    allows only its :attr:`~autobalancer.results.Result.MISSING` keys to be missing)."""
+    from autobalancer.errors import NonFiniteError
+    from autobalancer.results import Result, jsonable, non_finite  # after --help (numpy)
+
+    if getattr(args, "out", None) == "":
+        raise ParameterError("--out needs a path (got an empty one)")
+    result = args.func(args)
+    if result is None:
+        return
+    if isinstance(result, Result):
+        out = getattr(args, "out", None)
+        values = result.to_dict()
+        if out:
+            result.to_csv(out)
+        result = {**values, **({"csv": out} if out else {})}
+    key = non_finite(result)
+    if key is not None:
+        raise NonFiniteError(f"the result '{key}' is not a finite number")
+    if getattr(args, "json", False):
         print(json.dumps(jsonable(result), allow_nan=False))
     else:
         _print_text(jsonable(result))
-    return 0
 
 
 if __name__ == "__main__":

@@ -28,7 +28,7 @@ import numpy as np
 
 from autobalancer.errors import AutobalancerError, ParameterError
 from autobalancer.parameters import ParameterSet
-from autobalancer.presets import DEFAULTS, load, shaft_speeds, views
+from autobalancer.presets import DEFAULTS, load, shaft_drags, shaft_speeds, views
 from autobalancer.results import Table, write_csv
 from autobalancer.shaft.response import concat_tables
 from autobalancer.views import FORMATS, figures, render
@@ -161,6 +161,30 @@ def _shaft_stability_map(
     return figure, result.columns()
 
 
+def _shaft_friction_set(params, mu: float, grid: int) -> tuple[Any, Table]:
+    from autobalancer.shaft.friction_set import friction_set_map
+
+    result = friction_set_map(params, mu, grid=grid)
+    return figures.shaft_friction_set_figure(result), result.columns()
+
+
+def _placement(params, grid: int, cases: int, spread: float) -> tuple[Any, Table]:
+    from autobalancer.shaft.placement import UnbalanceRange, design_placement
+
+    if not 0 <= spread <= 1:
+        raise ParameterError(f"spread must be from 0 to 1 (got {spread:g})")
+    if grid < 2:
+        raise ParameterError(f"grid must be at least 2 positions (got {grid})")
+    lo, hi = min(params.support_z), max(params.support_z)
+    centre = params.unbalance_z[0] if params.unbalances else 0.5 * (lo + hi)
+    half = 0.5 * spread * (hi - lo)
+    unknown = UnbalanceRange(z=(max(lo, centre - half), min(hi, centre + half)), cases=cases)
+    result = design_placement(
+        params, z_grid=np.linspace(lo, hi, grid + 2)[1:-1], unbalances=unknown
+    )
+    return figures.placement_figure(result), result.columns()
+
+
 def _campbell(params, omega_range: tuple[float, float, int], modes: int) -> tuple[Any, Table]:
     from autobalancer.shaft.campbell_diagram import campbell
 
@@ -225,6 +249,15 @@ def _resting_points(params, runs: int, seed: int, t_max: float, grid: int) -> tu
         )
     )
     return figure, result.columns()
+
+
+def _basins(params, grid: int, t_max: float) -> tuple[Any, Table]:
+    from autobalancer.friction.basins import basin_map
+    from autobalancer.friction.equilibrium_set import equilibrium_set_map
+
+    result = basin_map(params, grid, t_max=t_max, workers=min(2, os.cpu_count() or 1))
+    outline = equilibrium_set_map(params, max(grid, FRICTION_VIEWS["grid"]))
+    return figures.basin_map_figure(result, outline), result.columns()
 
 
 def _stick_slip(params, seed: int = 1, t_max: float = 3.0) -> tuple[Any, Table]:
@@ -296,6 +329,17 @@ FIGURES: dict[str, FigureSpec] = {
             {"runs": 64, "seed": 1, "t_max": 6.0, "grid": FRICTION_VIEWS["grid"]},
         ),
         FigureSpec(
+            "friction-basins",
+            "friction",
+            "Basins of attraction: where the balls come to rest from every initial ball "
+            "angle (β1(0), β2(0)) (deg), the table starting at rest at the origin and the "
+            "balls at rest on the rotor: at rest with a whirl no larger than without "
+            "balancer, larger, or not at rest at the cap; and the settle time (s). Black: "
+            "the boundary of the equilibrium set.",
+            _basins,
+            {"grid": 32, "t_max": 120.0},
+        ),
+        FigureSpec(
             "stick-slip",
             "friction",
             "One stick-slip run (paper 001, Sec. 5) from a random initial state: whirl "
@@ -335,6 +379,27 @@ FIGURES: dict[str, FigureSpec] = {
             "unstable, grey: no balanced state. Star: the preset's point.",
             _shaft_stability_map,
             {"omega_range": map_speeds(), "damping_range": SHAFT_VIEWS["map_dampings"]},
+        ),
+        FigureSpec(
+            "shaft-friction-set",
+            "flexible-shaft",
+            "Where Coulomb friction (coefficient μ) holds the two balls of the shaft's first "
+            "balancer at rest, over their angles from the unbalance (deg), the other "
+            "balancers' balls spread evenly: the target function rs1² + rb1² + rim1² (mm²) "
+            "in the set, blank where a ball slips; dashed: the target function without balls.",
+            _shaft_friction_set,
+            {"mu": 0.05, "grid": 128},
+        ),
+        FigureSpec(
+            "shaft-placement",
+            "flexible-shaft",
+            "Where to put the two balancers: the worst target function rs1² + rb1² + rim1² "
+            "(mm²) over the unbalance cases against the positions z_b1 and z_b2 of the two "
+            "balancers (m), for the preset's unbalance (spread > 0: its position unknown over "
+            "that fraction of the span); grey: infeasible (no balanced state, or unstable); "
+            "star: the best placement.",
+            _placement,
+            {"grid": 19, "cases": 4, "spread": 0.0},
         ),
         FigureSpec(
             "campbell",
@@ -503,12 +568,13 @@ def export(
 
 def _rotor_speeds(spec: FigureSpec, params: ParameterSet) -> dict[str, Any]:
     """The default speeds of a shaft figure for the rotor of ``params``: the stability
-    diagram's (:func:`~autobalancer.presets.shaft_speeds`; thinned for the (ω, D) map)."""
+    diagram's (:func:`~autobalancer.presets.shaft_speeds`; thinned for the (ω, D) map,
+    whose drags are :func:`~autobalancer.presets.shaft_drags`)."""
     if spec.model != "flexible-shaft" or "omega_range" not in spec.options:
         return {}
     count = spec.options["omega_range"][2]
     if spec.name == "shaft-stability-map":
-        return {"omega_range": map_speeds(params.omega)}
+        return {"omega_range": map_speeds(params.omega), "damping_range": shaft_drags(params)}
     return {"omega_range": (*shaft_speeds(params.omega)[:2], count)}
 
 

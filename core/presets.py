@@ -179,3 +179,24 @@ def shaft_speeds(omega: float) -> tuple[float, float, int]:
     if SPEED_MARGIN * omega > stop:
         stop = 2.0 * omega
     return start, stop, count
+
+
+def shaft_drags(params: ShaftParams) -> tuple[float, float, int]:
+    r"""The ball drags of the (ω, D) stability map of a rotor: ``(start, stop, count)``,
+    N m s. The default preset's ``map_dampings`` (0 to 10 N m s for paper 000's rotor)
+    taken as a nondimensional range: D over the drag scale :math:`m\rho^2\omega` of the
+    balls (kg m² /s: the drag whose time :math:`m\rho^2/D` is one radian of the rotor at
+    its operating speed ω; the largest over the balancers) is the same for every rotor,
+    and the map reaches at least 1.25 times the rotor's own largest D. Paper 000's rotor
+    keeps 0 to 10 N m s; ``ross-example`` (50 g balls on 80 mm races at 600 rad/s) gets
+    0 to 0.87 N m s."""
+    default = load(DEFAULTS[ShaftParams.model]).params
+    start, stop, count = views(ShaftParams.model)["map_dampings"]
+
+    def scale(p: ShaftParams) -> float:
+        return max(m * r**2 * p.omega for m, r in zip(p.ball_mass, p.race_radius, strict=True))
+
+    if not params.balancers or scale(params) <= 0:
+        return start, stop, count
+    ratio = scale(params) / scale(default)
+    return start * ratio, max(stop * ratio, 1.25 * max(params.ball_damping)), count

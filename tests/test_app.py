@@ -973,7 +973,7 @@ def test_the_texts_are_package_data():
     from importlib import resources
 
     names = [p.name for p in (resources.files("autobalancer.app") / "text").iterdir()]
-    assert "friction-map.md" in names and "shaft-shapes.md" in names and len(names) == 10
+    assert "friction-map.md" in names and "shaft-shapes.md" in names and len(names) == 12
     for name in names:
         assert help_text(name.removesuffix(".md")).strip()
 

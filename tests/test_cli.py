@@ -324,3 +324,134 @@ def test_a_step_larger_than_the_sample_interval_steps_by_the_sample():
     response = simulate(load("flexible-shaft").params, 0.01, h=1e308)
     np.testing.assert_allclose(np.diff(response.t), 2e-4, rtol=1e-9)
     assert response.t.size == 51
+
+
+def test_an_unexpected_exception_is_one_line_and_debug_shows_the_traceback(monkeypatch, capsys):
+    """Any exception that is not an AutobalancerError (a bug, a missing check) is one line
+    naming its type and exit status 1; ``--debug`` (before or after the command) prints
+    the traceback instead (issue 17)."""
+    import autobalancer.cli as cli
+
+    def broken(args):
+        raise ZeroDivisionError("float division by zero")
+
+    monkeypatch.setattr(cli, "cmd_presets", broken)
+    assert main(["presets"]) == cli.EXIT_INTERNAL == 1
+    err = capsys.readouterr().err
+    assert err == (
+        "autobalancer: error: internal error: ZeroDivisionError: float division by zero "
+        "(run with --debug for the traceback)\n"
+    )
+    for argv in (["--debug", "presets"], ["presets", "--debug"]):
+        assert main(argv) == 1
+        err = capsys.readouterr().err
+        assert err.startswith("Traceback") and "ZeroDivisionError" in err, err
+    monkeypatch.undo()
+    assert main(["--debug", "presets", "--json"]) == 0  # no effect without an error
+    assert json.loads(capsys.readouterr().out)["presets"]
+
+
+def test_a_usage_error_starts_as_every_error_does():
+    done = run_process("stability")
+    assert done.returncode == 2 and done.stdout == ""
+    assert done.stderr == (
+        "autobalancer: error: stability: the following arguments are required: --omega\n"
+    )
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        # options a command does not use are refused, not ignored (issue 17)
+        (("presets", "--set", "mu=1"), "unrecognized arguments: --set mu=1"),
+        (("presets", "--preset", "cd-drive"), "unrecognized arguments: --preset"),
+        (("export", "--list", "--figure", "startup"), "takes no --figure"),
+        (("export", "--list", "--set", "grid=8"), "takes no --set"),
+        (("export", "--figure", "startup", "--format", "png", "--out", "f.svg"), "contradicts"),
+        (("friction-set", "--set", "balancer_z=0.5"), "unknown parameter 'balancer_z'"),
+        (("frequencies", "--set", "table_mass=1"), "unknown parameter 'table_mass'"),
+        (("friction-set", "--runs", "2"), "unrecognized arguments: --runs 2"),
+        # an empty --out was ignored; a file that cannot be written was a traceback
+        (("friction-set", "--grid", "4", "--out", ""), "--out needs a path"),
+        (("figures", "--quick", "--out", ""), "--out needs a path"),
+        # speeds whose square is 0 (a singular matrix) or overflows
+        (("stability", "--omega", "5e-324:1e-320:2"), "at least 1e-50 and at most 1e50"),
+    ],
+)
+def test_what_a_command_does_not_use_or_cannot_take_is_one_line(argv, message, capsys):
+    try:
+        status = main(list(argv))
+    except SystemExit as exit:  # argparse's errors end the program
+        status = exit.code
+    captured = capsys.readouterr()
+    assert status == 2 and captured.out == ""
+    (line,) = captured.err.strip().splitlines()
+    assert line.startswith("autobalancer: error: ") and message in line, line
+
+
+def test_a_result_that_is_not_finite_is_an_error_not_null(monkeypatch, capsys):
+    """A NaN where a result promises a number (an overflow) is one line and status 2,
+    before any output or file (issue 17: ``amplitude_without_abb: null``)."""
+    import autobalancer.cli as cli
+    from autobalancer.friction.identification import FrictionEstimate
+
+    monkeypatch.setattr(
+        cli, "cmd_friction_identify", lambda args: FrictionEstimate(math.nan, 1.0, 1.0)
+    )
+    argv = ["friction-identify", "--omega-dot-slip", "1", "--omega-slip", "1", "--json"]
+    assert main(argv) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err.startswith("autobalancer: error: the result 'mu' is not a finite")
+
+
+def test_an_overflowing_value_of_the_issue_is_refused_before_any_work():
+    done = run_process("friction-set", "--set", "unbalance_eccentricity=1e308", "--json")
+    assert done.returncode == 2 and done.stdout == ""
+    (line,) = done.stderr.strip().splitlines()
+    assert "parameter 'unbalance_eccentricity' must be >= 0 m" in line, line
+
+
+def test_simulate_a_rotor_with_an_overhang_at_its_left_end(capsys):
+    """Supports at 1 and 2 m leave the end z = 0 free: its deflection is condensed out of
+    the massless shaft, and Table 2's initial state looked it up (issue 17's fuzz: a
+    ValueError from tuple.index)."""
+    out = run_json(
+        capsys, "simulate", "--t-end", "0.01", "--sample", "1e-3", "--set", "support_z=1,2"
+    )
+    assert all(math.isfinite(a) for a in out["converged"]["amplitudes"].values())
+
+
+def test_a_mass_matrix_singular_in_floating_point_is_one_line():
+    """ω = 1 rad/s with an eccentricity of 2.6e16 m: the linearised mass matrix is
+    singular in floating point (issue 17's fuzz, design-placement: a LinAlgError)."""
+    done = run_process(
+        "equilibria",
+        "--set",
+        "omega=1",
+        "--set",
+        "support_stiffness=1070",
+        "--set",
+        "unbalance_eccentricity=2.649e16",
+        "--json",
+    )
+    assert done.returncode == 2 and done.stdout == ""
+    (line,) = done.stderr.strip().splitlines()
+    assert "linearised mass matrix is singular in floating point" in line, line
+
+
+def test_a_reader_that_goes_away_ends_the_command_quietly():
+    """`autobalancer ... | head`: the output's reader closes the pipe after one byte of the
+    map's 170 kB of JSON; the command stops with 141 (128 + SIGPIPE) and no message, not an
+    internal error."""
+    import subprocess
+    import sys
+
+    big = [sys.executable, "-m", "autobalancer.cli", "stability-map", "--omega", "10:330:100"]
+    proc = subprocess.Popen(
+        [*big, "--damping", "0:10:60", "--json"], stdout=subprocess.PIPE, stderr=subprocess.PIPE
+    )
+    proc.stdout.read(1)
+    proc.stdout.close()
+    assert proc.wait(timeout=300) == 141
+    assert proc.stderr.read() == b""

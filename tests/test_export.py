@@ -73,6 +73,25 @@ CASES = {
         "whirl radius (mm)",
         ("z", 0.0, 2.0),
     ),
+    "shaft-friction-set": (
+        ["grid=16", "mu=0.05"],
+        ["beta1", "beta2", "in_set", "target"],
+        "β₁, ball 1 from the unbalance (deg)",
+        ("beta1", 0.0, 2 * 3.141592653589793 * 15 / 16),
+    ),
+    "shaft-placement": (
+        ["grid=5", "cases=1"],
+        ["z_b1", "z_b2", "worst", "expected", "status", "max_growth"],
+        "z_b1, position of balancer 1 (m)",
+        ("z_b1", 2 / 6, 10 / 6),
+    ),
+    "friction-basins": (
+        ["grid=6", "t_max=2.0"],
+        "beta1_start beta2_start beta1 beta2 amplitude settled settle_time rolling".split()
+        + "in_set start_in_set class".split(),
+        "β₁(0), ball 1 at the start (deg)",
+        None,
+    ),
     "stick-slip": (
         ["seed=2", "t_max=0.2"],
         ["t", "x", "y", "beta1", "beta2", "stick1", "stick2", "omega"],

@@ -6,7 +6,7 @@ import pytest
 
 from autobalancer.errors import PresetError
 from autobalancer.export import FIGURES, map_speeds
-from autobalancer.presets import DEFAULTS, MODELS, load, parse, views
+from autobalancer.presets import DEFAULTS, MODELS, load, parse, shaft_drags, views
 
 
 def test_every_model_has_a_default_preset_of_that_model():
@@ -36,6 +36,25 @@ def test_the_exported_figures_start_from_the_views():
     assert FIGURES["shaft-response"].options["t_end"] == shaft["t_end"]
     assert FIGURES["set-vs-mu"].options["mu_range"] == friction["mu_sweep"]
     assert FIGURES["equilibrium-set"].options["grid"] == friction["grid"]
+
+
+def test_the_drags_of_a_stability_map_follow_the_rotor():
+    """Paper 000's rotor keeps the paper's 0-10 N m s; the same rotor in other units (kg x
+    10^3, m x 10^-2, s x 10: N m s x 10^-2) gets the same range in those units; a rotor
+    with much lighter balls (ROSS's example) gets a range that holds its own drag and is
+    not 99 % beyond it."""
+    from rotor_family import scaled
+
+    paper = load("flexible-shaft").params
+    assert shaft_drags(paper) == views("flexible-shaft")["map_dampings"]
+    other = scaled(paper, mass=1e3, length=1e-2, time=10.0)
+    start, stop, count = shaft_drags(other)
+    assert (start, count) == (0.0, 40) and stop == pytest.approx(10.0 * 1e3 * 1e-4 / 10.0)
+    ross = load("ross-example").params
+    start, stop, _ = shaft_drags(ross)
+    assert start == 0.0 and 1.25 * ross.ball_damping[0] <= stop < 0.1 * 10.0
+    heavy = ross.replace(ball_damping=5.0)  # beyond the nondimensional range: still shown
+    assert shaft_drags(heavy)[1] == pytest.approx(6.25)
 
 
 def test_a_bad_preset_file_says_what_is_wrong():

@@ -40,6 +40,9 @@ def _all_results() -> dict[str, Result]:
         "stability_map": ab.shaft.stability_map(
             shaft, np.linspace(60.0, 330.0, 4), np.array([0.0, 3.6, 10.0])
         ),
+        "placement": ab.shaft.design_placement(shaft, z_grid=np.linspace(0.4, 1.6, 4)),
+        "shaft_friction_set": ab.shaft.friction_set_map(shaft, 0.05, grid=16),
+        "shaft_friction_fractions": ab.shaft.friction_set_fractions(shaft, 0.05, samples=1000),
         "simulate": ab.shaft.simulate(shaft, 0.01),
         "compare_responses": ab.shaft.compare_responses(shaft, 0.01),
         "simulate_to_rest": ab.shaft.simulate_to_rest(
@@ -49,6 +52,7 @@ def _all_results() -> dict[str, Result]:
         "set_sweep": ab.friction.set_fraction_sweep(cd, mu=np.array([1e-3, 3e-3]), grid=32),
         "viscous": ab.friction.analyse_viscous(cd),
         "runs": ab.friction.random_runs(cd, 3, 1, t_max=0.05),
+        "basins": ab.friction.basin_map(cd, 4, t_max=0.5),
         "trajectory": trajectory.trajectory,
         "startup": ab.friction.compare_startup(
             cd, runs=2, spin_up=0.05, dwell=0.05, final_ramp=0.05, settle_after=0.05
@@ -165,6 +169,7 @@ def test_figures_of_results_save_as_real_files(results, tmp_path):
         "set_sweep",
         "simulate",
         "compare_responses",
+        "basins",
     ):
         result = results[name]
         for fmt in ("png", "svg", "html"):

@@ -36,12 +36,15 @@ def figure(result: Result, **options: Any):
     """The figure of ``result`` (``options``: the figure function's keyword options, e.g.
     ``width``). Raises :class:`~autobalancer.errors.ParameterError` for a result that has
     no figure."""
+    from autobalancer.friction.basins import BasinMap
     from autobalancer.friction.equilibrium_set import EquilibriumSetMap, SetFractionSweep
     from autobalancer.friction.simulation import StickSlipResult
     from autobalancer.friction.startup import StartupComparison
     from autobalancer.shaft.branch import StabilityMap, StabilitySweep
     from autobalancer.shaft.campbell_diagram import CampbellDiagram
     from autobalancer.shaft.forced_response import UnbalanceResponse
+    from autobalancer.shaft.friction_set import ShaftFrictionSet
+    from autobalancer.shaft.placement import PlacementDesign
     from autobalancer.shaft.response import ResponsePair, ShaftResponse
     from autobalancer.shaft.shapes import DeflectedShape, ModeShapes
 
@@ -49,6 +52,8 @@ def figure(result: Result, **options: Any):
 
     if isinstance(result, EquilibriumSetMap):
         return figures.equilibrium_set_figure(result, **options)
+    if isinstance(result, BasinMap):
+        return figures.basin_map_figure(result, **options)
     if isinstance(result, SetFractionSweep):
         return figures.set_fraction_figure(result, **options)
     if isinstance(result, StabilitySweep):
@@ -59,6 +64,10 @@ def figure(result: Result, **options: Any):
         return figures.stability_map_figure(
             result, result.operating_speed, result.operating_damping, **options
         )
+    if isinstance(result, PlacementDesign):
+        return figures.placement_figure(result, **options)
+    if isinstance(result, ShaftFrictionSet):
+        return figures.shaft_friction_set_figure(result, **options)
     if isinstance(result, CampbellDiagram):
         return figures.campbell_figure(result, **options)
     if isinstance(result, UnbalanceResponse):

@@ -26,6 +26,7 @@ import holoviews.plotting.mpl  # registers matplotlib (loaded second: Bokeh stay
 import numpy as np
 from numpy.typing import NDArray
 
+from autobalancer.friction.basins import BasinMap
 from autobalancer.friction.equilibrium_set import EquilibriumSetMap, SetFractionSweep
 from autobalancer.friction.simulation import StickSlipResult, Trajectory
 from autobalancer.friction.startup import StartupComparison
@@ -35,6 +36,8 @@ from autobalancer.naming import target_function_mm2 as target_of
 from autobalancer.shaft.branch import StabilityMap, StabilitySweep
 from autobalancer.shaft.campbell_diagram import CampbellDiagram
 from autobalancer.shaft.forced_response import UnbalanceResponse
+from autobalancer.shaft.friction_set import ShaftFrictionSet
+from autobalancer.shaft.placement import PlacementDesign
 from autobalancer.shaft.shapes import DeflectedShape, ModeShapes
 
 # Bokeh draws the figures on a 2D canvas, not with WebGL (HoloViews' default): a WebGL
@@ -57,6 +60,9 @@ __all__ = [
     "ball_angle_figure",
     "ball_angle_frame",
     "ball_angle_overlay",
+    "basin_map_figure",
+    "basin_map_title",
+    "basin_set_outline",
     "campbell_figure",
     "deflected_shape_figure",
     "deflected_shape_frame",
@@ -72,9 +78,12 @@ __all__ = [
     "mode_shapes_frame",
     "mode_shapes_overlay",
     "no_balancer_lines",
+    "placement_figure",
+    "placement_title",
     "response_cases_figure",
     "resting_points",
     "set_fraction_figure",
+    "shaft_friction_set_figure",
     "shaft_response_figure",
     "shaft_whirl_figure",
     "shaft_whirl_frame",
@@ -212,8 +221,14 @@ def no_balancer_lines(result: EquilibriumSetMap) -> tuple[list[NDArray], list[ND
     Bokeh ``MultiLine`` columns: one path of β1 and β2 (deg) whose pieces are separated by
     NaN (empty lists when the amplitude never crosses a₀). The HoloViews figure
     (:func:`equilibrium_set_overlay`) draws it."""
-    level = result.amplitude_without_abb * UM_PER_M
     x, y, z, _span = amplitude_field(result, masked=False)
+    return level_lines(x, y, z, result.amplitude_without_abb * UM_PER_M)
+
+
+def level_lines(x: NDArray, y: NDArray, z: NDArray, level: float) -> tuple[list, list]:
+    """The line z(x, y) = ``level`` of a field z (rows y, columns x) as Bokeh
+    ``MultiLine`` columns: one path whose pieces are separated by NaN (empty lists when z
+    never crosses the level)."""
     if not (math.isfinite(level) and np.nanmin(z) < level < np.nanmax(z)):
         return [], []
     pieces = contourpy.contour_generator(x, y, z, line_type="Separate").lines(level)
@@ -722,6 +737,144 @@ def stability_map_figure(
     """
     frame = stability_map_frame(result, omega, damping)
     return stability_map_overlay(frame, width=width, height=height)
+
+
+Z_B1 = hv.Dimension("z_b1", label="z_b1, position of balancer 1", unit="m")
+Z_B2 = hv.Dimension("z_b2", label="z_b2, position of balancer 2", unit="m")
+PLACEMENT_OBJECTIVE = {
+    "worst": hv.Dimension("objective", label="worst target function over the cases", unit="mm²"),
+    "expected": hv.Dimension(
+        "objective", label="expected target function over the cases", unit="mm²"
+    ),
+}
+PLACEMENT_STATUS = hv.Dimension("status", label="0 feasible, 1 no balanced state, 2 unstable")
+PLACEMENT_CMAP = "viridis"
+
+
+TARGET = hv.Dimension("target", label="target function rs1² + rb1² + rim1²", unit="mm²")
+TARGET_CONTOUR_LABEL = "J = J₀, the target function without balls"
+
+
+def shaft_friction_set_figure(
+    result: ShaftFrictionSet, *, width: int = 680, height: int = 640
+) -> hv.Overlay:
+    """The equilibrium set of a shaft's balancer over its two ball angles (deg, from the
+    first unbalance): the target function rs1² + rb1² + rim1² (mm²) where friction holds
+    every ball, blank elsewhere, and a dashed line where it equals the rotor's without
+    balls. The title names the balancer, ω and μ."""
+    x, y = np.degrees(result.beta1), np.degrees(result.beta2)
+    field = result.target.T  # rows β2, columns β1
+    inside = result.in_set.T
+    shown = np.where(inside, field, np.nan)
+    span = colour_range(
+        (float(field[inside].min()), float(field[inside].max()))
+        if inside.any()
+        else (float(field.min()), float(field.max()))
+    )
+    colours = {"cmap": "viridis", "colorbar": True, "clim": span}
+    axes = {"xticks": MAP_TICKS, "yticks": MAP_TICKS}
+    image = (
+        hv.Image((x, y, shown), kdims=[BETA1, BETA2], vdims=[TARGET.clone(range=span)])
+        .opts(
+            **colours,
+            **axes,
+            clipping_colors={"NaN": "transparent"},
+            tools=["hover"],
+            backend="bokeh",
+        )
+        .opts(**colours, **axes, clipping_colors={"NaN": "white"}, backend="matplotlib")
+    )
+    xs, ys = level_lines(x, y, field, result.target_without)
+    line = (
+        hv.Contours(
+            [{"beta1": a, "beta2": b} for a, b in zip(xs, ys, strict=True)],
+            kdims=[BETA1, BETA2],
+            label=TARGET_CONTOUR_LABEL,
+        )
+        .opts(**CONTOUR_STYLE, backend="bokeh")
+        .opts(color="black", linewidth=1.5, linestyle="dashed", backend="matplotlib")
+    )
+    title = (
+        f"Where friction holds the balls of balancer {result.balancer} "
+        f"(ω = {result.omega:.4g} rad/s, μ = {format_mu(result.mu)}; blank: they slip)"
+    )
+    return (
+        hv.Overlay([image, line])
+        .opts(
+            title=title,
+            width=width,
+            height=height,
+            legend_position="bottom",
+            legend_opts={"background_fill_color": "#a8a8a8", "background_fill_alpha": 1.0},
+            fontsize=LONG_TITLE,
+            backend="bokeh",
+        )
+        .opts(
+            title=title,
+            legend_position="bottom",
+            fig_inches=(width / 100, height / 100),
+            aspect="square",
+            backend="matplotlib",
+        )
+    )
+
+
+def placement_title(result: PlacementDesign) -> str:
+    """The placement map's title, naming the best placement and its target function."""
+    title = f"{result.objective.capitalize()} target function over balancer positions"
+    if np.isfinite(result.best_z).all():
+        value = result.best_worst if result.objective == "worst" else result.best_expected
+        title += (
+            f" (star: z_b1 = {result.best_z[0]:.4g} m, z_b2 = {result.best_z[1]:.4g} m, "
+            f"{value:.4g} mm²; grey: infeasible)"
+        )
+    else:
+        title += " (no feasible placement; grey: infeasible)"
+    return title
+
+
+def placement_figure(result: PlacementDesign, *, width: int = 640, height: int = 560) -> hv.Overlay:
+    """The objective (mm²) of a :class:`~autobalancer.shaft.placement.PlacementDesign`
+    over the positions of the two balancers (z_b1 across, z_b2 up, m): the worst or
+    expected target function rs1² + rb1² + rim1² over the unbalance cases, grey where the
+    placement is infeasible (no balanced state for some case, or unstable at some speed;
+    the hover shows the status code), a star at the best placement."""
+    z = np.asarray(result.z_grid, dtype=float)
+    values = np.asarray(result.objective_map, dtype=float).T  # rows z_b2, columns z_b1
+    status = np.asarray(result.status, dtype=float).T
+    finite = values[np.isfinite(values)]
+    span = (0.0, float(finite.max()) if finite.size and finite.max() > 0 else 1.0)
+    cells = hv.Image if evenly_spaced(z) else hv.QuadMesh
+    image = cells(
+        (z, z, values, status),
+        kdims=[Z_B1, Z_B2],
+        vdims=[PLACEMENT_OBJECTIVE[result.objective].clone(range=span), PLACEMENT_STATUS],
+        group="Placement_map",
+    )
+    colours = {
+        "cmap": PLACEMENT_CMAP,
+        "clim": span,
+        "colorbar": True,
+        "clipping_colors": {"NaN": NO_BALANCED_STATE_COLOR},
+    }
+    image = image.opts(tools=["hover"], **colours, backend="bokeh").opts(
+        **colours, aspect="auto", backend="matplotlib"
+    )
+    best = {
+        "z_b1": result.best_z[:1] if np.isfinite(result.best_z).all() else np.zeros(0),
+        "z_b2": result.best_z[1:] if np.isfinite(result.best_z).all() else np.zeros(0),
+    }
+    star = dict(STAR_STYLE)
+    marker = (
+        _points(best, [Z_B1, Z_B2], [], group="Best")
+        .relabel("best placement")
+        .opts(**star, backend="bokeh")
+        .opts(marker="*", s=250, color=star["color"], edgecolors="black", backend="matplotlib")
+    )
+    figure = _overlay(
+        [image, marker], placement_title(result), width, height, legend=None, colorbar=True
+    )
+    return figure.opts(fontsize=LONG_TITLE, backend="bokeh")
 
 
 #: Whirl directions of the Campbell diagram: legend label, colour, Bokeh and matplotlib dash.
@@ -1314,6 +1467,167 @@ def _column(panels: Sequence[hv.Overlay], width: int, height: int) -> hv.Layout:
             shared_axes=False,
             fig_inches=(width / 100, height / 100),
             vspace=0.4,
+            backend="matplotlib",
+        )
+    )
+
+
+#: Colours of the resting classes of a basin map (:data:`autobalancer.friction.basins.CLASSES`):
+#: better than without balancer, worse, not at rest at the cap.
+BASIN_COLORS = {"better": "#2ca02c", "worse": "#d62728", "moving": "#7f7f7f"}
+#: Words of the classes on the colour bar.
+BASIN_LABELS = {
+    "better": "at rest, whirl ≤\nwithout balancer",
+    "worse": "at rest, whirl >\nwithout balancer",
+    "moving": "still moving\nat the cap",
+}
+BETA1_START = hv.Dimension("beta1_start", label="β₁(0), ball 1 at the start", unit="deg")
+BETA2_START = hv.Dimension("beta2_start", label="β₂(0), ball 2 at the start", unit="deg")
+REST_CLASS = hv.Dimension("rest_class", label="resting class")
+SETTLE_TIME = hv.Dimension("settle_time", label="settle time", unit="s")
+SET_OUTLINE_LABEL = "boundary of the equilibrium set"
+SET_OUTSIDE_LABEL = "start outside the equilibrium set"
+#: Most dots per axis that mark the starts outside the set.
+OUTSIDE_DOTS = 40
+
+
+def _set_field(
+    result: BasinMap, equilibrium_set: EquilibriumSetMap | None
+) -> tuple[NDArray, NDArray, NDArray]:
+    """β1, β2 (deg) and whether each point (rows = β2) is in the equilibrium set: of
+    ``equilibrium_set`` when given, else of the basin map's own grid."""
+    if equilibrium_set is not None:
+        x, y = np.degrees(equilibrium_set.beta1), np.degrees(equilibrium_set.beta2)
+        return x, y, equilibrium_set.in_set.T
+    return np.degrees(result.beta1_start), np.degrees(result.beta2_start), result.start_in_set.T
+
+
+def basin_set_outline(
+    result: BasinMap, equilibrium_set: EquilibriumSetMap | None = None
+) -> list[NDArray]:
+    """The boundary of the equilibrium set over (β1, β2) in degrees, as paths (n, 2): of
+    ``equilibrium_set`` when given (a finer map of the same parameters), else of the
+    basin map's own grid (:attr:`~autobalancer.friction.basins.BasinMap.start_in_set`)."""
+    x, y, inside = _set_field(result, equilibrium_set)
+    field = inside.astype(float)
+    if field.min() == field.max():
+        return []
+    return list(contourpy.contour_generator(x, y, field, line_type="Separate").lines(0.5))
+
+
+def basin_set_outside(
+    result: BasinMap, equilibrium_set: EquilibriumSetMap | None = None
+) -> dict[str, NDArray]:
+    """Points (β1, β2 in deg) outside the equilibrium set on a grid of at most
+    :data:`OUTSIDE_DOTS` per axis: the dots that mark which side of the boundary is out."""
+    x, y, inside = _set_field(result, equilibrium_set)
+    step = max(1, math.ceil(x.size / OUTSIDE_DOTS))
+    xs, ys = np.meshgrid(x[::step], y[::step])
+    out = ~inside[::step, ::step]
+    return {"beta1_start": xs[out], "beta2_start": ys[out]}
+
+
+def basin_map_title(result: BasinMap) -> str:
+    """The basin map's title: Ω and μ."""
+    return f"Where the balls rest (Ω = {result.omega:.4g} rad/s, μ = {format_mu(result.mu)})"
+
+
+def basin_map_figure(
+    result: BasinMap,
+    equilibrium_set: EquilibriumSetMap | None = None,
+    *,
+    width: int = 1100,
+    height: int = 560,
+) -> hv.Layout:
+    """The basin map of the dry-friction balancer: two panels over the initial ball angles
+    (β1(0), β2(0)) in degrees.
+
+    Left: the resting class of every start (:data:`BASIN_COLORS`, named on the colour bar
+    with its share of the starts: at rest with the whirl a no larger than a₀, the whirl
+    without balancer; at rest with a > a₀; not at rest at the cap); right: the settle time
+    (s; grey: not at rest). Both carry the boundary of the equilibrium set (black line) and
+    white dots on the starts outside it (of ``equilibrium_set`` when given, else of the
+    map's own grid): inside, the balls could rest where they start. ``width`` x ``height``
+    pixels for both panels (Bokeh; matplotlib at 100 dpi).
+    """
+    x, y = np.degrees(result.beta1_start), np.degrees(result.beta2_start)
+    names = list(BASIN_COLORS)
+    cmap = [BASIN_COLORS[n] for n in names]
+    ticks = [
+        (float(k), f"{BASIN_LABELS[n]}: {result.fraction(n):.0%}") for k, n in enumerate(names)
+    ]
+    axes = {"xticks": MAP_TICKS, "yticks": MAP_TICKS}
+    panel = (width // 2, height)
+    lines = (
+        hv.Contours(
+            [
+                {"beta1_start": p[:, 0], "beta2_start": p[:, 1]}
+                for p in basin_set_outline(result, equilibrium_set)
+            ],
+            kdims=[BETA1_START, BETA2_START],
+            label=SET_OUTLINE_LABEL,
+        )
+        .opts(color="black", line_width=1.5, backend="bokeh")
+        .opts(color="black", linewidth=1.2, backend="matplotlib")
+    )
+    dots = (
+        hv.Points(
+            basin_set_outside(result, equilibrium_set),
+            kdims=[BETA1_START, BETA2_START],
+            label=SET_OUTSIDE_LABEL,
+        )
+        .opts(color="white", size=3, line_color="black", line_width=0.5, backend="bokeh")
+        .opts(color="white", s=6, edgecolors="black", linewidth=0.3, backend="matplotlib")
+    )
+    classes = hv.Image(
+        (x, y, result.rest_class.T.astype(float)),
+        kdims=[BETA1_START, BETA2_START],
+        vdims=[REST_CLASS.clone(range=(-0.5, 2.5))],
+    )
+    # The colour bar's ticks name the classes: no label beside them.
+    class_colours = {"cmap": cmap, "clim": (-0.5, 2.5), "colorbar": True, "clabel": "", **axes}
+    classes = classes.opts(**class_colours, cticks=ticks, tools=["hover"], backend="bokeh").opts(
+        **class_colours, cbar_ticks=ticks, backend="matplotlib"
+    )
+    times = result.settle_time.T
+    finite = times[np.isfinite(times)]
+    span = colour_range((float(finite.min()), float(finite.max())) if finite.size else (0.0, 1.0))
+    time_colours = {
+        "cmap": "viridis" if finite.size else [BASIN_COLORS["moving"]],
+        "clim": span,
+        "colorbar": bool(finite.size),
+        "clipping_colors": {"NaN": BASIN_COLORS["moving"]},
+        **axes,
+    }
+    # No start at rest: all grey, drawn from zeros (an all-NaN image warns in matplotlib).
+    shown = times if finite.size else np.zeros_like(times)
+    settle = hv.Image(
+        (x, y, shown), kdims=[BETA1_START, BETA2_START], vdims=[SETTLE_TIME.clone(range=span)]
+    )
+    settle = settle.opts(**time_colours, tools=["hover"], backend="bokeh").opts(
+        **time_colours, backend="matplotlib"
+    )
+    left = _overlay(
+        [classes, lines, dots], basin_map_title(result), *panel, legend="bottom", colorbar=True
+    )
+    times_title = (
+        f"Settle time: median {np.median(finite):.3g} s, 90 % {np.percentile(finite, 90):.3g} s"
+        + (" (grey: not at rest)" if finite.size < times.size else "")
+        if finite.size
+        else "Settle time: no start came to rest (grey)"
+    )
+    right = _overlay([settle, lines, dots], times_title, *panel, legend="bottom", colorbar=True)
+    small = {"title": 10, "labels": 9, "xticks": 8, "yticks": 8, "cticks": 8, "legend": 8}
+    mpl = {"fontsize": small, "legend_cols": 1, "backend": "matplotlib"}
+    return (
+        hv.Layout([left.opts(**mpl), right.opts(**mpl)])
+        .cols(2)
+        .opts(shared_axes=False, backend="bokeh")
+        .opts(
+            sublabel_format="",
+            shared_axes=False,
+            fig_inches=(width / 100, height / 100),
+            hspace=0.8,
             backend="matplotlib",
         )
     )
