@@ -37,7 +37,7 @@ import numpy as np
 
 from autobalancer.errors import AutobalancerError, NonFiniteError, ParameterError
 
-__all__ = ["Result", "Table", "jsonable", "non_finite", "write_csv"]
+__all__ = ["Result", "Table", "grid_table", "jsonable", "non_finite", "write_csv"]
 
 #: A table: column name -> equal-length 1-D values (numbers, bools or text).
 Table = dict[str, Sequence[Any]]
@@ -102,6 +102,16 @@ def _cell(value: Any) -> str:
     if isinstance(value, float | np.floating):
         return f"{float(value):.10g}"
     return str(value)
+
+
+def grid_table(beta1: Any, beta2: Any, in_set: Any, **values: Any) -> Table:
+    """One row per point of a (beta1, beta2) grid map: beta1, beta2 (rad), in_set (0/1)
+    and each of ``values`` (maps indexed [beta1, beta2])."""
+    b1, b2 = np.meshgrid(beta1, beta2, indexing="ij")
+    table: Table = {"beta1": b1.ravel(), "beta2": b2.ravel()}
+    table["in_set"] = np.asarray(in_set).ravel().astype(int)
+    table.update({name: np.asarray(v).ravel() for name, v in values.items()})
+    return table
 
 
 def write_csv(table: Table, target: str | os.PathLike | IO[str] | None = None) -> str | None:

@@ -74,7 +74,7 @@ from autobalancer.friction.equilibrium_set import (
     whirl,
 )
 from autobalancer.friction.params import FrictionParams
-from autobalancer.friction.simulation import MAX_STEPS, _integrate, _integrate_piece
+from autobalancer.friction.simulation import _integrate, _integrate_piece, check_steps
 from autobalancer.parallel import check_workers, map_pieces
 from autobalancer.profiles import SpeedProfile
 from autobalancer.results import Result, Table
@@ -298,15 +298,7 @@ def _check(
     for name, value in (("t_max", t_max), ("dt", dt)):
         if not (isinstance(value, int | float) and math.isfinite(value) and value > 0):
             raise ParameterError(f"{name} must be a finite number > 0 (got {value!r})")
-    if t_max < 2 * dt:
-        raise ParameterError(
-            f"t_max ({t_max:g} s) must be at least two time steps (2 dt = {2 * dt:g} s)"
-        )
-    if t_max / dt > MAX_STEPS:
-        raise ParameterError(
-            f"t_max / dt = {t_max / dt:.3g} steps: a run takes at most {MAX_STEPS:.0e} "
-            "(a larger dt or a shorter t_max)"
-        )
+    check_steps(t_max, dt)
     work = grid * grid * t_max / dt
     if work > MAX_BASIN_STEPS:
         raise ParameterError(

@@ -31,7 +31,7 @@ from numpy.typing import NDArray
 from autobalancer.errors import ParameterError
 from autobalancer.friction.params import FrictionParams
 from autobalancer.parallel import map_pieces
-from autobalancer.results import Result, Table
+from autobalancer.results import Result, Table, grid_table
 
 __all__ = [
     "EquilibriumSetMap",
@@ -175,13 +175,7 @@ class EquilibriumSetMap(Result):
 
     def columns(self) -> Table:
         """One row per grid point: beta1, beta2 (rad), in_set (0/1), amplitude (m)."""
-        b1, b2 = np.meshgrid(self.beta1, self.beta2, indexing="ij")
-        return {
-            "beta1": b1.ravel(),
-            "beta2": b2.ravel(),
-            "in_set": self.in_set.ravel().astype(int),
-            "amplitude": self.amplitude.ravel(),
-        }
+        return grid_table(self.beta1, self.beta2, self.in_set, amplitude=self.amplitude)
 
 
 def equilibrium_set_map(

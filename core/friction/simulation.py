@@ -107,6 +107,7 @@ __all__ = [
     "SECTION5_RANGES",
     "StickSlipResult",
     "Trajectory",
+    "check_steps",
     "random_initial_conditions",
     "random_runs",
     "simulate",
@@ -340,6 +341,20 @@ class StickSlipResult(Result):
         return table
 
 
+def check_steps(t_max: float, dt: float) -> None:
+    """Refuse a cap ``t_max`` (s) shorter than two steps ``dt`` (s), or of more than
+    :data:`MAX_STEPS` steps, with one line (both finite and > 0)."""
+    if t_max < 2 * dt:
+        raise ParameterError(
+            f"t_max ({t_max:g} s) must be at least two time steps (2 dt = {2 * dt:g} s)"
+        )
+    if t_max / dt > MAX_STEPS:
+        raise ParameterError(
+            f"t_max / dt = {t_max / dt:.3g} steps: a run takes at most {MAX_STEPS:.0e} "
+            "(a larger dt or a shorter t_max)"
+        )
+
+
 def random_initial_conditions(
     params: FrictionParams, runs: int, seed: int, ranges: dict[str, float] | None = None
 ) -> tuple[NDArray, NDArray]:
@@ -425,15 +440,7 @@ def simulate(
         number = isinstance(value, numbers.Real) and not isinstance(value, bool)
         if not (number and math.isfinite(value) and value > 0):
             raise ParameterError(f"{name} must be a finite number > 0 (got {value!r})")
-    if t_max < 2 * dt:
-        raise ParameterError(
-            f"t_max ({t_max:g} s) must be at least two time steps (2 dt = {2 * dt:g} s)"
-        )
-    if t_max / dt > MAX_STEPS:
-        raise ParameterError(
-            f"t_max / dt = {t_max / dt:.3g} steps: a run takes at most {MAX_STEPS:.0e} "
-            "(a larger dt or a shorter t_max)"
-        )
+    check_steps(t_max, dt)
     profile = profile or SpeedProfile.constant(params.omega)
     options = dict(t_max=t_max, dt=dt, profile=profile, viscous=viscous, hold=hold, rtol=rtol)
     runs = q0.shape[0]

@@ -54,7 +54,7 @@ from numpy.typing import NDArray
 
 from autobalancer.errors import ParameterError
 from autobalancer.naming import MM2_PER_M2, TARGET_STATIONS, target_function_mm2
-from autobalancer.results import Result, Table
+from autobalancer.results import Result, Table, grid_table
 from autobalancer.shaft.balancing import problem
 from autobalancer.shaft.forced_response import unbalance_response
 from autobalancer.shaft.model import ShaftModel
@@ -141,13 +141,7 @@ class ShaftFrictionSet(Result):
 
     def columns(self) -> Table:
         """One row per grid point: beta1, beta2 (rad), in_set (0/1), target (mm²)."""
-        b1, b2 = np.meshgrid(self.beta1, self.beta2, indexing="ij")
-        return {
-            "beta1": b1.ravel(),
-            "beta2": b2.ravel(),
-            "in_set": self.in_set.ravel().astype(int),
-            "target": self.target.ravel(),
-        }
+        return grid_table(self.beta1, self.beta2, self.in_set, target=self.target)
 
 
 def station_whirls(params: ShaftParams, angles: NDArray) -> tuple[NDArray, list[str]]:
