@@ -28,12 +28,15 @@ RUN pip install --no-cache-dir .
 # The server's settings; override any of them with `docker run -e NAME=VALUE`.
 #   AUTOBALANCER_ALLOW_WEBSOCKET_ORIGIN  host[:port] entries (comma-separated) that the page
 #                                        is opened from, as in the browser's address bar
-#   AUTOBALANCER_NUM_PROCS               server processes (0: one per CPU)
+#   AUTOBALANCER_NUM_PROCS               server processes (0: one per CPU); two by default: a
+#                                        class of 30 entering a value a second asks ~30 maps/s,
+#                                        at the limit of one process (docs/dashboard.md,
+#                                        "Serving a class"); each process holds ~0.4-0.5 GiB
 #   AUTOBALANCER_NUM_THREADS             threads that process browser events
 ENV AUTOBALANCER_ADDRESS=0.0.0.0 \
     AUTOBALANCER_PORT=5006 \
     AUTOBALANCER_ALLOW_WEBSOCKET_ORIGIN=localhost:5006,127.0.0.1:5006 \
-    AUTOBALANCER_NUM_PROCS=1 \
+    AUTOBALANCER_NUM_PROCS=2 \
     AUTOBALANCER_NUM_THREADS=4
 
 USER 10001:10001

@@ -35,7 +35,7 @@ from panel.io.state import set_curdoc
 
 from autobalancer.errors import AutobalancerError
 
-__all__ = ["EXECUTOR", "Emit", "Job", "Work", "cancel_all"]
+__all__ = ["EXECUTOR", "Emit", "Job", "Work", "cancel_all", "live_jobs"]
 
 _log = logging.getLogger(__name__)
 
@@ -54,6 +54,11 @@ Work = Callable[[Emit, Callable[[], bool]], Any]
 
 #: Every live job of the process, for :func:`cancel_all`.
 _JOBS: weakref.WeakSet[Job] = weakref.WeakSet()
+
+
+def live_jobs() -> int:
+    """How many jobs are alive (not yet collected)."""
+    return len(_JOBS)
 
 
 def cancel_all() -> None:

@@ -193,6 +193,10 @@ class LivePlot:
             frame, lines={k: 0.0 if v is None else v for k, v in frame.lines.items()}
         )
         plot = hv.renderer("bokeh").get_plot(self._overlay(drawn))
+        # Only the Bokeh models are kept. HoloViews hooks the plot to the session end of
+        # its document, here Bokeh's process-wide curdoc(), never destroyed: without this
+        # every figure of every closed session stayed alive (issue 17).
+        plot.document = None
         layers = {**frame.layers, **frame.lines}
         self._handles, self._image_kind = {}, {}
         for subplot in plot.subplots.values():

@@ -22,6 +22,10 @@ performance.
 
 from __future__ import annotations
 
+import gc
+import weakref
+from collections import Counter
+
 import panel as pn
 import param
 from panel.template.base import BaseTemplate
@@ -29,7 +33,23 @@ from panel.template.base import BaseTemplate
 from .friction_section import DEFAULT_GRID, DEFAULT_PRESET, FrictionSection
 from .shaft_section import ShaftSection
 
-__all__ = ["create_app"]
+__all__ = ["create_app", "live_objects"]
+
+#: The per-session objects of every page built (the template, its sections and their jobs),
+#: held weakly: what :func:`live_objects` counts. A closed session's must all be collected.
+_SESSION_OBJECTS: weakref.WeakSet = weakref.WeakSet()
+
+
+def live_objects() -> dict[str, int]:
+    """How many per-session objects of the pages are alive, by class name
+    (``BootstrapTemplate``, ``FrictionSection``, ``ShaftSection``, ``Job``), after a full
+    garbage collection; the debug endpoint of :mod:`autobalancer.app.server` reports it."""
+    from .background import live_jobs
+
+    gc.collect()
+    counts = Counter(type(obj).__name__ for obj in list(_SESSION_OBJECTS))
+    counts["Job"] = live_jobs()
+    return dict(sorted(counts.items()))
 
 
 def create_app(preset: str = DEFAULT_PRESET, grid: int = DEFAULT_GRID) -> BaseTemplate:
@@ -40,6 +60,7 @@ def create_app(preset: str = DEFAULT_PRESET, grid: int = DEFAULT_GRID) -> BaseTe
     return type :class:`panel.template.base.BaseTemplate`.
     """
     friction = FrictionSection(preset, grid)
+    _SESSION_OBJECTS.add(friction)
     # One tab per paper. Only the open tab is in the browser's document (dynamic): every
     # update of a plot makes Bokeh re-index the whole document, so a smaller one is faster.
     # The shaft's section is built when its tab is first opened (a lighter first page).
@@ -54,15 +75,18 @@ def create_app(preset: str = DEFAULT_PRESET, grid: int = DEFAULT_GRID) -> BaseTe
     def open_shaft(event: param.parameterized.Event) -> None:
         if event.new == 1 and not shaft.objects:
             with pn.config.set(design=None):  # the page's design, not one of its own
-                section = ShaftSection().panel()
-            shaft.objects = [section]
+                section = ShaftSection()
+                shaft.objects = [section.panel()]
+            _SESSION_OBJECTS.add(section)
 
     tabs.param.watch(open_shaft, "active")
     # Inputs in the sidebar; the tabs in the main area.
-    return pn.template.BootstrapTemplate(
+    template = pn.template.BootstrapTemplate(
         title="autobalancer",
         sidebar=friction.sidebar(),
         main=[tabs],
         sidebar_width=340,
         busy_indicator=None,
     )
+    _SESSION_OBJECTS.add(template)
+    return template

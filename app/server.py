@@ -24,12 +24,23 @@ An explicit argument wins over its environment variable, which wins over the def
 empty variable counts as unset. The server always answers ``GET /liveness``
 (:data:`LIVENESS_PATH`) with ``{"/liveness": true}`` and status 200 while it runs, for
 container health checks.
+
+For the tests and benchmarks only, ``AUTOBALANCER_DEBUG_SESSIONS=1`` (:data:`ENV_DEBUG`)
+adds ``GET /debug/sessions`` (:data:`DEBUG_PATH`; one per server process): after a full
+garbage collection, the per-session objects still alive (``live``, by class:
+:func:`autobalancer.app.page.live_objects`), the Bokeh sessions the server holds
+(``sessions``) and the process's resident memory (``rss_kib``, VmRSS, after giving free
+heap memory back to the system, :func:`trim_memory`, as the server also does 10 s after
+sessions are discarded). A closed session
+is discarded :data:`UNUSED_SESSION_LIFETIME_MS` after its WebSocket closed (checked every
+:data:`CHECK_UNUSED_SESSIONS_MS`); its objects must then all be gone.
 """
 
 from __future__ import annotations
 
 import argparse
 import ipaddress
+import json
 import os
 import signal
 from collections.abc import Callable, Iterable, Mapping
@@ -40,14 +51,18 @@ from autobalancer.cli import Command
 from autobalancer.errors import AutobalancerError, ParameterError
 
 __all__ = [
+    "CHECK_UNUSED_SESSIONS_MS",
+    "DEBUG_PATH",
     "DEFAULT_ADDRESS",
     "DEFAULT_PORT",
     "ENV_ADDRESS",
     "ENV_ALLOW_WEBSOCKET_ORIGIN",
+    "ENV_DEBUG",
     "ENV_NUM_PROCS",
     "ENV_NUM_THREADS",
     "ENV_PORT",
     "LIVENESS_PATH",
+    "UNUSED_SESSION_LIFETIME_MS",
     "ServerOptions",
     "serve",
     "server_options",
@@ -66,6 +81,16 @@ ENV_NUM_THREADS = "AUTOBALANCER_NUM_THREADS"
 
 #: Path of the liveness endpoint (Panel's ``liveness`` option of the Bokeh server).
 LIVENESS_PATH = "/liveness"
+
+#: ``1`` adds the debug endpoint :data:`DEBUG_PATH` (tests and benchmarks only).
+ENV_DEBUG = "AUTOBALANCER_DEBUG_SESSIONS"
+DEBUG_PATH = "/debug/sessions"
+
+#: A session whose WebSocket has closed (or never opened) is discarded this long after
+#: (Bokeh's default: the page's WebSocket must connect within it), checked every
+#: :data:`CHECK_UNUSED_SESSIONS_MS` (Bokeh's default is 17 s).
+UNUSED_SESSION_LIFETIME_MS = 15_000
+CHECK_UNUSED_SESSIONS_MS = 2_000
 
 _WILDCARD_ADDRESSES = frozenset({"", "0.0.0.0", "::"})
 
@@ -227,6 +252,123 @@ def _use_thread_pool(num_threads: int | None) -> None:
         )
 
 
+def rss_kib() -> int:
+    """The resident memory of this process (VmRSS, KiB; 0 where /proc is missing)."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as status:
+            for line in status:
+                if line.startswith("VmRSS:"):
+                    return int(line.split()[1])
+    except OSError:
+        pass
+    return 0
+
+
+def trim_memory() -> None:
+    """Give the C heap's free memory back to the system (glibc's ``malloc_trim``; nothing
+    elsewhere). Python frees a closed session's objects, but glibc keeps the freed pages."""
+    import ctypes
+    import ctypes.util
+
+    try:
+        ctypes.CDLL(ctypes.util.find_library("c") or "libc.so.6").malloc_trim(0)
+    except (OSError, AttributeError):
+        pass
+
+
+def _trim_after_sessions(server: object) -> None:
+    """After sessions are discarded, trim the heap once (at most every 10 s)."""
+    import panel as pn
+
+    loop = server.io_loop.asyncio_loop
+    pending: list = []
+
+    def trim() -> None:
+        pending.clear()
+        trim_memory()
+
+    def destroyed(_context: object) -> None:
+        if not pending:
+            pending.append(loop.call_later(10.0, trim))
+
+    pn.state.on_session_destroyed(destroyed)
+
+
+def _debug_handler(sessions: Callable[[], int]) -> type:
+    """The Tornado handler of :data:`DEBUG_PATH`; ``sessions()`` counts the Bokeh sessions."""
+    from tornado.web import RequestHandler
+
+    from .page import live_objects
+
+    class DebugSessions(RequestHandler):
+        def get(self) -> None:
+            live = live_objects()  # collects garbage first
+            trim_memory()
+            report = {"live": live, "sessions": sessions(), "rss_kib": rss_kib()}
+            self.set_header("Content-Type", "application/json")
+            self.write(json.dumps(report))
+
+    return DebugSessions
+
+
+def _quiet_closed_connections(loop: object) -> None:
+    """Let the asyncio ``loop`` drop the exceptions of writes to a connection that has closed.
+
+    A browser tab closed (or a network gone) while the server sends to it: Panel hands
+    Tornado's unawaited write futures around, and when the session is discarded before
+    they are awaited, asyncio logged each as "Task exception was never retrieved" with a
+    ``WebSocketClosedError`` traceback. Bokeh already logs one warning for such a send;
+    any other exception goes to the default handler as before.
+    """
+    from tornado.iostream import StreamClosedError
+    from tornado.websocket import WebSocketClosedError
+
+    def handler(loop, context: dict) -> None:
+        if isinstance(context.get("exception"), WebSocketClosedError | StreamClosedError):
+            return
+        loop.default_exception_handler(context)
+
+    loop.set_exception_handler(handler)
+
+
+def _refuse_bad_tokens_quietly() -> None:
+    """Make the server's WebSocket handler refuse a malformed or forged session token with
+    one warning line instead of a traceback.
+
+    Bokeh's handler raises from ``open`` for a bad token (a ``ProtocolError``, or a
+    ``UnicodeDecodeError``/``ValueError`` for one that is not base64 JSON), which Tornado
+    logged as an uncaught exception with its traceback; anybody could fill the log so.
+    The connection is closed either way. (Panel's handler, the one served, subclassed.)
+    """
+    import logging
+
+    from bokeh.protocol.exceptions import ProtocolError
+    from bokeh.server import urls
+
+    index = next(i for i, (path, *_) in enumerate(urls.per_app_patterns) if path == r"/ws")
+    path, panel_handler, *rest = urls.per_app_patterns[index]
+    if getattr(panel_handler, "_refuses_quietly", False):
+        return
+    log = logging.getLogger(__name__)
+
+    class QuietWSHandler(panel_handler):
+        _refuses_quietly = True
+
+        def open(self, *args, **kwargs):
+            try:
+                return super().open(*args, **kwargs)
+            except (ProtocolError, ValueError, KeyError, TypeError) as exc:
+                log.warning(
+                    "refused a WebSocket connection from %s: %s",
+                    self.request.remote_ip,
+                    str(exc)[:200] or type(exc).__name__,
+                )
+                self.close()
+                return None
+
+    urls.per_app_patterns[index] = (path, QuietWSHandler, *rest)
+
+
 def _exit(signum: int, frame: object) -> None:
     """SIGTERM handler of the process that forks the server processes: exit with status 0."""
     raise SystemExit(0)
@@ -276,11 +418,20 @@ def serve(
     from .page import create_app
 
     _use_thread_pool(options.num_threads)
+    _refuse_bad_tokens_quietly()
     parent = os.getpid()
     # With num_procs != 1, pn.serve forks (Tornado): the parent only waits for its children,
     # and SIGTERM ends it; each child returns from pn.serve below and stops on SIGTERM or
     # when it finds the parent gone. start=False: the handlers must be set before the loop runs.
     previous = _on_sigterm(_exit) if options.num_procs != 1 else None
+    holder: list = []  # the server, once made (the debug endpoint counts its sessions)
+    extra = []
+    if os.environ.get(ENV_DEBUG, "").strip() == "1":
+
+        def sessions() -> int:
+            return sum(len(ctx.sessions) for ctx in holder[0]._tornado._applications.values())
+
+        extra.append((DEBUG_PATH, _debug_handler(sessions)))
     try:
         try:
             server = pn.serve(
@@ -294,7 +445,11 @@ def serve(
                 threaded=False,
                 num_procs=options.num_procs,
                 liveness=LIVENESS_PATH.lstrip("/"),
+                extra_patterns=extra,
+                unused_session_lifetime_milliseconds=UNUSED_SESSION_LIFETIME_MS,
+                check_unused_sessions_milliseconds=CHECK_UNUSED_SESSIONS_MS,
             )
+            holder.append(server)
         except OSError as exc:  # e.g. the port is taken or the address is not this machine's
             raise AutobalancerError(
                 f"cannot listen on {options.address}:{options.port}: {exc.strerror or exc}"
@@ -312,6 +467,9 @@ def serve(
             previous = replaced
         if os.getpid() != parent:
             PeriodicCallback(stop_if_orphaned, 1000).start()
+        if (asyncio_loop := getattr(server.io_loop, "asyncio_loop", None)) is not None:
+            _quiet_closed_connections(asyncio_loop)
+            _trim_after_sessions(server)
         try:
             server.start()
             server.io_loop.start()

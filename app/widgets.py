@@ -10,8 +10,10 @@ from typing import ClassVar
 
 import panel as pn
 import param
+from bokeh.models import CustomJS
 from markdown_it import MarkdownIt
 from panel.custom import JSComponent
+from panel.links import Callback
 
 from autobalancer.parameters import ParameterSet
 from autobalancer.presets import available, load
@@ -48,16 +50,46 @@ class _PromptInput(pn.widgets.FloatInput):
     _priority_changes: ClassVar[list[str]] = ["value", "value_throttled"]
 
 
+#: The browser side of an entered value outside the slider's range: the slider's range
+#: widens to it (what Panel's editable slider does, see :class:`PromptFloatSlider`).
+_WIDEN_SLIDER = """
+if (cb_obj.value == null) { return; }
+if (cb_obj.value < slider.start) { slider.start = cb_obj.value; }
+else if (cb_obj.value > slider.end) { slider.end = cb_obj.value; }
+"""
+
+
 class PromptFloatSlider(pn.widgets.EditableFloatSlider):
     """``pn.widgets.EditableFloatSlider`` whose released or entered value is processed
     without Panel's 50 ms wait for more changes (the equilibrium-set map follows it), with
     a ``description`` that the browser shows when the pointer rests on the caption (Panel's
-    editable slider has none; ``from_param`` fills it from the parameter's ``doc``)."""
+    editable slider has none; ``from_param`` fills it from the parameter's ``doc``).
+
+    Panel's editable slider widens its slider's range to a value entered beyond it with a
+    ``jscallback`` on its input box, which Panel keeps in its process-wide
+    ``Callback.registry``: weakly keyed by the input box, but the callback holds the slider,
+    whose watchers hold this widget, and so the box; nothing of a session whose page had
+    one was ever collected (2-3 MB per closed session, issue 17). This widget drops that
+    registry entry and adds the same JavaScript to its own Bokeh models when it renders
+    them (they go with the session's document).
+    """
 
     description = param.String(default=None, allow_None=True, doc="What the input sets.")
 
     _slider_widget: ClassVar[type] = _PromptSlider
     _input_widget: ClassVar[type] = _PromptInput
+
+    def __init__(self, **params) -> None:
+        super().__init__(**params)
+        Callback.registry.pop(self._value_edit, None)
+
+    def _get_model(self, doc, root=None, parent=None, comm=None):
+        model = super()._get_model(doc, root, parent, comm)
+        ref = (model if root is None else root).ref["id"]
+        edit = self._value_edit._models[ref][0]
+        slider = self._slider._models[ref][0]
+        edit.js_on_change("value", CustomJS(args={"slider": slider}, code=_WIDEN_SLIDER))
+        return model
 
     @param.depends("label", "description", watch=True)
     def _update_name(self) -> None:

@@ -1,6 +1,7 @@
 """How the dashboard server copes with several sessions at once: light clients on loopback.
 
-    python benchmarks/load.py [--sessions 1,4,8,16] [--updates 15]
+    python benchmarks/load.py [--sessions 1,4,8,16] [--updates 15] [--num-procs N]
+    python benchmarks/load.py --sessions 30 --rate 1 --seconds 30 [--num-procs N]
 
 Starts ``autobalancer serve`` on 127.0.0.1 and, for each number N of ``--sessions``, opens
 N sessions of the dashboard at once. Each is a minimal client of Bokeh's WebSocket protocol
@@ -12,8 +13,15 @@ another, as a browser does on Enter (the input's ``value``, then ``value_throttl
 messages), each as soon as the previous map has arrived; no speed repeats, so no map comes
 from a cache. Reported per N: the median and the 90th percentile of the time from sending
 a change to receiving the new map (the message that gives the map's title the new Ω), the
-slowest, the maps per second served, and the median against that of the first N (one
-session by default).
+slowest, the 95th percentile, the maps per second served, and the median against that of
+the first N (one session by default). Back to back, the maps per second of many sessions
+are the server's saturation rate.
+
+``--rate R`` enters at a person's pace instead: each session enters a new speed every 1/R
+s (starting at a random moment of the first period) for ``--seconds`` (or right after
+its previous map, should that come later), as a class of N students would; the same
+numbers are reported. ``--num-procs`` is the server's (``autobalancer serve
+--num-procs``; each session is served by one of the processes).
 """
 
 from __future__ import annotations
@@ -21,9 +29,13 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
+import os
+import random
 import statistics
+import subprocess
 import sys
 import time
+import urllib.request
 import uuid
 from pathlib import Path
 
@@ -32,7 +44,7 @@ from tornado.websocket import websocket_connect
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from browser import free_port, start_server
+from browser import free_port
 
 #: Seconds a client waits for one map before it reports a failure.
 TIMEOUT = 30.0
@@ -88,14 +100,14 @@ class Client:
         return content["doc"]
 
 
-def speed_input(document: dict) -> str:
-    """The id of the friction section's Ω input (the spinner with format 0.0)."""
+def model_ids(document: dict, name: str, **attributes) -> list[str]:
+    """The ids of the document's models of type ``name`` with these ``attributes``."""
     found = []
 
     def walk(node) -> None:
         if isinstance(node, dict):
-            attributes = node.get("attributes", {})
-            if node.get("name") == "Spinner" and attributes.get("format") == "0.0":
+            values = node.get("attributes", {})
+            if node.get("name") == name and all(values.get(k) == v for k, v in attributes.items()):
                 found.append(node["id"])
             for value in node.values():
                 walk(value)
@@ -104,9 +116,56 @@ def speed_input(document: dict) -> str:
                 walk(value)
 
     walk(document)
+    return found
+
+
+def speed_input(document: dict) -> str:
+    """The id of the friction section's Ω input (the spinner with format 0.0)."""
+    found = model_ids(document, "Spinner", format="0.0")
     if len(found) != 1:
         raise SystemExit(f"expected one Ω input in the page, found {len(found)}")
     return found[0]
+
+
+def tabs_id(document: dict) -> str:
+    """The id of the page's tabs (one per paper)."""
+    (found,) = model_ids(document, "panel.models.tabs.Tabs")
+    return found
+
+
+async def enter_speed(client: Client, omega: str, speed: float) -> None:
+    """Enter ``speed`` into the Ω input ``omega`` as a page does on Enter; returns once
+    the new map has arrived."""
+    title = f"Equilibrium set at Ω = {speed:g} rad/s"
+    for attr in ("value", "value_throttled"):
+        event = {"kind": "ModelChanged", "model": {"id": omega}, "attr": attr, "new": speed}
+        await client.send("PATCH-DOC", {"events": [event]})
+    while True:
+        header, content = await asyncio.wait_for(client.receive(), TIMEOUT)
+        if header["msgtype"] == "PATCH-DOC" and _is_map(content, title):
+            return
+
+
+async def open_shaft_tab(client: Client, tabs: str, wait: bool = True) -> None:
+    """Open the shaft's tab (``tabs``: :func:`tabs_id`); with ``wait``, return once its
+    stability diagram has arrived."""
+    event = {"kind": "ModelChanged", "model": {"id": tabs}, "attr": "active", "new": 1}
+    await client.send("PATCH-DOC", {"events": [event]})
+    while wait:
+        _header, content = await asyncio.wait_for(client.receive(), TIMEOUT)
+        if "over speed" in json.dumps(content, ensure_ascii=False):
+            return
+
+
+async def visit(port: int, speed: float, shaft: bool) -> None:
+    """One short session: open the page, enter ``speed``, with ``shaft`` open the shaft's
+    tab, then close the connection."""
+    client = await Client.open(port)
+    document = await client.document()
+    await enter_speed(client, speed_input(document), speed)
+    if shaft:
+        await open_shaft_tab(client, tabs_id(document))
+    client.socket.close()
 
 
 def _is_map(content: dict, title: str) -> bool:
@@ -116,73 +175,123 @@ def _is_map(content: dict, title: str) -> bool:
     )
 
 
-async def session(port: int, speeds: list[float], start: asyncio.Event) -> list[float]:
-    """Open a session, wait for ``start``, enter ``speeds``; the time of each map (s)."""
+def start_server(port: int, num_procs: int = 1) -> subprocess.Popen:
+    """``autobalancer serve`` on 127.0.0.1:``port`` with ``num_procs`` processes, answering."""
+    command = [sys.executable, "-m", "autobalancer.cli", "serve", "--port", str(port)]
+    proc = subprocess.Popen(
+        [*command, "--num-procs", str(num_procs)],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        env=dict(os.environ),
+    )
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline:
+        try:
+            with urllib.request.urlopen(f"http://127.0.0.1:{port}/liveness", timeout=2):
+                return proc
+        except OSError:
+            time.sleep(0.2)
+    proc.kill()
+    raise SystemExit("the dashboard server did not start")
+
+
+async def session(
+    port: int, speeds: list[float], start: asyncio.Event, period: float = 0.0
+) -> list[float]:
+    """Open a session, wait for ``start``, enter ``speeds`` (one every ``period`` s from a
+    random moment of the first period; 0: each as soon as the previous map is there); the
+    time of each map (s)."""
     client = await Client.open(port)
     omega = speed_input(await client.document())
     await start.wait()
     times = []
+    due = time.perf_counter() + random.uniform(0.0, period)
     for speed in speeds:
-        title = f"Equilibrium set at Ω = {speed:g} rad/s"
+        if period:
+            await asyncio.sleep(max(0.0, due - time.perf_counter()))
+            due += period
         began = time.perf_counter()
-        for attr in ("value", "value_throttled"):
-            event = {"kind": "ModelChanged", "model": {"id": omega}, "attr": attr, "new": speed}
-            await client.send("PATCH-DOC", {"events": [event]})
-        while True:
-            header, content = await asyncio.wait_for(client.receive(), TIMEOUT)
-            if header["msgtype"] == "PATCH-DOC" and _is_map(content, title):
-                break
+        await enter_speed(client, omega, speed)
         times.append(time.perf_counter() - began)
     client.socket.close()
     return times
 
 
-async def measure(port: int, sessions: int, updates: int, base: float) -> tuple[list, float]:
+async def measure(
+    port: int, sessions: int, updates: int, base: float, period: float = 0.0
+) -> tuple[list, float]:
     """All map times of ``sessions`` sessions at once (s) and the wall time of the run."""
     start = asyncio.Event()
     tasks = [
         asyncio.ensure_future(
-            session(port, [round(base + 0.1 * i + 3.1 * k, 1) for k in range(updates)], start)
+            session(
+                port,
+                [round(base + 0.1 * i + 3.1 * k, 1) for k in range(updates)],
+                start,
+                period,
+            )
         )
         for i in range(sessions)
     ]
-    await asyncio.sleep(1.0 + 0.3 * sessions)  # every session opened and its document pulled
+    # every session opened and its document pulled (each page costs the server ~1 s)
+    await asyncio.sleep(2.0 + 1.0 * sessions)
     began = time.perf_counter()
     start.set()
     results = await asyncio.gather(*tasks)
     return [t for times in results for t in times], time.perf_counter() - began
 
 
+def percentile(times: list[float], q: int) -> float:
+    """The ``q``-th percentile of ``times`` (inclusive method)."""
+    if len(times) == 1:
+        return times[0]
+    return statistics.quantiles(times, n=100, method="inclusive")[q - 1]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sessions", default="1,4,8,16", help="numbers of sessions (1,4,8,16)")
     parser.add_argument("--updates", type=int, default=15, help="maps per session (15)")
+    parser.add_argument(
+        "--rate", type=float, default=0.0, help="entries per second per session (0: no pause)"
+    )
+    parser.add_argument(
+        "--seconds", type=float, default=30.0, help="with --rate: how long each enters (30)"
+    )
+    parser.add_argument("--num-procs", type=int, default=1, help="server processes (1)")
     args = parser.parse_args()
     levels = [int(n) for n in args.sessions.split(",")]
     if len(levels) > 6 or any(n < 1 or n > 32 for n in levels) or not 1 <= args.updates <= 20:
         raise SystemExit("give at most 6 numbers of sessions, each 1..32, and updates 1..20")
+    period = 0.0
+    updates = args.updates
+    if args.rate:
+        if not (0.05 <= args.rate <= 10 and 1 <= args.seconds * args.rate <= 120):
+            raise SystemExit("give a rate of 0.05..10 per second and 1..120 entries per session")
+        period, updates = 1.0 / args.rate, int(args.seconds * args.rate)
+    if not 1 <= args.num_procs <= 8:
+        raise SystemExit("give 1..8 server processes")
     port = free_port()
-    server = start_server(port)
+    server = start_server(port, args.num_procs)
     try:
         baseline = None
         for index, n in enumerate(levels):
-            # Speeds of each level start 70 rad/s higher: no map of an earlier level repeats
-            # (a level spans 0.1 * 31 + 3.1 * 19 < 70 rad/s).
+            # Speeds of each level start higher than any of the level before: no map of an
+            # earlier level repeats (a level spans 0.1 * 31 + 3.1 * (updates - 1)).
+            base = 230.0 + (3.1 * updates + 4) * index
             try:
-                times, wall = asyncio.run(measure(port, n, args.updates, 230.0 + 70 * index))
+                times, wall = asyncio.run(measure(port, n, updates, base, period))
             except (TimeoutError, ConnectionError, OSError) as exc:
                 raise SystemExit(f"{n} sessions: {type(exc).__name__}: {exc}") from None
             median = statistics.median(times)
             baseline = baseline or median
-            p90 = (
-                statistics.quantiles(times, n=10, method="inclusive")[-1]
-                if len(times) > 1
-                else times[0]
-            )
             print(
-                f"{n:2d} sessions: median {median * 1e3:.0f} ms, 90 % {p90 * 1e3:.0f} ms, "
-                f"slowest {max(times) * 1e3:.0f} ms, {len(times) / wall:.1f} maps/s; "
-                f"median {median / baseline:.2f} x that of {levels[0]}"
+                f"{n:2d} sessions: median {median * 1e3:.0f} ms, "
+                f"90 % {percentile(times, 90) * 1e3:.0f} ms, "
+                f"slowest {max(times) * 1e3:.0f} ms, 95 % {percentile(times, 95) * 1e3:.0f} ms, "
+                f"{len(times) / wall:.1f} maps/s; median {median / baseline:.2f} x that of "
+                f"{levels[0]}",
+                flush=True,
             )
     finally:
         server.terminate()

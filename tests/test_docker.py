@@ -545,7 +545,7 @@ def test_cmd_is_autobalancer_serve_configured_by_env(instructions, env):
         port=5006,
         address="0.0.0.0",
         allow_websocket_origin=("localhost:5006", "127.0.0.1:5006"),
-        num_procs=1,
+        num_procs=2,
         num_threads=4,
     )
 
