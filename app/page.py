@@ -31,6 +31,7 @@ import param
 from panel.template.base import BaseTemplate
 
 from .friction_section import DEFAULT_GRID, DEFAULT_PRESET, FrictionSection
+from .section import help_text
 from .shaft_section import ShaftSection
 
 __all__ = ["create_app", "live_objects"]
@@ -80,10 +81,23 @@ def create_app(preset: str = DEFAULT_PRESET, grid: int = DEFAULT_GRID) -> BaseTe
             _SESSION_OBJECTS.add(section)
 
     tabs.param.watch(open_shaft, "active")
+    # The sidebar holds the open tab's inputs: the friction section's, or a note on the
+    # shaft tab (whose inputs stand beside its plots; two presets, cards and resets at once
+    # confused, issue 14).
+    friction_inputs = pn.Column(*friction.sidebar(), sizing_mode="stretch_width")
+    shaft_note = pn.pane.Markdown(
+        help_text("shaft-intro"), visible=False, sizing_mode="stretch_width"
+    )
+
+    def show_inputs(event: param.parameterized.Event) -> None:
+        friction_inputs.visible = event.new == 0
+        shaft_note.visible = event.new == 1
+
+    tabs.param.watch(show_inputs, "active")
     # Inputs in the sidebar; the tabs in the main area.
     template = pn.template.BootstrapTemplate(
         title="autobalancer",
-        sidebar=friction.sidebar(),
+        sidebar=[friction_inputs, shaft_note],
         main=[tabs],
         sidebar_width=340,
         busy_indicator=None,

@@ -191,9 +191,15 @@ def test_create_app_builds_a_document():
     assert titles == ["Dry friction (paper 001)", "Flexible shaft (paper 000)"]
     tabs = app.main.objects[0]
     assert tabs[1].objects == []
+    friction_inputs, shaft_note = app.sidebar.objects
+    assert friction_inputs.visible and not shaft_note.visible
     tabs.active = 1
     (section,) = tabs[1].objects
     assert "Flexible shaft with ball balancers" in section[0].object
+    # the sidebar holds the open tab's inputs only
+    assert not friction_inputs.visible and shaft_note.visible
+    tabs.active = 0
+    assert friction_inputs.visible and not shaft_note.visible
 
 
 def test_dashboard_starts_from_the_preset(dash, params):
@@ -973,7 +979,7 @@ def test_the_texts_are_package_data():
     from importlib import resources
 
     names = [p.name for p in (resources.files("autobalancer.app") / "text").iterdir()]
-    assert "friction-map.md" in names and "shaft-shapes.md" in names and len(names) == 12
+    assert "friction-map.md" in names and "shaft-shapes.md" in names and len(names) == 13
     for name in names:
         assert help_text(name.removesuffix(".md")).strip()
 
