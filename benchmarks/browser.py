@@ -71,14 +71,20 @@ def free_port() -> int:
         return sock.getsockname()[1]
 
 
-def start_server(port: int) -> subprocess.Popen:
+def start_server(
+    port: int, num_procs: int = 1, env: dict[str, str] | None = None
+) -> subprocess.Popen:
+    """``autobalancer serve`` on 127.0.0.1:``port`` with ``num_procs`` processes (and the
+    environment variables ``env`` added), once it answers on its liveness endpoint (within
+    two minutes)."""
+    command = [sys.executable, "-m", "autobalancer.cli", "serve", "--port", str(port)]
     proc = subprocess.Popen(
-        [sys.executable, "-m", "autobalancer.cli", "serve", "--port", str(port)],
+        [*command, "--num-procs", str(num_procs)],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
-        env=dict(os.environ),
+        env={**os.environ, **(env or {})},
     )
-    deadline = time.monotonic() + 60
+    deadline = time.monotonic() + 120
     while time.monotonic() < deadline:
         try:
             with urllib.request.urlopen(f"http://127.0.0.1:{port}/liveness", timeout=2):

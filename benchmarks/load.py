@@ -29,13 +29,10 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
-import os
 import random
 import statistics
-import subprocess
 import sys
 import time
-import urllib.request
 import uuid
 from pathlib import Path
 
@@ -44,7 +41,7 @@ from tornado.websocket import websocket_connect
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from browser import free_port
+from browser import free_port, start_server
 
 #: Seconds a client waits for one map before it reports a failure.
 TIMEOUT = 30.0
@@ -173,26 +170,6 @@ def _is_map(content: dict, title: str) -> bool:
         event.get("attr") == "text" and str(event.get("new", "")).startswith(title)
         for event in content.get("events", ())
     )
-
-
-def start_server(port: int, num_procs: int = 1) -> subprocess.Popen:
-    """``autobalancer serve`` on 127.0.0.1:``port`` with ``num_procs`` processes, answering."""
-    command = [sys.executable, "-m", "autobalancer.cli", "serve", "--port", str(port)]
-    proc = subprocess.Popen(
-        [*command, "--num-procs", str(num_procs)],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        env=dict(os.environ),
-    )
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline:
-        try:
-            with urllib.request.urlopen(f"http://127.0.0.1:{port}/liveness", timeout=2):
-                return proc
-        except OSError:
-            time.sleep(0.2)
-    proc.kill()
-    raise SystemExit("the dashboard server did not start")
 
 
 async def session(

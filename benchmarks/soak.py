@@ -26,9 +26,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
-import os
 import statistics
-import subprocess
 import sys
 import time
 import urllib.request
@@ -36,7 +34,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from browser import free_port
+from browser import free_port, start_server
 from load import Client, enter_speed, percentile, speed_input, visit
 
 #: Seconds between reports, and the steady sessions' pause between entries.
@@ -67,23 +65,6 @@ def debug(port: int) -> dict | None:
             return json.loads(r.read())
     except OSError:
         return None
-
-
-def start_server(port: int, num_procs: int) -> subprocess.Popen:
-    command = [sys.executable, "-m", "autobalancer.cli", "serve", "--port", str(port)]
-    proc = subprocess.Popen(
-        [*command, "--num-procs", str(num_procs)],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-        env=dict(os.environ, AUTOBALANCER_DEBUG_SESSIONS="1"),
-    )
-    deadline = time.monotonic() + 180
-    while debug(port) is None:
-        if time.monotonic() > deadline or proc.poll() is not None:
-            proc.kill()
-            raise SystemExit("the dashboard server did not start")
-        time.sleep(0.3)
-    return proc
 
 
 def summary(times: list[float]) -> str:
@@ -163,7 +144,7 @@ def main() -> None:
     if not 1 <= args.num_procs <= 8:
         raise SystemExit("give 1..8 server processes")
     port = free_port()
-    server = start_server(port, args.num_procs)
+    server = start_server(port, args.num_procs, {"AUTOBALANCER_DEBUG_SESSIONS": "1"})
     try:
         first = rss_mib(server.pid)
         print(f"server started: RSS {first:.0f} MiB", flush=True)
