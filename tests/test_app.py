@@ -1100,6 +1100,11 @@ def test_a_machine_of_ones_own_gets_its_own_speed_range():
     assert section.inputs.param["omega"].softbounds == (10.0, 1200.0)
     assert section.plot.line("Speed").location == 600.0
     assert "balanced state" in section.summary.object
+    # Outside a server a job draws its result on its worker thread: the shapes and the
+    # Campbell diagram of this section must be drawn before another section draws its
+    # plots (HoloViews' rendering is not thread-safe; the server draws on its event loop).
+    for job in (section.shapes_job, section.campbell_job):
+        wait_for(job)
     paper = ShaftSection(t_end=0.1)
     assert paper.inputs.param["omega"].softbounds == (10.0, 330.0)
 
