@@ -1456,17 +1456,19 @@ def startup_figure(comparison: StartupComparison, *, width: int = 720, height: i
     return _column([top, bottom], width, 2 * height)
 
 
-def _column(panels: Sequence[hv.Overlay], width: int, height: int) -> hv.Layout:
-    """Panels one above the other, ``width`` x ``height`` pixels in all for matplotlib."""
+def _column(panels: Sequence[hv.Overlay], width: int, height: int, cols: int = 1) -> hv.Layout:
+    """Panels one above the other (or in ``cols`` columns side by side), ``width`` x
+    ``height`` pixels in all for matplotlib."""
+    space = {"vspace": 0.4} if cols == 1 else {"hspace": 0.8}
     return (
         hv.Layout(list(panels))
-        .cols(1)
+        .cols(cols)
         .opts(shared_axes=False, backend="bokeh")
         .opts(
             sublabel_format="",
             shared_axes=False,
             fig_inches=(width / 100, height / 100),
-            vspace=0.4,
+            **space,
             backend="matplotlib",
         )
     )
@@ -1619,15 +1621,4 @@ def basin_map_figure(
     right = _overlay([settle, lines, dots], times_title, *panel, legend="bottom", colorbar=True)
     small = {"title": 10, "labels": 9, "xticks": 8, "yticks": 8, "cticks": 8, "legend": 8}
     mpl = {"fontsize": small, "legend_cols": 1, "backend": "matplotlib"}
-    return (
-        hv.Layout([left.opts(**mpl), right.opts(**mpl)])
-        .cols(2)
-        .opts(shared_axes=False, backend="bokeh")
-        .opts(
-            sublabel_format="",
-            shared_axes=False,
-            fig_inches=(width / 100, height / 100),
-            hspace=0.8,
-            backend="matplotlib",
-        )
-    )
+    return _column([left.opts(**mpl), right.opts(**mpl)], width, height, cols=2)
