@@ -690,10 +690,18 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument(
         "--t-max",
         type=_positive_float,
-        default=120.0,
-        help="cap on the simulated time of each run, s; a run stops once its balls rest (120)",
+        default=None,
+        help=(
+            "cap on the simulated time of each run, s; a run stops once its balls rest "
+            "(25968 / max(omega, omega_n): 120 at the preset)"
+        ),
     )
-    sim.add_argument("--dt", type=_positive_float, default=None, help="time step, s (5e-4)")
+    sim.add_argument(
+        "--dt",
+        type=_positive_float,
+        default=None,
+        help="time step, s (0.1082 / max(omega, omega_n): 5e-4 at the preset)",
+    )
     ident = parsers["friction-identify"]
     ident.add_argument(
         "--omega-dot-slip", type=_finite_float, required=True, help="rad/s^2 at slip"
@@ -707,10 +715,18 @@ def build_parser() -> argparse.ArgumentParser:
     basins.add_argument(
         "--t-max",
         type=_positive_float,
-        default=120.0,
-        help="cap on the simulated time of each run, s; a run stops once its balls rest (120)",
+        default=None,
+        help=(
+            "cap on the simulated time of each run, s; a run stops once its balls rest "
+            "(25968 / max(omega, omega_n): 120 at the preset)"
+        ),
     )
-    basins.add_argument("--dt", type=_positive_float, default=None, help="time step, s (5e-4)")
+    basins.add_argument(
+        "--dt",
+        type=_positive_float,
+        default=None,
+        help="time step, s (0.1082 / max(omega, omega_n): 5e-4 at the preset)",
+    )
     basins.add_argument(
         "--table",
         choices=("origin", "whirl"),

@@ -74,7 +74,12 @@ from autobalancer.friction.equilibrium_set import (
     whirl,
 )
 from autobalancer.friction.params import FrictionParams
-from autobalancer.friction.simulation import _integrate, _integrate_piece, check_steps
+from autobalancer.friction.simulation import (
+    _integrate,
+    _integrate_piece,
+    check_steps,
+    default_times,
+)
 from autobalancer.parallel import check_workers, map_pieces
 from autobalancer.profiles import SpeedProfile
 from autobalancer.results import Result, Table
@@ -316,8 +321,8 @@ def basin_map(
     params: FrictionParams,
     grid: int = 32,
     *,
-    t_max: float = 120.0,
-    dt: float = 5e-4,
+    t_max: float | None = None,
+    dt: float | None = None,
     table: str = "origin",
     ball_speed: float = 0.0,
     mirror: bool | None = None,
@@ -334,10 +339,11 @@ def basin_map(
         The balancer (two balls; constant drive speed ``params.omega``, rad/s).
     grid : int
         N, points per initial angle (2 to :data:`MAX_GRID`): β(0) = 2πk/N, k = 0 .. N-1.
-    t_max, dt : float
+    t_max, dt : float, optional
         Cap on the simulated time of each run and time step, s (as
-        :func:`~autobalancer.friction.simulation.simulate`; a faster rotor needs a
-        proportionally smaller ``dt``). At most :data:`MAX_BASIN_STEPS` steps in all.
+        :func:`~autobalancer.friction.simulation.simulate`; by default from the rotor's
+        rate, :func:`~autobalancer.friction.simulation.default_times`: 120 s and 5e-4 s
+        at the preset). At most :data:`MAX_BASIN_STEPS` steps in all.
     table : str
         The table's start: ``"origin"`` (ρ = 0, ρ' = 0 in the rotating frame) or
         ``"whirl"`` (ρ = z(β(0)), ρ' = 0); module docstring.
@@ -359,6 +365,9 @@ def basin_map(
         10 ms of simulated time); when it returns True,
         :class:`~autobalancer.errors.Cancelled` is raised.
     """
+    defaults = default_times(params)
+    t_max = defaults["t_max"] if t_max is None else t_max
+    dt = defaults["dt"] if dt is None else dt
     _check(params, grid, t_max, dt, table, ball_speed, workers, scheduler)
     identical = _identical_balls(params)
     if mirror and not identical:
@@ -374,7 +383,7 @@ def basin_map(
         dt=float(dt),
         profile=SpeedProfile.constant(params.omega),
         viscous=False,
-        hold=0.2,
+        hold=defaults["hold"],
         rtol=0.02,
     )
     pieces = [todo[k : k + PIECE] for k in range(0, todo.size, PIECE)]

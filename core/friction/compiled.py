@@ -126,12 +126,13 @@ def pack(
     rtol: float,
     marks: tuple[int, ...],
     record_every: int,
+    check_every: int,
 ) -> RunData:
     """:class:`RunData` of one call of :func:`~autobalancer.friction.simulation.simulate`
     (its arguments of the same names; ``marks``: none or the two steps that bound the
-    rolling-mode windows). Every constant is computed by the numpy reference's own
-    expressions (:class:`~autobalancer.friction.model.BalancerModel`), so that it has the
-    same bits."""
+    rolling-mode windows; ``check_every``: the steps between two settle tests). Every
+    constant is computed by the numpy reference's own expressions
+    (:class:`~autobalancer.friction.model.BalancerModel`), so that it has the same bits."""
     p = params
     m = np.asarray(p.ball_mass, dtype=float)
     d = np.asarray(p.ball_diameter, dtype=float)
@@ -157,7 +158,7 @@ def pack(
         dt=float(dt),
         t_max=float(t_max),
         steps=math.ceil(t_max / dt - 1e-9),
-        check_every=max(1, round(0.01 / dt)),
+        check_every=check_every,
         end=float(profile.end),
         hold=float(hold) - 1e-12,
         rtol=float(rtol),

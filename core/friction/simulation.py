@@ -17,13 +17,13 @@ processes when asked to), so that a run costs what its own settle time needs. Th
 integrator :func:`_integrate_reference` advances all runs as one batch of
 :func:`~autobalancer.numerics.moreau_jean.moreau_jean_step` until the last one rests; the
 compiled step repeats its operations in its order, and a test compares both. The settle
-test is made every 10 ms of simulated time
-once the speed profile has ended (:math:`t \ge t_p`, ``profile.end``); run k has settled at
-such a time t when both
+test is made every 10 ms of simulated time (at the preset: every default time here is an
+angle over the rotor's rate, :func:`default_times`) once the speed profile has ended
+(:math:`t \ge t_p`, ``profile.end``); run k has settled at such a time t when both
 
 1. **the balls are stuck**: every ball has stuck at every step since a time :math:`t_s`
    (stuck: the friction impulse lies inside its bound, so the integrator holds
-   :math:`\beta_i' = 0` exactly), and :math:`t - t_s \ge t_h` (``hold``, 0.2 s);
+   :math:`\beta_i' = 0` exactly), and :math:`t - t_s \ge t_h` (``hold``, 0.2 s at the preset);
 2. **the whirl is steady**: the table performs the whirl of those ball angles,
 
    .. math::
@@ -45,7 +45,7 @@ condition 1.
 Runs still moving at the cap
 ----------------------------
 A run still moving at ``t_max`` is classified from the mean speed of each ball over the
-last two windows of :data:`ROLLING_WINDOW` (1 s) before the cap. Over a window
+last two windows of :data:`WINDOW_ANGLE` / r (1 s at the preset) before the cap. Over a window
 :math:`[t_a, t_b]` ball i turns by :math:`\Delta\beta_i` relative to the rotor and has the
 mean absolute angular speed
 
@@ -100,30 +100,57 @@ from autobalancer.profiles import SpeedProfile
 from autobalancer.results import Result, Table
 
 __all__ = [
+    "CAP_ANGLE",
+    "HOLD_ANGLE",
     "MAX_RUNS",
     "MAX_STEPS",
     "ROLLING_BAND",
-    "ROLLING_WINDOW",
     "SECTION5_RANGES",
+    "STEP_ANGLE",
+    "WINDOW_ANGLE",
     "StickSlipResult",
     "Trajectory",
     "check_steps",
+    "default_times",
+    "initial_ranges",
     "random_initial_conditions",
     "random_runs",
+    "rotor_rate",
     "simulate",
 ]
 
-#: Half-widths of the uniform initial-condition box of paper 001, Sec. 5 (SI units);
-#: ball angles are drawn from [0, 2π).
+#: Half-widths of the uniform initial-condition box of paper 001, Sec. 5, for its rig (SI
+#: units); ball angles are drawn from [0, 2π). For another balancer the box is scaled
+#: (:func:`initial_ranges`): positions and velocities with its race radius L, velocities
+#: and ball speeds with its drive speed Ω.
 SECTION5_RANGES = {"position": 5.75e-4, "velocity": 0.0209, "ball_speed": 182.0}
+#: Race radius (m) and drive speed (rad/s) of paper 001's rig, the scales of
+#: :data:`SECTION5_RANGES`: its balls start at up to 0.84 Ω relative to the rotor, its
+#: table at up to 0.05 L off centre.
+SECTION5_RACE_RADIUS, SECTION5_SPEED = 1.15e-2, 216.4
+
+#: The rotor's rate r = max(Ω, ω_n) (rad/s, :func:`rotor_rate`; Ω its fastest drive speed,
+#: ω_n = sqrt(k/M) its table's) sets every default time of the integrator and of the
+#: stopping rule: each is an angle (rad) over r, the preset's seconds at its r = Ω =
+#: 216.4 rad/s. A rotor in other units of time, or a faster or slower rotor of the same
+#: dimensionless groups, is so integrated alike (docs/friction-model.md).
+PRESET_RATE = 216.4
+#: Time step: 5e-4 s at the preset, 58 steps per revolution at the rate r.
+STEP_ANGLE = 5e-4 * PRESET_RATE
+#: Cap on a run to rest: 120 s at the preset.
+CAP_ANGLE = 120.0 * PRESET_RATE
+#: The stopping rule's hold time: 0.2 s at the preset.
+HOLD_ANGLE = 0.2 * PRESET_RATE
+#: Each of the two rolling-mode windows before the cap: 1 s at the preset.
+WINDOW_ANGLE = 1.0 * PRESET_RATE
+#: Interval of the settle test (and of the polling of a cancel callback): 10 ms at the preset.
+CHECK_ANGLE = 0.01 * PRESET_RATE
 
 #: Most steps of one run (36 s of computing at 0.36 µs a step) and most runs of one call.
 MAX_STEPS, MAX_RUNS = 10**8, 10**6
 #: Largest seed of the random initial states (NumPy's generator takes 0 to 2³² − 1 here).
 MAX_SEED = 2**32 - 1
 
-#: Length of each of the two windows before the cap over which the rolling mode is tested, s.
-ROLLING_WINDOW = 1.0
 #: Relative half-width of the band around ω_d in which a rolling ball's mean absolute speed
 #: must lie.
 ROLLING_BAND = 0.1
@@ -221,7 +248,7 @@ class StickSlipResult(Result):
         neither settled nor rolling is slow.
     ball_speed : (runs, n) array, rad/s
         Mean speed β' of each ball relative to the rotor over the last
-        :data:`ROLLING_WINDOW` before the cap, for the runs still moving there (NaN for
+        :data:`WINDOW_ANGLE` / r before the cap, for the runs still moving there (NaN for
         settled runs and when ``t_max`` is shorter than two windows).
     q, v : (runs, 2 + n) arrays
         Final states (SI).
@@ -355,16 +382,48 @@ def check_steps(t_max: float, dt: float) -> None:
         )
 
 
+def rotor_rate(params: FrictionParams, profile: SpeedProfile | None = None) -> float:
+    """r = max(Ω, ω_n), rad/s: the drive's fastest speed Ω (of ``profile``, default the
+    constant ``params.omega``) or the table frequency ω_n = sqrt(k/M), whichever is faster."""
+    top = params.omega if profile is None else max(profile.speeds)
+    return max(top, math.sqrt(params.support_stiffness / params.total_mass))
+
+
+def default_times(params: FrictionParams, profile: SpeedProfile | None = None) -> dict[str, float]:
+    """The default ``dt``, ``t_max`` and ``hold`` (s) of :func:`simulate` for this rotor:
+    :data:`STEP_ANGLE`, :data:`CAP_ANGLE` and :data:`HOLD_ANGLE` over :func:`rotor_rate`
+    (5e-4, 120 and 0.2 s at the preset)."""
+    rate = rotor_rate(params, profile)
+    return {"dt": STEP_ANGLE / rate, "t_max": CAP_ANGLE / rate, "hold": HOLD_ANGLE / rate}
+
+
+def initial_ranges(params: FrictionParams) -> dict[str, float]:
+    """Half-widths of the random initial-state box for ``params``: paper 001's
+    (:data:`SECTION5_RANGES`) scaled by L / L₀ (position), L Ω / (L₀ Ω₀) (velocity) and
+    Ω / Ω₀ (ball speed), L₀ and Ω₀ its rig's race radius and drive speed: the paper's box
+    at its rig. (A ball started faster than Ω backwards would hardly turn in the inertial
+    frame, so that its race could press it, and friction drive it, only weakly.)"""
+    length = params.race_radius / SECTION5_RACE_RADIUS
+    rate = params.omega / SECTION5_SPEED
+    r = SECTION5_RANGES
+    return {
+        "position": r["position"] * length,
+        "velocity": r["velocity"] * (length * rate),
+        "ball_speed": r["ball_speed"] * rate,
+    }
+
+
 def random_initial_conditions(
     params: FrictionParams, runs: int, seed: int, ranges: dict[str, float] | None = None
 ) -> tuple[NDArray, NDArray]:
-    """Uniform random initial states ``(q0, v0)`` from the box of paper 001, Sec. 5.
+    """Uniform random initial states ``(q0, v0)`` from the box of paper 001, Sec. 5, scaled
+    to the balancer (:func:`initial_ranges`; ``ranges`` overrides its half-widths, SI).
 
     Reproducible: the same ``seed`` gives the same states.
     """
     if runs < 1:
         raise ParameterError(f"runs must be >= 1 (got {runs})")
-    r = SECTION5_RANGES | (ranges or {})
+    r = initial_ranges(params) | (ranges or {})
     rng = np.random.default_rng(seed)
     n = params.balls
     q0 = np.empty((runs, 2 + n))
@@ -381,11 +440,11 @@ def simulate(
     q0: NDArray,
     v0: NDArray,
     *,
-    t_max: float = 120.0,
-    dt: float = 5e-4,
+    t_max: float | None = None,
+    dt: float | None = None,
     profile: SpeedProfile | None = None,
     viscous: bool = False,
-    hold: float = 0.2,
+    hold: float | None = None,
     rtol: float = 0.02,
     record: int | None = None,
     record_every: int = 10,
@@ -401,18 +460,20 @@ def simulate(
         The balancer.
     q0, v0 : (runs, 2 + n) arrays
         Initial states (m, rad; m/s, rad/s).
-    t_max : float
-        Cap on the simulated time of each run, s (> 0, at least two steps).
-    dt : float
-        Time step, s.
+    t_max : float, optional
+        Cap on the simulated time of each run, s (> 0, at least two steps; default from
+        the rotor's rate, :func:`default_times`: 120 s at the preset).
+    dt : float, optional
+        Time step, s (default :func:`default_times`: 5e-4 s at the preset).
     profile : SpeedProfile, optional
         Drive speed Ω(t) (default: constant ``params.omega``); the settle test waits for
         the profile to end.
     viscous : bool
         Add the viscous ball drag of the viscous variant.
     hold, rtol : float
-        The stopping rule (module docstring): the balls stuck for ``hold`` s and the table
-        within ``rtol`` of their whirl.
+        The stopping rule (module docstring): the balls stuck for ``hold`` s (default
+        :func:`default_times`: 0.2 s at the preset) and the table within ``rtol`` of their
+        whirl.
     record : int, optional
         Index of a run whose time response is kept (every ``record_every`` steps).
     workers : int
@@ -424,8 +485,9 @@ def simulate(
         only sets the number of pieces, at least two per :data:`PIECES_PER_WORKER`). The
         results are the same bit for bit however the runs are split.
     cancelled : callable, optional
-        Polled every 10 ms of simulated time (in this process, so only with ``workers`` =
-        1); when it returns True, :class:`~autobalancer.errors.Cancelled` is raised.
+        Polled every :data:`CHECK_ANGLE` / r of simulated time (10 ms at the preset; in
+        this process, so only with ``workers`` = 1); when it returns True,
+        :class:`~autobalancer.errors.Cancelled` is raised.
     """
     q0 = np.atleast_2d(np.asarray(q0, dtype=float))
     v0 = np.atleast_2d(np.asarray(v0, dtype=float))
@@ -436,12 +498,16 @@ def simulate(
         )
     if not (np.all(np.isfinite(q0)) and np.all(np.isfinite(v0))):
         raise ParameterError("initial states must be finite")
+    profile = profile or SpeedProfile.constant(params.omega)
+    defaults = default_times(params, profile)
+    t_max = defaults["t_max"] if t_max is None else t_max
+    dt = defaults["dt"] if dt is None else dt
+    hold = defaults["hold"] if hold is None else hold
     for name, value in (("t_max", t_max), ("dt", dt), ("hold", hold), ("rtol", rtol)):
         number = isinstance(value, numbers.Real) and not isinstance(value, bool)
         if not (number and math.isfinite(value) and value > 0):
             raise ParameterError(f"{name} must be a finite number > 0 (got {value!r})")
     check_steps(t_max, dt)
-    profile = profile or SpeedProfile.constant(params.omega)
     options = dict(t_max=t_max, dt=dt, profile=profile, viscous=viscous, hold=hold, rtol=rtol)
     runs = q0.shape[0]
     check_workers(workers, scheduler)
@@ -494,13 +560,14 @@ def random_runs(
     runs: int,
     seed: int,
     *,
-    t_max: float = 120.0,
+    t_max: float | None = None,
     workers: int = 1,
     **options,
 ) -> StickSlipResult:
     """:func:`simulate` from ``runs`` random initial states of paper 001, Sec. 5
     (:func:`random_initial_conditions` with ``seed``), each until its balls rest, at most
-    ``t_max`` s; ``options`` as :func:`simulate` takes them."""
+    ``t_max`` s (default :func:`default_times`); ``options`` as :func:`simulate` takes
+    them."""
     runs = check_integer("runs", runs, 1, MAX_RUNS)
     seed = check_integer("seed", seed, 0, MAX_SEED)
     q0, v0 = random_initial_conditions(params, runs, seed)
@@ -508,11 +575,17 @@ def random_runs(
     return dataclasses.replace(result, seed=seed)
 
 
-def _mark_steps(steps: int, dt: float) -> tuple[int, ...]:
+def _mark_steps(steps: int, dt: float, rate: float) -> tuple[int, ...]:
     """The steps before which the ball angles bound the two rolling-mode windows of
-    :data:`ROLLING_WINDOW` before the cap (none when the cap is shorter than two)."""
-    window = round(ROLLING_WINDOW / dt)
+    :data:`WINDOW_ANGLE` / ``rate`` (s) before the cap (none when the cap is shorter than
+    two)."""
+    window = round(WINDOW_ANGLE / rate / dt)
     return (steps - 2 * window, steps - window) if 1 <= window <= steps // 2 else ()
+
+
+def _check_every(dt: float, rate: float) -> int:
+    """Steps between two settle tests: :data:`CHECK_ANGLE` / ``rate`` (s), at least one."""
+    return max(1, round(CHECK_ANGLE / rate / dt))
 
 
 def _integrate(
@@ -537,12 +610,14 @@ def _integrate(
     ``rolling`` flags, mean ball speeds over the last window (rad/s) and the recorded
     :class:`Trajectory` of run ``record`` (or None), exactly as
     :func:`_integrate_reference`. The kernel returns every :data:`CHUNK` s of simulated
-    time, or with ``cancelled`` after every step k with k mod (10 ms / dt) = 0, where the
+    time, or with ``cancelled`` after every step k with k mod (:data:`CHECK_ANGLE` / r / dt)
+    = 0 (r :func:`rotor_rate`), where the
     reference polls it: ``cancelled()`` is called there if some run made that step.
     """
     runs, d = q0.shape
     steps = math.ceil(t_max / dt - 1e-9)
-    mark_steps = _mark_steps(steps, dt)
+    rate = rotor_rate(params, profile)
+    mark_steps = _mark_steps(steps, dt, rate)
     data = compiled.pack(
         params,
         profile,
@@ -553,6 +628,7 @@ def _integrate(
         rtol=rtol,
         marks=mark_steps,
         record_every=record_every,
+        check_every=_check_every(dt, rate),
     )
     q, v = np.array(q0, dtype=float, order="C"), np.array(v0, dtype=float, order="C")
     since, settle_time = np.full(runs, np.nan), np.full(runs, np.nan)
@@ -644,9 +720,10 @@ def _integrate_reference(
         rows.append((t, q[j].copy(), v[j].copy(), profile.omega(t), v[j, 2:] == 0.0))
 
     steps = math.ceil(t_max / dt - 1e-9)
-    check_every = max(1, round(0.01 / dt))  # test for settling every 10 ms
+    rate = rotor_rate(params, profile)
+    check_every = _check_every(dt, rate)
     # Ball angles of the active runs after these numbers of steps: the rolling-mode windows.
-    mark_steps = _mark_steps(steps, dt)
+    mark_steps = _mark_steps(steps, dt, rate)
     marks: list[NDArray] = []
     t = 0.0
     for k in range(steps):

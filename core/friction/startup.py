@@ -18,7 +18,13 @@ import numpy as np
 from autobalancer.errors import ParameterError
 from autobalancer.friction.equilibrium_set import damped_eigenfrequency
 from autobalancer.friction.params import FrictionParams
-from autobalancer.friction.simulation import MAX_RUNS, MAX_SEED, StickSlipResult, simulate
+from autobalancer.friction.simulation import (
+    MAX_RUNS,
+    MAX_SEED,
+    StickSlipResult,
+    default_times,
+    simulate,
+)
 from autobalancer.parameters import check_integer, check_number
 from autobalancer.profiles import SpeedProfile
 from autobalancer.results import Result, Table
@@ -93,7 +99,7 @@ def compare_startup(
     dwell: float = 4.0,
     final_ramp: float = 5.0,
     settle_after: float = 3.0,
-    dt: float = 2.5e-4,
+    dt: float | None = None,
     workers: int = 1,
     scheduler: str | None = None,
     cancelled: Callable[[], bool] | None = None,
@@ -106,7 +112,9 @@ def compare_startup(
     rest (the stopping rule of :mod:`~autobalancer.friction.simulation`), at most
     ``settle_after`` s: a cap far shorter than the 120 s of
     :func:`~autobalancer.friction.simulation.simulate`, so that a comparison takes seconds;
-    runs still moving then are reported as not settled. ``workers``, ``scheduler`` and
+    runs still moving then are reported as not settled. ``dt`` (s): the time step of both,
+    by default half of :func:`~autobalancer.friction.simulation.default_times`' at the
+    faster of the two profiles (2.5e-4 s at the preset). ``workers``, ``scheduler`` and
     ``cancelled`` are passed to :func:`~autobalancer.friction.simulation.simulate`.
     """
     runs = check_integer("runs", runs, 1, MAX_RUNS)
@@ -114,8 +122,10 @@ def compare_startup(
     for name, value in (("omega_final", omega_final), ("omega_settle", omega_settle)):
         if value is not None:
             check_number(name, value, "rad/s", gt=0)
-    for name, value in (("spin_up", spin_up), ("final_ramp", final_ramp), ("dt", dt)):
+    for name, value in (("spin_up", spin_up), ("final_ramp", final_ramp)):
         check_number(name, value, "s", gt=0)
+    if dt is not None:
+        check_number("dt", dt, "s", gt=0)
     for name, value in (("dwell", dwell), ("settle_after", settle_after)):
         check_number(name, value, "s", ge=0)
     w_final = params.omega if omega_final is None else float(omega_final)
@@ -126,6 +136,8 @@ def compare_startup(
     staged = SpeedProfile.staged(
         w_settle, w_final, spin_up=spin_up, dwell=dwell, final_ramp=final_ramp
     )
+    if dt is None:
+        dt = 0.5 * min(default_times(params, p)["dt"] for p in (direct, staged))
     rng = np.random.default_rng(seed)
     q0 = np.zeros((runs, 2 + params.balls))
     q0[:, 2:] = rng.uniform(0.0, 2 * np.pi, (runs, params.balls))
