@@ -8,7 +8,7 @@ import json
 
 import numpy as np
 import pytest
-from rotor_family import scaled
+from rotor_family import random_rotor, scaled
 
 from autobalancer.errors import ParameterError
 from autobalancer.presets import load
@@ -299,3 +299,49 @@ def test_the_page_finds_where_to_put_the_balancers():
     page.params = page.params.replace(balancers=3, balancer_z=(0.5, 1.0, 1.5))
     block.positions.value = 9
     assert not block.run() and "two balancers" in block.alert.object
+
+
+def _family_design(seed: int):
+    """A two-balancer member of the seeded rotor family (tests/rotor_family.py), a grid of
+    4 positions per balancer inside its supports and an unknown unbalance at 0.32 to 0.68
+    of the span with half to all of its first unbalance's mass (4 cases: the corners)."""
+    p = random_rotor(np.random.default_rng(seed))
+    assert p.balancers == 2
+    lo, hi = min(p.support_z), max(p.support_z)
+    grid = np.linspace(lo + 0.1 * (hi - lo), hi - 0.1 * (hi - lo), 4)
+    L, m = p.shaft_length, p.unbalance_mass[0]
+    unknown = UnbalanceRange(z=(0.32 * L, 0.68 * L), mass=(0.5 * m, m), cases=4)
+    return p, grid, unknown
+
+
+@pytest.mark.parametrize("seed", [5, 17, 23])
+def test_a_family_of_rotors_against_brute_force(seed):
+    """Three members (177 kg, 2.6 kg and 15 kg of disks; four, two and three balls per
+    balancer): at every placement of the grid and every case the design's status and
+    target function are the full nonlinear search's (reference_placement, each speed on
+    its own), and its optimum is the brute-force one. With three balls or more a still
+    balancer's balls gather in groups, some stable and some not: before the design
+    searched them (as balanced_equilibrium does), it judged only the state continued from
+    the linear solution and found no feasible placement on seed 5, where the full search
+    finds 3 of 16."""
+    p, grid, unknown = _family_design(seed)
+    design = design_placement(p, z_grid=grid, unbalances=unknown)
+    cases, w = unknown.sample(p), _speed_set(p, None)
+    n = grid.size
+    status = np.full((n, n), FEASIBLE)
+    worst = np.full((n, n), np.nan)
+    for a in range(n):
+        for b in range(n):
+            values = [reference_placement(_case_params(p, grid[a], grid[b], c), w) for c in cases]
+            bad = [s for _, s, _ in values if s != FEASIBLE]
+            if bad:
+                status[a, b] = bad[0]
+            else:
+                worst[a, b] = max(t for t, _, _ in values)
+    feasible = status == FEASIBLE
+    assert feasible.any() and not feasible.all()
+    np.testing.assert_array_equal(design.status == FEASIBLE, feasible)
+    np.testing.assert_allclose(design.worst[feasible], worst[feasible], rtol=1e-6)
+    i, j = np.unravel_index(np.nanargmin(worst), worst.shape)
+    assert sorted(design.best_z) == sorted((grid[i], grid[j]))
+    assert design.verified

@@ -93,7 +93,14 @@ from autobalancer.parameters import MAGNITUDE
 from autobalancer.results import Result, Table
 from autobalancer.shaft import compiled
 from autobalancer.shaft.balancing import LinearBalancing, linear_balancing
-from autobalancer.shaft.equilibria import kinds_of, station_whirl, still
+from autobalancer.shaft.ball_groups import grouped_starts
+from autobalancer.shaft.equilibria import (
+    ShaftEquilibrium,
+    _equilibria_at,
+    kinds_of,
+    station_whirl,
+    still,
+)
 from autobalancer.shaft.linearisation import eigenvalues, linearise
 from autobalancer.shaft.model import ShaftModel
 from autobalancer.shaft.newton import TOL, Scales, newton
@@ -330,6 +337,34 @@ def _newton(model: ShaftModel, q0: NDArray, speeds: NDArray) -> tuple[NDArray, N
     return solved.q, solved.converged
 
 
+def _grouped_balanced(
+    model: ShaftModel, lin: LinearBalancing, speeds: NDArray
+) -> list[ShaftEquilibrium | None]:
+    """Balancers of three balls or more: at each of ``speeds`` (rad/s) the balanced state
+    by the rule of :func:`~autobalancer.shaft.equilibria.balanced_equilibrium` (the stable
+    one that whirls least, else the one that whirls least) among the states Newton's
+    method reaches from the linear balancing solution ``lin`` and its group variants
+    (:func:`~autobalancer.shaft.ball_groups.grouped_starts`: the balls of a still balancer
+    gather in groups, isolated equilibria of which some are stable and some not); None at
+    a speed where none is balanced."""
+    starts, origin = grouped_starts(model, lin.state, still(model, lin.state), speeds)
+    solved = newton(model, starts, omega=speeds[origin])
+    out: list[ShaftEquilibrium | None] = []
+    for k, w in enumerate(speeds):
+        at = ShaftModel(model.params.replace(omega=float(w)))
+        rows = np.flatnonzero((origin == k) & solved.converged)
+        rows = rows[kinds_of(at, solved.q[rows]) == "balanced"] if rows.size else rows
+        if not rows.size:
+            out.append(None)
+            continue
+        found = _equilibria_at(
+            at, solved.q[rows], solved.error[rows], np.full(rows.size, "balanced")
+        )
+        found.sort(key=lambda e: sum(a * a for a in e.amplitudes.values()))
+        out.append(next((e for e in found if e.stable), found[0]))
+    return out
+
+
 def evaluate_placement(params: ShaftParams, speeds: NDArray) -> tuple[float, int, float, float]:
     """One (placement, case): ``params`` with the balancers and the unbalance in place,
     ``speeds`` (rad/s) the operating speed first, then the others. Returns the target
@@ -343,6 +378,14 @@ def evaluate_placement(params: ShaftParams, speeds: NDArray) -> tuple[float, int
     linear = _target(params, {k: v[0] for k, v in whirl.items()})
     if not lin.feasible[0].all():
         linear = math.nan
+    if params.balls_per_balancer >= 3:
+        states = _grouped_balanced(model, lin, speeds)
+        if any(e is None for e in states):
+            return math.nan, NO_BALANCE, math.nan, linear
+        target = _target(params, states[0].amplitudes)
+        growth = max(e.max_real_eigenvalue for e in states)
+        status = FEASIBLE if all(e.stable for e in states) else UNSTABLE
+        return target, status, float(growth), linear
     q, converged = _newton(model, lin.state, speeds)
     if not (converged & accepted(model, q, lin)).all():
         return math.nan, NO_BALANCE, math.nan, linear
