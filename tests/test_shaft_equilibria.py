@@ -314,3 +314,32 @@ def test_a_branch_started_from_a_nearby_one_is_the_same_branch(shaft):
     )
     other = linearised_branch(params, speeds, search=False, start=np.zeros(3))
     np.testing.assert_array_equal(other.states, searched.states)
+
+
+def test_perfect_balancing_of_a_family_member_is_found():
+    """A balancer in the plane of the only unbalance balances it perfectly: the linear
+    solution is exact and the station whirls vanish (about 1e-18 m). Newton's length floor
+    was 1e-9 e (e the mass-centre offset, 1.3 mm here), so its tolerance asked for the
+    deflections to 1e-19 e, below the round-off of forces of size m_u e ω²: from the exact
+    solution the line search failed and no balanced state was reported. With the floor at
+    1e-6 e the perfect balance is found, balanced and stable (seed 17 of the family, the
+    lighter case of its placement test)."""
+    from rotor_family import random_rotor
+
+    from autobalancer.shaft.equilibria import find_equilibria
+
+    p = random_rotor(np.random.default_rng(17))
+    z = 0.3 * p.shaft_length
+    rotor = p.replace(
+        balancer_z=(z, 0.9 * p.shaft_length),
+        unbalances=1,
+        unbalance_z=(z,),
+        unbalance_mass=(0.5 * p.unbalance_mass[0],),
+        unbalance_eccentricity=(p.unbalance_eccentricity[0],),
+        unbalance_angle=(0.0,),
+    )
+    found = find_equilibria(rotor)
+    first = found.equilibria[0]
+    assert found.no_balance_reason is None
+    assert first.kind == "balanced" and first.stable
+    assert max(first.amplitudes.values()) < 1e-15 * rotor.shaft_length

@@ -8,8 +8,11 @@ wrong rows. Here both sides are made dimensionless:
 
 * **unknowns** are divided by their scales :math:`s`: every deflection by one length
   :math:`\ell = \max(\max_k |u_k|,\ L \max_k |\theta_k|,\ \ell_0)` (the current whirl; the
-  floor :math:`\ell_0 = 10^{-9} e` with :math:`e` the rotor's mass-centre offset
-  :math:`\sum m_i c_i / \sum m_i`, m), every slope by :math:`\ell / L` (:math:`L` the
+  floor :math:`\ell_0 = 10^{-6} e` with :math:`e` the rotor's mass-centre offset
+  :math:`\sum m_i c_i / \sum m_i`, m: with the tolerance :data:`TOL` = 1e-10 the
+  deflections are then asked for to 1e-16 e, the round-off of forces of size
+  :math:`m e \omega^2`; a floor of 1e-9 e asked for 1e-19 e, which at perfect balancing
+  no step can reach), every slope by :math:`\ell / L` (:math:`L` the
   shaft length) and the ball angles by 1 rad;
 * **rows** are divided by the largest entry of their row of the column-scaled Jacobian
   :math:`J\,\mathrm{diag}(s)` (row equilibration: each row's units cancel).
@@ -84,7 +87,7 @@ class Scales:
         slope = np.zeros(model.ndof, dtype=bool)
         deflection[: 2 * m] = kinds == "w"
         slope[: 2 * m] = kinds == "theta"
-        return cls(deflection, slope, p.shaft_length, 1e-9 * mass_centre_offset(model))
+        return cls(deflection, slope, p.shaft_length, 1e-6 * mass_centre_offset(model))
 
     def of_states(self, q: NDArray) -> NDArray:
         """Scale of every coordinate (B, ndof): m for deflections, rad for the rest."""
