@@ -161,7 +161,8 @@ def _api(name):
         # each was a TypeError, a ValueError of NumPy, an OverflowError or a LinAlgError)
         ("friction.random_runs", ("x", 0), {"t_max": 0.1}, "runs must be from 1 to 1e+06"),
         ("friction.random_runs", (1, -1), {"t_max": 0.1}, "seed must be from 0 to"),
-        ("friction.random_runs", (1, 0), {"t_max": None}, "t_max must be a finite number > 0"),
+        # None is the default (from the rotor), a string is refused
+        ("friction.random_runs", (1, 0), {"t_max": "120"}, "t_max must be a finite number > 0"),
         ("friction.compare_startup", (), {"runs": 1, "final_ramp": None}, "final_ramp must be"),
         ("friction.compare_startup", (), {"runs": 2, "seed": -1}, "seed must be from 0 to"),
         ("friction.compare_startup", (), {"runs": 1, "settle_after": 1e308}, "settle_after"),
