@@ -201,6 +201,20 @@ def cmd_shaft_friction_set(args: argparse.Namespace) -> Result:
     return friction_set_map(_shaft_params(args), args.mu, balancer=args.balancer, grid=args.grid)
 
 
+def cmd_shaft_stick_slip(args: argparse.Namespace) -> Result:
+    from autobalancer.shaft.stick_slip import stick_slip_runs
+
+    return stick_slip_runs(
+        _shaft_params(args),
+        args.mu,
+        args.runs,
+        args.seed,
+        drag=not args.no_drag,
+        t_max=args.t_max,
+        **_where(args),
+    )
+
+
 def cmd_campbell(args: argparse.Namespace) -> Result:
     from autobalancer.shaft.campbell_diagram import campbell
 
@@ -500,6 +514,10 @@ def build_parser() -> argparse.ArgumentParser:
             cmd_shaft_friction_set,
             "flexible shaft: where Coulomb friction holds one balancer's two balls",
         ),
+        "shaft-stick-slip": (
+            cmd_shaft_stick_slip,
+            "flexible shaft: stick-slip runs with Coulomb friction from random starts to rest",
+        ),
         "design-placement": (
             cmd_design_placement,
             "flexible shaft: where to put two balancers for an unknown unbalance",
@@ -606,6 +624,23 @@ def build_parser() -> argparse.ArgumentParser:
     friction_set.add_argument(
         "--grid", type=_positive_int, default=256, help="points per angle, 2 to 1024 (256)"
     )
+    stick_slip = parsers["shaft-stick-slip"]
+    stick_slip.add_argument(
+        "--mu", type=_finite_float, required=True, help="friction coefficient of every ball"
+    )
+    stick_slip.add_argument("--runs", type=_positive_int, default=20, help="number of runs (20)")
+    stick_slip.add_argument(
+        "--seed", type=_seed, default=0, help="random seed, 0 to 2^32 - 1 (reproducible)"
+    )
+    stick_slip.add_argument(
+        "--t-max",
+        type=_positive_float,
+        default=None,
+        help="cap on the simulated time of each run, s (from the rotor's time scales)",
+    )
+    stick_slip.add_argument(
+        "--no-drag", action="store_true", help="without the fluid drag D beside the friction"
+    )
     placement = parsers["design-placement"]
     placement.add_argument(
         "--grid",
@@ -657,6 +692,7 @@ def build_parser() -> argparse.ArgumentParser:
     sweeps = {"friction-sim": "up to 2", "friction-startup": "up to 2"}
     sweeps |= {"friction-basins": "up to 2", "friction-sweep": "1", "stability-map": "1"}
     sweeps["design-placement"] = "1"
+    sweeps["shaft-stick-slip"] = "up to 2"
     for name, default in sweeps.items():
         parsers[name].add_argument(
             "--workers",

@@ -168,6 +168,7 @@ RESULT_MODULES = [
     "friction.identification",
     *(f"shaft.{m}" for m in ("campbell_diagram", "response", "equilibria", "forced_response")),
     *(f"shaft.{m}" for m in ("shapes", "branch", "modal", "placement")),
+    "shaft.stick_slip",
     "friction.basins",
 ]
 
@@ -442,6 +443,19 @@ def command_line(draw, tmp: Path) -> list[str]:
             opts.append(["--grid", _small(draw, wild, ["2", "16", "64"], [*BAD_INTS, "1", "1025"])])
         if draw(st.integers(0, 2)) == 0:
             opts.append(["--balancer", _small(draw, wild, ["1", "2"], [*BAD_INTS, "3"])])
+    if command == "shaft-stick-slip":
+        if not wild or draw(st.integers(0, 10)):
+            opts.append(["--mu", _small(draw, wild, ["0", "0.02", "0.1"], BAD_NUMBERS)])
+        if not wild or draw(st.integers(0, 10)):
+            opts.append(["--runs", _small(draw, wild, ["1", "2"], [*BAD_INTS, "1000000000000"])])
+        if not wild or draw(st.integers(0, 10)):
+            opts.append(["--t-max", _small(draw, wild, ["0.5", "1"], BAD_NUMBERS)])
+        if draw(st.booleans()):
+            opts.append(["--seed", _small(draw, wild, ["0", "1"], ["-1", str(2**32)])])
+        if draw(st.integers(0, 3)) == 0:
+            opts.append(["--no-drag"])
+        if draw(st.integers(0, 3)) == 0:
+            opts.append(["--workers", _small(draw, wild, ["1", "2"], BAD_INTS)])
     if command == "friction-basins":
         if not wild or draw(st.integers(0, 10)):
             opts.append(["--grid", _small(draw, wild, ["2", "3", "4"], [*BAD_INTS, "1", "1025"])])
@@ -601,6 +615,7 @@ COMMANDS = _commands()
 SHAFT_COMMANDS = {
     "design-placement",
     "shaft-friction-set",
+    "shaft-stick-slip",
     "stability-map",
     "frequencies",
     "equilibria",
@@ -780,6 +795,11 @@ API_ARGUMENTS: dict[str, dict[str, tuple[list, list]]] = {
         "balls": ([True, False], [None]),
         "sample": ([2e-4, 1e-3], BAD_TIME),
     },
+    "shaft.simulate_stick_slip": {
+        "mu": ([0.0, 0.05, [0.02, 0.1]], [-1.0, math.nan, 2e3, "x", [0.1]]),
+        "t_max": ([0.5, 1.0], BAD_TIME),
+        "drag": ([True, False], [None, "x"]),
+    },
     "friction.equilibrium_set_map": {
         "grid": ([4, 16], BAD_COUNT),
         "omega": ([None, 100.0, 400.0], BAD_TIME),
@@ -840,6 +860,8 @@ def _run_api(name: str, overrides: dict, arguments: dict) -> Callable[[], int]:
                     args[key] = np.asarray(args[key])
             if name == "friction.random_runs":
                 positional = [args.pop("runs"), args.pop("seed")]
+            if name == "shaft.simulate_stick_slip":
+                positional = [args.pop("mu")]
             result = func(params, *positional, **args)
             print(json.dumps(result.to_dict(), allow_nan=False))
         except AutobalancerError as exc:

@@ -18,6 +18,8 @@ The analyses (each returns a :class:`~autobalancer.results.Result`):
 :func:`design_placement`    where to put two balancers for an unknown unbalance
 :func:`friction_set_map`    where Coulomb friction holds a balancer's balls (β1, β2)
 :func:`friction_set_fractions` the same fractions of all balls' angles, by sampling
+:func:`simulate_stick_slip` a stick-slip time response with Coulomb friction, to rest
+:func:`stick_slip_runs`     stick-slip runs from random starts: resting angles, J, fractions
 =========================== ============================================================
 
 Modules: :mod:`.params` (parameters), :mod:`.beam` (assembled, condensed shaft
@@ -29,7 +31,9 @@ Campbell diagram), :mod:`.shapes` (mode shapes and the deflected shape along the
 :mod:`.branch` (the balanced branch over speeds, stability sweeps and maps),
 :mod:`.response` (time responses), :mod:`.forced_response` (the steady whirl without
 balls), :mod:`.ross` (rotors from ROSS), :mod:`.placement` (balancer placement),
-:mod:`.friction_set` (equilibrium sets with Coulomb friction).
+:mod:`.friction_set` (equilibrium sets with Coulomb friction), :mod:`.friction_stepping`
+(nonsmooth generalized-α steps with Coulomb friction, compiled), :mod:`.stick_slip`
+(stick-slip runs to rest and their Monte Carlo).
 """
 
 from __future__ import annotations
@@ -50,9 +54,11 @@ __all__ = [
     "from_ross",
     "mode_shapes",
     "simulate",
+    "simulate_stick_slip",
     "simulate_to_rest",
     "stability",
     "stability_map",
+    "stick_slip_runs",
     "unbalance_response",
 ]
 
@@ -74,6 +80,8 @@ _API = {
     "UnbalanceRange": ("placement", "UnbalanceRange"),
     "friction_set_map": ("friction_set", "friction_set_map"),
     "friction_set_fractions": ("friction_set", "friction_set_fractions"),
+    "simulate_stick_slip": ("stick_slip", "simulate_stick_slip"),
+    "stick_slip_runs": ("stick_slip", "stick_slip_runs"),
 }
 
 
