@@ -14,11 +14,21 @@ import panel as pn
 from autobalancer.errors import AutobalancerError, ParameterError
 from autobalancer.shaft.params import ShaftParams
 from autobalancer.shaft.placement import PlacementDesign, UnbalanceRange, design_placement
-from autobalancer.views.figures import placement_figure
+from autobalancer.views.figures import placement_figure, placement_title
 
 from .background import Job
 from .section import checked_int, help_text
-from .widgets import WRAPPED_LABEL, csv_download, label
+from .widgets import (
+    PLOT_WIDTH,
+    TEXT_BESIDE,
+    WRAPPED_LABEL,
+    csv_download,
+    flex_item,
+    label,
+    page_title,
+    quiet_progress,
+    stretched_figure,
+)
 
 __all__ = ["DEFAULT_CASES", "DEFAULT_POSITIONS", "MAX_CASES", "MAX_POSITIONS", "PlacementPanel"]
 
@@ -59,7 +69,13 @@ class PlacementPanel:
         self.button = pn.widgets.Button(**label("Find where to put the two balancers"))
         self.button.on_click(lambda _event: self.run())
         self.alert = pn.pane.Alert("", alert_type="danger", visible=False, **wrapped)
-        self.plot = pn.pane.HoloViews(None, linked_axes=False)
+        self.plot = pn.pane.HoloViews(
+            None,
+            linked_axes=False,
+            sizing_mode="stretch_width",
+            styles=flex_item(420),
+            **PLOT_WIDTH,
+        )
         self.summary = pn.pane.Markdown("", sizing_mode="stretch_width")
         self.help = pn.pane.Markdown(help_text("shaft-placement"), sizing_mode="stretch_width")
         self.result: PlacementDesign | None = None
@@ -112,7 +128,9 @@ class PlacementPanel:
             result = design_placement(
                 params, **options, progress=lambda f: emit(None, f), cancelled=cancelled
             )
-            return result, placement_figure(result, width=720, height=560)
+            figure = placement_figure(result, width=720, height=560)
+            title = page_title(placement_title(result))
+            return result, stretched_figure(figure.opts(title=title, backend="bokeh"))
 
         self.job.start(work)
         return True
@@ -129,7 +147,6 @@ class PlacementPanel:
 
     def view(self) -> pn.viewable.Viewable:
         """The block of the shaft tab: inputs beside the explanation, then the figure."""
-        text = {"min_width": 280, "max_width": 560, "sizing_mode": "stretch_width"}
         inputs = pn.Column(
             self.z_range,
             self.mass_range,
@@ -138,14 +155,15 @@ class PlacementPanel:
             self.button,
             self.alert,
             width=320,
+            styles={"flex": "0 0 auto"},
         )
         return pn.Column(
             pn.pane.Markdown("### Where to put the balancers"),
-            pn.FlexBox(inputs, pn.Column(self.help, **text), sizing_mode="stretch_width"),
-            self.job.progress,
+            pn.FlexBox(inputs, pn.Column(self.help, **TEXT_BESIDE), sizing_mode="stretch_width"),
+            quiet_progress(self.job.progress),
             pn.FlexBox(
                 self.plot,
-                pn.Column(self.summary, self.download, **text),
+                pn.Column(self.summary, self.download, **TEXT_BESIDE),
                 sizing_mode="stretch_width",
             ),
             sizing_mode="stretch_width",

@@ -1,5 +1,11 @@
 """The flexible-shaft section of the page (paper 000): the stability diagram and the (ω, D)
-stability map, the balanced state and the time responses with and without balls.
+stability map, the balanced state, where dry friction holds the balls of balancer 1 (the
+(β1, β2) map at the friction coefficient μ of a slider) and the time responses with and
+without balls.
+
+The tab fits windows from 800 px wide (issue 14): every row is a flex box whose plots
+stretch over the room they have and whose explanations stand beside the plots where there
+is room, else below (:meth:`ShaftSection.panel`).
 
 The diagrams come from one *linearised balanced branch* per set of parameters other than ω
 and D (:func:`~autobalancer.app.cache.cached_branch`): with the branch known, a new ω only
@@ -11,11 +17,15 @@ describes the timings.
 
 from __future__ import annotations
 
+import dataclasses
+import math
 import time
 from collections.abc import Callable
 from typing import Any, ClassVar
 
+import numpy as np
 import panel as pn
+import param
 from panel.io import hold
 
 from autobalancer.errors import AutobalancerError, ParameterError
@@ -24,11 +34,14 @@ from autobalancer.presets import DEFAULTS, views
 from autobalancer.results import Table
 from autobalancer.shaft.branch import LinearisedBranch, linearised_branch
 from autobalancer.shaft.campbell_diagram import CampbellDiagram
+from autobalancer.shaft.equilibria import EquilibriumSet, ShaftEquilibrium
+from autobalancer.shaft.friction_set import ShaftFrictionSet, friction_set_map
 from autobalancer.shaft.model import ShaftModel
 from autobalancer.shaft.params import ShaftParams
 from autobalancer.shaft.response import pair_columns
 from autobalancer.shaft.shapes import DeflectedShape, ModeShapes, deflected_shape, mode_shapes
 from autobalancer.views.figures import (
+    Frame,
     ball_angle_frame,
     ball_angle_overlay,
     campbell_figure,
@@ -36,6 +49,8 @@ from autobalancer.views.figures import (
     deflected_shape_overlay,
     mode_shapes_frame,
     mode_shapes_overlay,
+    shaft_friction_set_frame,
+    shaft_friction_set_overlay,
     shaft_whirl_frame,
     shaft_whirl_overlay,
 )
@@ -60,9 +75,30 @@ from .placement_panel import PlacementPanel
 from .section import Section, checked_time, help_text
 from .state import MAX_PAGE_BALANCERS, ShaftInputs
 from .summaries import response_summary, shaft_summary
-from .widgets import WRAPPED_LABEL, LiveMarkdown, csv_download, label
+from .widgets import (
+    PLOT_WIDTH,
+    TEXT_BESIDE,
+    WRAPPED_LABEL,
+    LiveMarkdown,
+    PromptFloatSlider,
+    csv_download,
+    flex_item,
+    label,
+    page_title,
+    quiet_progress,
+    stretched_figure,
+)
 
-__all__ = ["DEFAULT_T_END", "MAX_T_END", "QUICK_STEP", "REFINE_AFTER", "ShaftSection"]
+__all__ = [
+    "DEFAULT_MU",
+    "DEFAULT_T_END",
+    "FRICTION_GRID",
+    "MAX_T_END",
+    "QUICK_STEP",
+    "REFINE_AFTER",
+    "ShaftSection",
+    "friction_markdown",
+]
 
 #: Simulated time of the time responses: default (the preset's views) and largest value, s.
 DEFAULT_T_END = views("flexible-shaft")["t_end"]
@@ -76,6 +112,65 @@ QUICK_STEP = 4
 #: Seconds a quick diagram of a new balancer position stays before the full branch is
 #: computed (unless the inputs change again meanwhile).
 REFINE_AFTER = 0.5
+
+#: The friction coefficient of the balls the tab starts with, and the end of its slider
+#: (steel balls rolling in a steel race: about 0.001 to 0.05; 0: no friction).
+DEFAULT_MU, MAX_SLIDER_MU = 0.01, 0.05
+#: Grid points per ball angle of the (β1, β2) friction map (128²: about 6 ms, in the
+#: input's callback).
+FRICTION_GRID = 128
+
+
+class _PageTitles(LivePlot):
+    """A live plot that shows the titles of its frames broken into lines where the page
+    breaks them (:func:`~autobalancer.app.widgets.page_title`)."""
+
+    def show(self, frame: Frame, **options: Any) -> None:
+        super().show(dataclasses.replace(frame, title=page_title(frame.title)), **options)
+
+
+class _Stability(LiveStability, _PageTitles):
+    """The stability diagram with the page's titles."""
+
+
+class _StabilityMap(LiveStabilityMap, _PageTitles):
+    """The (ω, D) map with the page's titles."""
+
+
+class _Response(LiveResponse, _PageTitles):
+    """A time response with the page's titles."""
+
+
+def _below(cols: int) -> dict[str, Any]:
+    """Bokeh options of a legend below the plot in ``cols`` columns (at the top of the
+    space below: at its default place Bokeh cut off its last row)."""
+    return {
+        "legend_position": "bottom",
+        "legend_cols": cols,
+        "legend_opts": {"location": "top_left"},
+    }
+
+
+def _legend_below(overlay: Callable[..., Any], cols: int = 2) -> Callable[..., Any]:
+    """The figure function ``overlay`` with its legend below the plot in ``cols``
+    columns (the page's plots may be 400 px wide: a legend beside one leaves no room)."""
+
+    def below(frame, **size: int):
+        return overlay(frame, **size).opts(**_below(cols), backend="bokeh")
+
+    return below
+
+
+def _stretched(plot: LivePlot, height: int, basis: int | None = None, **sizes: int) -> LivePlot:
+    """``plot`` with a pane that stretches over the room it has (between the widths of
+    :data:`PLOT_WIDTH`, or ``sizes``) at ``height`` pixels; given a ``basis`` (pixels) it
+    is an item of a flex row (:func:`flex_item`; not in a column: there the basis would
+    set its height). The figure is drawn at the width given to the plot (the export's)."""
+    styles = {} if basis is None else {"styles": flex_item(basis)}
+    plot.pane = pn.pane.Bokeh(
+        None, height=height, sizing_mode="stretch_width", **styles, **{**PLOT_WIDTH, **sizes}
+    )
+    return plot
 
 
 class ShaftSection(Section):
@@ -95,6 +190,17 @@ class ShaftSection(Section):
     plot, map_plot : LiveStability, LiveStabilityMap
         max Re λ against ω, and over (ω, D) with the current point starred; patched in
         place (a new ω or D with a known branch: in the input's callback).
+    mu : PromptFloatSlider
+        The friction coefficient μ of the balls (every balancer, dimensionless); the
+        (β1, β2) map follows its ``value_throttled`` (in the callback: a few ms).
+    friction_plot, friction_summary, download_friction
+        Where friction μ holds the balls of balancer 1 at the balanced state shown
+        (:func:`~autobalancer.shaft.friction_set.friction_set_map` on a
+        :data:`FRICTION_GRID`² grid, the other balancers' balls at their balanced-state
+        angles; the view's :func:`~autobalancer.views.figures.shaft_friction_set_figure`),
+        its fractions in numbers and its CSV.
+    friction : ShaftFrictionSet or None
+        The (β1, β2) map shown.
     download_data, download_map, download_responses
         CSV of the diagram, the (ω, D) map and the responses.
     whirl_plot, angle_plot : LiveResponse
@@ -128,10 +234,37 @@ class ShaftSection(Section):
             sizing_mode="stretch_width",
             stylesheets=[WRAPPED_LABEL],
         )
-        self.plot = LiveStability(width=640, height=400)
-        self.map_plot = LiveStabilityMap(width=720, height=500)
+        self.plot = _stretched(_Stability(width=640, height=400), 400)
+        self.map_plot = _stretched(_StabilityMap(width=720, height=500), 500, basis=420)
         self.summary = LiveMarkdown()
         text = {"sizing_mode": "stretch_width"}
+        self.mu = PromptFloatSlider(
+            **label("μ, Coulomb coefficient (every ball)"),
+            description=(
+                "Coulomb friction coefficient between each ball and its race (dimensionless): "
+                "about 0.001 to 0.05 for steel balls in a steel race; 0: no friction, only the "
+                "fluid drag D. It sets where friction can hold the balls at rest (the (β1, β2) "
+                "map); the other results do not depend on it."
+            ),
+            start=0.0,
+            end=MAX_SLIDER_MU,
+            step=0.0005,
+            value=DEFAULT_MU,
+            format="0.0000",
+            sizing_mode="stretch_width",
+            css_classes=["shaft-mu"],
+        )
+        self.mu.param.watch(lambda _event: self._show_friction(), "value_throttled")
+        self.friction_plot = _stretched(
+            _PageTitles(shaft_friction_set_overlay, width=600, height=580), 580, max_width=600
+        )
+        self.friction: ShaftFrictionSet | None = None
+        self._friction_inputs: tuple[ShaftParams, list | None, list, str] | None = None
+        self.friction_summary = LiveMarkdown()
+        self.friction_help = pn.pane.Markdown(help_text("shaft-friction-map"), **text)
+        self.download_friction = csv_download(
+            lambda: self.friction.columns(), "shaft-friction-set.csv", "(β1, β2) map data"
+        )
         self.help = pn.pane.Markdown(help_text("shaft-stability"), **text)
         self.map_help = pn.pane.Markdown(help_text("shaft-map"), **text)
         self.response_help = pn.pane.Markdown(help_text("shaft-responses"), **text)
@@ -148,16 +281,22 @@ class ShaftSection(Section):
             lambda: self.response, "shaft-responses.csv", "time responses"
         )
         self.response: Table = {}
-        self.whirl_plot = LiveResponse(
-            shaft_whirl_frame, shaft_whirl_overlay, width=720, height=380
+        self.whirl_plot = _stretched(
+            _Response(shaft_whirl_frame, shaft_whirl_overlay, width=720, height=380), 380
         )
-        self.angle_plot = LiveResponse(ball_angle_frame, ball_angle_overlay, width=720, height=320)
+        self.angle_plot = _stretched(
+            _Response(ball_angle_frame, ball_angle_overlay, width=720, height=320), 320
+        )
         for plot in self.response_plots:
             plot.start(pair_columns(self.base), self.t_end.value)
         # shown from the first run (empty, they have no axes); a Bokeh pane's own
         # visibility cannot change (Panel then copies the figure's style sheets onto it)
         self.response_plots_shown = pn.Column(
-            *(plot.pane for plot in self.response_plots), visible=False
+            *(plot.pane for plot in self.response_plots),
+            visible=False,
+            sizing_mode="stretch_width",
+            max_width=720,
+            styles=flex_item(420),
         )
         self.run = pn.widgets.Button(**label("Run the time responses"))
         self.run.on_click(lambda _event: self.run_responses())
@@ -168,16 +307,27 @@ class ShaftSection(Section):
         self.job = Job(self._show_summary, self._invalid, self._show_diagrams)
         self.campbell: CampbellDiagram | None = None
         self._campbell_key: ShaftParams | None = None
-        self.campbell_plot = pn.pane.HoloViews(None, linked_axes=False)
+        self.campbell_plot = pn.pane.HoloViews(
+            None,
+            linked_axes=False,
+            sizing_mode="stretch_width",
+            styles=flex_item(420),
+            **PLOT_WIDTH,
+        )
         self.campbell_help = pn.pane.Markdown(help_text("shaft-campbell"), **text)
         self.download_campbell = csv_download(
             lambda: self.campbell.columns(), "shaft-campbell.csv", "Campbell diagram data"
         )
         self.campbell_job = Job(self._show_campbell, self._invalid)
-        self.deflected_plot = LivePlot(
-            deflected_shape_overlay, width=720, height=380, y_follows=True
+        self.deflected_plot = _stretched(
+            _PageTitles(
+                _legend_below(deflected_shape_overlay, 3), width=720, height=440, y_follows=True
+            ),
+            440,
         )
-        self.modes_plot = LivePlot(mode_shapes_overlay, width=720, height=380)
+        self.modes_plot = _stretched(
+            _PageTitles(_legend_below(mode_shapes_overlay), width=720, height=500), 500
+        )
         self.shapes_help = pn.pane.Markdown(help_text("shaft-shapes"), **text)
         self.shapes_job = Job(self._show_shapes, self._invalid)
         self.response_job = Job(self._response_done, self._invalid, self._response_partial)
@@ -223,6 +373,8 @@ class ShaftSection(Section):
         """Every input back to the preset's values, the placement design's ranges too."""
         super().reset_inputs()
         self.placement.reset(self.base)
+        with param.edit_constant(self.mu):
+            self.mu.param.update(value=DEFAULT_MU, value_throttled=DEFAULT_MU)
 
     def _show_position_sliders(self, balancers: int) -> None:
         """The position sliders of the rotor's balancers only."""
@@ -335,15 +487,45 @@ class ShaftSection(Section):
 
     def _show_campbell(self, diagram: CampbellDiagram) -> None:
         self.campbell = diagram
-        self.campbell_plot.object = campbell_figure(diagram, width=720, height=440)
+        figure = campbell_figure(diagram, width=720, height=500)
+        self.campbell_plot.object = stretched_figure(figure.opts(**_below(2), backend="bokeh"))
         self.download_campbell.disabled = False
 
     def _show_summary(self, computed: tuple) -> None:
-        """Show the balanced state (params, balanced, others, ω₁) and start the shapes."""
+        """Show the balanced state (params, balanced, others, ω₁), its (β1, β2) friction
+        map and start the shapes."""
         self.summary.object = shaft_summary(*computed)
         params, balanced, others = computed[:3]
         found = [balanced] if balanced is not None else others.equilibria if others else []
+        self._friction_inputs = (params, *_held_angles(balanced, others))
+        doc = pn.state.curdoc
+        if doc is not None and doc.session_context:  # after the diagrams' message (~10 ms)
+            pn.state.execute(self._show_friction, schedule=True)
+        else:
+            self._show_friction()
         self.shapes_job.start(lambda _emit, _cancelled: _shapes(params, found))
+
+    def _show_friction(self) -> None:
+        """The (β1, β2) map of balancer 1 with friction μ at the balanced state shown (the
+        other balancers' balls held where it puts them), computed here (a few ms); the last
+        map stays, with the reason beside it, where it cannot be computed."""
+        if self._friction_inputs is None:  # before the first balanced state
+            return
+        params, held, marks, where = self._friction_inputs
+        mu = self.mu.value_throttled
+        try:
+            if mu is None or not math.isfinite(mu) or mu < 0:
+                raise ParameterError(f"μ must be a number >= 0 (got {mu!r})")
+            result = friction_set_map(
+                params, float(mu), grid=FRICTION_GRID, balancer=1, others=held
+            )
+        except AutobalancerError as exc:
+            self.friction_summary.object = f"**No (β1, β2) map:** {exc}."
+            return
+        self.friction = result
+        self.friction_plot.show(shaft_friction_set_frame(result, np.reshape(marks, (-1, 2))))
+        self.friction_summary.object = friction_markdown(result, where)
+        self.download_friction.disabled = False
 
     def _show_shapes(self, shapes: tuple[DeflectedShape, ModeShapes]) -> None:
         deflected, modes = shapes
@@ -386,51 +568,123 @@ class ShaftSection(Section):
         self.response_summary.object = response_summary(table)
 
     def panel(self) -> pn.Column:
-        """The section: its inputs, the diagrams with the balanced state, the responses."""
-        controls = pn.Column(*self.controls(self.t_end, self.run), width=320)
-        # Side by side where the window is wide enough, else the text below the plot.
-        text = {"min_width": 280, "max_width": 560, "sizing_mode": "stretch_width"}
+        """The section: its inputs, the diagrams with the balanced state, the responses.
+
+        Every row is a flex box: the inputs (320 px) beside the stability diagram and the
+        (β1, β2) map where the window has room, above them otherwise; the two plots side
+        by side where there is room for both, else one below the other; each explanation
+        beside its plot, else below it. The plots stretch over the room they have (300 to
+        720 px wide): the tab fits a window 800 px wide (issue 14)."""
+        inputs = [
+            quiet_progress(item) if item is self.job.progress else item
+            for item in self.controls(self.mu, self.t_end, self.run)
+        ]
+        controls = pn.Column(*inputs, width=320, styles={"flex": "0 0 auto"})
+        stability = pn.Column(
+            self.plot.pane,
+            self.summary.view,
+            self.help,
+            sizing_mode="stretch_width",
+            max_width=720,
+            styles=flex_item(420),
+        )
+        friction = pn.Column(
+            self.friction_plot.pane,
+            self.friction_summary.view,
+            self.friction_help,
+            self.download_friction,
+            sizing_mode="stretch_width",
+            max_width=600,
+            styles=flex_item(420),
+        )
+        row = {"sizing_mode": "stretch_width"}
         return pn.Column(
             pn.pane.Markdown("## Flexible shaft with ball balancers (paper 000)"),
             self.alert,
-            pn.Row(
+            pn.FlexBox(
                 controls,
-                pn.FlexBox(
-                    self.plot.pane,
-                    pn.Column(self.summary.view, self.help, **text),
-                    sizing_mode="stretch_width",
-                ),
-                sizing_mode="stretch_width",
+                pn.FlexBox(stability, friction, **row, styles=flex_item(420)),
+                **row,
             ),
             pn.FlexBox(
                 self.map_plot.pane,
-                pn.Column(self.map_help, self.download_map, **text),
-                sizing_mode="stretch_width",
+                pn.Column(self.map_help, self.download_map, **TEXT_BESIDE),
+                **row,
             ),
-            self.campbell_job.progress,
+            quiet_progress(self.campbell_job.progress),
             pn.FlexBox(
                 self.campbell_plot,
-                pn.Column(self.campbell_help, self.download_campbell, **text),
-                sizing_mode="stretch_width",
+                pn.Column(self.campbell_help, self.download_campbell, **TEXT_BESIDE),
+                **row,
             ),
-            self.shapes_job.progress,
+            quiet_progress(self.shapes_job.progress),
             pn.FlexBox(
-                pn.Column(self.deflected_plot.pane, self.modes_plot.pane),
-                pn.Column(self.shapes_help, **text),
-                sizing_mode="stretch_width",
+                pn.Column(
+                    self.deflected_plot.pane,
+                    self.modes_plot.pane,
+                    sizing_mode="stretch_width",
+                    max_width=720,
+                    styles=flex_item(420),
+                ),
+                pn.Column(self.shapes_help, **TEXT_BESIDE),
+                **row,
             ),
             self.placement.view(),
             pn.pane.Markdown("### Time responses"),
-            self.response_job.progress,
+            quiet_progress(self.response_job.progress),
             pn.FlexBox(
                 self.response_plots_shown,
                 pn.Column(
-                    self.response_summary, self.download_responses, self.response_help, **text
+                    self.response_summary,
+                    self.download_responses,
+                    self.response_help,
+                    **TEXT_BESIDE,
                 ),
-                sizing_mode="stretch_width",
+                **row,
             ),
             sizing_mode="stretch_width",
         )
+
+
+def _held_angles(
+    balanced: ShaftEquilibrium | None, others: EquilibriumSet | None
+) -> tuple[list | None, list, str]:
+    """Where the friction map holds the balls of every balancer (rad from the first
+    unbalance, per balancer; None: spread evenly), the marks of balancer 1 (its balanced
+    ball angles; none without a balanced state) and where that is, in words: at the
+    balanced state, else at the stable state the summary shows instead."""
+    if balanced is not None:
+        held = [list(a) for a in balanced.ball_angles]
+        return held, [held[0]], "at the balanced state"
+    stable = [e for e in (others.equilibria if others is not None else []) if e.stable]
+    if stable:
+        held = [list(a) for a in stable[0].ball_angles]
+        return held, [], "where the stable state shown instead puts them (no balanced state)"
+    return None, [], "spread evenly (no balanced or stable state)"
+
+
+def friction_markdown(result: ShaftFrictionSet, where: str) -> str:
+    """What the (β1, β2) map shows, in numbers: the fraction of the plane in the set and
+    there worse than without balls (the no-ball target function J₀, mm²), or with μ = 0
+    that only the balanced state holds the balls; and ``where`` the other balancers'
+    balls are held (when there are others)."""
+    if all(m == 0 for m in result.mu):
+        lines = [
+            "**μ = 0: no friction.** The balls come to rest only where the forces on them "
+            "vanish, at the balanced state (star) or another equilibrium of the fluid drag "
+            "alone: single points, no region of the plane."
+        ]
+    else:
+        lines = [
+            f"**{result.fraction_in_set:.1%} of the (β1, β2) plane** is in the set (friction "
+            f"holds both balls of balancer 1 at μ = {result.mu[0]:.4g}); in "
+            f"**{result.fraction_worse_than_without:.1%}** the target function is above "
+            f"J₀ = {result.target_without:.4g} mm², the rotor's without balls (on the "
+            "far side of the dashed line from the star)."
+        ]
+    if len(result.others) > 1:
+        lines.append(f"The other balancers' balls are held {where}.")
+    return "\n\n".join(lines)
 
 
 def _checked_t_end(t_end: float | None) -> float:

@@ -20,14 +20,20 @@ from autobalancer.presets import available, load
 from autobalancer.results import Table, write_csv
 
 __all__ = [
+    "PLOT_WIDTH",
+    "TEXT_BESIDE",
     "WRAPPED_LABEL",
     "HTMLText",
     "LiveMarkdown",
     "ParameterPanel",
     "PromptFloatSlider",
     "csv_download",
+    "flex_item",
     "label",
+    "page_title",
     "preset_names",
+    "quiet_progress",
+    "stretched_figure",
 ]
 
 
@@ -98,6 +104,83 @@ class PromptFloatSlider(pn.widgets.EditableFloatSlider):
             caption = escape(self._label.value)
             tooltip = escape(self.description)
             self._label.value = f'<span title="{tooltip}">{caption}</span>'
+
+
+#: Widths of a plot that stretches over the room it has, pixels: from the smallest (a window
+#: 800 px wide, beside the sidebar) to the largest (beyond, its explanation stands beside).
+PLOT_WIDTH = {"min_width": 300, "max_width": 720}
+
+
+def flex_item(basis: int) -> dict[str, str]:
+    """CSS (``styles``) of an item of a ``pn.FlexBox`` that grows from ``basis`` pixels and
+    may shrink: items stand side by side where the row has room for their bases, else each
+    on its own line."""
+    return {"flex": f"1 1 {basis}px", "min-width": "0"}
+
+
+#: Keywords of a plot's explanation in a ``pn.FlexBox``: beside the plot where the row has
+#: room, else below it.
+TEXT_BESIDE = {
+    "min_width": 280,
+    "max_width": 560,
+    "sizing_mode": "stretch_width",
+    "styles": flex_item(300),
+}
+
+
+#: Where the page breaks the long titles of the views' figures into two lines (a plot may
+#: be 400 px wide and Bokeh does not wrap a title): the plot's name, then the marked values.
+TITLE_BREAKS = (
+    ("balanced state: ", "balanced state:\n"),
+    (" (star: ", "\n(star: "),
+    ("the shaft at ω", "the shaft\nat ω"),
+    (" s, rs1² + rb1² + rim1² = ", " s,\nrs1² + rb1² + rim1² = "),
+    (" mm² with balls, ", " mm² with balls,\n"),
+    ("(balancer, ball): ", "(balancer, ball):\n"),
+)
+
+
+def page_title(title: str) -> str:
+    """``title`` (of a figure of :mod:`autobalancer.views.figures`) as the page shows it:
+    broken into lines at :data:`TITLE_BREAKS` (the export keeps one line)."""
+    for one, two in TITLE_BREAKS:
+        title = title.replace(one, two, 1)
+    return title
+
+
+#: A progress bar of :func:`quiet_progress` while no job runs ("light"): there, not drawn.
+_IDLE = "progress.light { visibility: hidden; }"
+
+
+def quiet_progress(progress: pn.indicators.Progress) -> pn.indicators.Progress:
+    """A progress bar that shows what ``progress`` (a job's, which the job shows and hides)
+    shows, but is never hidden: while the job is idle its colour is "light", which its
+    style sheet does not draw (its space is kept). Showing or hiding a component, or a new
+    CSS class, makes BokehJS lay out the whole page again (0.1 to 0.5 s on the shaft tab,
+    where the plots stretch over the page's width); a new value or colour does not."""
+    bar = pn.indicators.Progress(
+        max=progress.max, sizing_mode="stretch_width", height=12, stylesheets=[_IDLE]
+    )
+
+    def follow(*_events) -> None:
+        colour = progress.bar_color if progress.visible else "light"
+        bar.param.update(value=progress.value, bar_color=colour)
+
+    progress.param.watch(follow, ["value", "visible"])
+    follow()
+    return bar
+
+
+def stretched_figure(figure, **sizes: int):
+    """A HoloViews figure drawn at a fixed width, made to stretch (its Bokeh figure) over
+    the room it has, between the widths of :data:`PLOT_WIDTH` (or ``sizes``), at its
+    height. (HoloViews' own ``responsive`` refuses a figure whose layers have widths.)"""
+    widths = {**PLOT_WIDTH, **sizes}
+
+    def stretch(plot, _element) -> None:
+        plot.state.update(sizing_mode="stretch_width", **widths)
+
+    return figure.opts(hooks=[stretch], backend="bokeh")
 
 
 def csv_download(table: Callable[[], Table], filename: str, what: str) -> pn.widgets.FileDownload:

@@ -611,6 +611,7 @@ def test_the_shaft_tab_shows_the_shapes_along_the_shaft_at_its_speed(shaft):
     """The deflected shape (balls at the balanced state shown in the summary) and the mode
     shapes at the current speed are the export's figures of them, from a worker; a new
     speed moves them."""
+    from autobalancer.app.widgets import page_title
     from autobalancer.shaft.equilibria import balanced_equilibrium
     from autobalancer.shaft.shapes import deflected_shape, mode_shapes
 
@@ -620,15 +621,17 @@ def test_the_shaft_tab_shows_the_shapes_along_the_shaft_at_its_speed(shaft):
         wait_for(shaft.shapes_job)
         params = shaft.base.replace(omega=speed)
         balanced = balanced_equilibrium(params)
-        size = {"width": 720, "height": 380}
         exported = {
             shaft.deflected_plot: figures.deflected_shape_figure(
-                deflected_shape(params, found=[balanced]), **size
+                deflected_shape(params, found=[balanced]), width=720, height=440
             ),
-            shaft.modes_plot: figures.mode_shapes_figure(mode_shapes(params), **size),
+            shaft.modes_plot: figures.mode_shapes_figure(
+                mode_shapes(params), width=720, height=500
+            ),
         }
         for live, exported_figure in exported.items():
             want = render(exported_figure)
+            want.title.text = page_title(want.title.text)  # the page's, in two lines
             if live is shaft.deflected_plot:
                 live.bokeh.y_range = want.y_range  # the live whirl axis follows the data
             _assert_same_figure(live.bokeh, want)
@@ -716,6 +719,50 @@ def test_shaft_diagrams_follow_speed_and_drag_in_the_callback_and_in_place(shaft
     assert len(lines) == 1 + len(speeds)
 
 
+def test_the_friction_coefficient_moves_the_shaft_friction_map(shaft):
+    """Moving μ redraws balancer 1's (β1, β2) map in the slider's callback: its fraction in
+    the set is friction_set_map's at that μ, the other balancer's balls held at the
+    balanced state (starred); μ = 0 leaves only the balanced state. Reset puts μ back."""
+    from autobalancer.app.shaft_section import DEFAULT_MU, FRICTION_GRID
+    from autobalancer.shaft.equilibria import balanced_equilibrium
+    from autobalancer.shaft.friction_set import friction_set_map
+
+    shaft.reset_inputs()
+    wait_for(shaft.job)
+    balanced = balanced_equilibrium(shaft.params)
+    held = [list(a) for a in balanced.ball_angles]
+    plot, fractions = shaft.friction_plot, []
+    for mu in (0.005, 0.03):
+        with param.edit_constant(shaft.mu):
+            shaft.mu.param.update(value=mu, value_throttled=mu)
+        want = friction_set_map(shaft.params, mu, grid=FRICTION_GRID, others=held)
+        got = shaft.friction
+        assert got.mu == (mu, mu) and got.balancer == 1
+        # the same set (the balanced state's angles from Newton's method on the branch)
+        assert abs(got.fraction_in_set - want.fraction_in_set) <= 4 / FRICTION_GRID**2
+        assert f"{got.fraction_in_set:.1%} of the (β1, β2) plane" in shaft.friction_summary.object
+        image = plot.source("Target").data["image"][0]  # blank (NaN) where the balls slip
+        assert np.isnan(image).mean() == pytest.approx(1 - got.fraction_in_set)
+        assert f"μ = {mu:g}" in plot.bokeh.title.text
+        fractions.append(got.fraction_in_set)
+    assert 0 < fractions[0] < fractions[1] < 1  # more friction holds the balls in more places
+    star = plot.source("Balanced").data
+    np.testing.assert_allclose(
+        [star["beta1"][0], star["beta2"][0]], np.degrees(held[0]) % 360, atol=1e-6
+    )
+    with param.edit_constant(shaft.mu):
+        shaft.mu.param.update(value=0.0, value_throttled=0.0)
+    assert shaft.friction.fraction_in_set == 0 and "μ = 0: no friction" in (
+        shaft.friction_summary.object
+    )
+    assert len(star["beta1"]) == 1  # the balanced state stays marked
+    lines = shaft.download_friction.callback().getvalue().splitlines()
+    assert lines[0] == "beta1,beta2,in_set,target" and len(lines) == 1 + FRICTION_GRID**2
+    shaft.reset_inputs()
+    wait_for(shaft.job)
+    assert shaft.mu.value_throttled == DEFAULT_MU and shaft.friction.mu == (DEFAULT_MU,) * 2
+
+
 def test_the_live_stability_plots_are_the_views_figures_with_new_data():
     """Shown a first result and then another, the live stability diagram and (ω, D) map
     are fresh renders of the view's figures of the second (the growth axis of the live
@@ -790,6 +837,8 @@ def test_a_live_response_grows_by_appended_rows_and_redraws_for_other_balls():
 
 
 def test_shaft_time_responses_stream_and_end_with_the_target_function(shaft):
+    from autobalancer.app.widgets import page_title
+
     table = shaft.response
     assert len(table["t"]) == 501 and table["t"][-1] == pytest.approx(0.1)  # every 0.2 ms
     assert shaft.whirl_plot.rows == shaft.angle_plot.rows == 501
@@ -823,6 +872,7 @@ def test_shaft_time_responses_stream_and_end_with_the_target_function(shaft):
     ):
         want = render(exported)
         live.bokeh.y_range = want.y_range  # the one difference: the live axis follows the data
+        want.title.text = page_title(want.title.text)  # and the page's title, in two lines
         _assert_same_figure(live.bokeh, want)
     shaft.t_end.value = 0.1  # from the cache: shown at once
     wait_for(shaft.response_job)
@@ -979,7 +1029,7 @@ def test_the_texts_are_package_data():
     from importlib import resources
 
     names = [p.name for p in (resources.files("autobalancer.app") / "text").iterdir()]
-    assert "friction-map.md" in names and "shaft-shapes.md" in names and len(names) == 13
+    assert "friction-map.md" in names and "shaft-friction-map.md" in names and len(names) == 14
     for name in names:
         assert help_text(name.removesuffix(".md")).strip()
 

@@ -142,7 +142,7 @@ def test_page_loads_without_console_errors(server, browser):
     assert page.title() == "autobalancer"
     _wait_for_title(page, "Equilibrium set at Ω = 216.4 rad/s")
     _shaft_tab(page)
-    _wait_for_title(page, "Stability of the balanced state over speed ω and ball drag D")
+    _wait_for_title(page, "Stability of the balanced state over speed ω and ball drag D\n(star")
     assert errors == []
     # The shaft's tab, built when opened, shares the page's design: Bootstrap's stylesheet is
     # linked once, not in every component (that made each redraw 0.1 s slower).
@@ -375,5 +375,150 @@ def test_a_stick_slip_run_appears_and_a_bad_model_parameter_shows_a_message(
     page.get_by_text("Reset to preset").first.click()
     page.wait_for_selector("text=parameter 'table_mass'", state="hidden", timeout=30000)
     assert field.input_value() == "0.324"
+    assert errors == []
+    page.close()
+
+
+# -- the page's layout at the widths of a laptop to a wide screen (issue 14) -----------------
+
+#: Whether the dry-friction tab fits an 800 px window. Its layout (app/friction_section.py:
+#: the map 680 px wide beside a 280 px column, rows of fixed widths) makes the tabs at least
+#: 960 px wide, which clips both tabs beside the 340 px sidebar. True once it stretches.
+FRICTION_TAB_FITS_800 = False
+
+#: What sticks out of the window: the page's and its main area's scroll widths, and every
+#: plot, canvas, text, table and input (shadow roots included) not inside [0, innerWidth].
+OUTSIDE = """
+() => {
+  const vw = window.innerWidth, out = [];
+  const main = document.getElementById('main');
+  const walk = (root) => {
+    for (const el of root.querySelectorAll(
+        'canvas, .bk-Figure, .markdown, p, h2, h3, table, input, select, button')) {
+      const r = el.getBoundingClientRect();
+      if (r.width > 0 && (r.right > vw + 0.5 || r.left < -0.5)) {
+        out.push(`${el.tagName}.${String(el.className).slice(0, 40)} [${r.left}, ${r.right}]`);
+      }
+    }
+    for (const el of root.querySelectorAll('*')) { if (el.shadowRoot) { walk(el.shadowRoot); } }
+  };
+  walk(document);
+  return {
+    page: document.documentElement.scrollWidth, main: main.scrollWidth,
+    main_width: main.clientWidth, width: vw, outside: out,
+  };
+}
+"""
+
+#: The box (left, top, width, height; px in the window) of the plot whose title has the text.
+PLOT_BOX = """
+(fragment) => {
+  const fig = Array.from(Bokeh.documents[0].all_models).find(
+    (m) => m.title && m.title.text && m.title.text.includes(fragment));
+  const r = Bokeh.index.find_one(fig).el.getBoundingClientRect();
+  return [r.left, r.top, r.width, r.height];
+}
+"""
+
+
+def _open_at(browser, url, width: int, tab: str):
+    page = browser.new_page(viewport={"width": width, "height": 1000})
+    errors: list[str] = []
+    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.goto(url, timeout=120000)
+    page.wait_for_selector("canvas", timeout=120000)
+    _wait_for_title(page, "Equilibrium set at Ω", timeout=120)
+    if tab == "shaft":
+        _shaft_tab(page)
+        for title in ("over speed ω", "held by friction", "Campbell diagram", "Mode shapes"):
+            _wait_for_title(page, title, timeout=60)
+    page.wait_for_timeout(500)  # the last layout pass
+    return page, errors
+
+
+@pytest.mark.parametrize("tab", ["friction", "shaft"])
+@pytest.mark.parametrize(
+    "width",
+    [
+        pytest.param(
+            800,
+            marks=pytest.mark.xfail(
+                not FRICTION_TAB_FITS_800,
+                reason="the dry-friction tab's fixed widths make the tabs 960 px wide",
+                strict=True,
+            ),
+        ),
+        1400,
+        2000,
+    ],
+)
+def test_the_page_fits_the_window(server, browser, width, tab):
+    """Nothing is wider than the window or clipped by it, from 800 to 2000 px: no
+    horizontal scrolling of the page or its main area, every plot and text inside."""
+    page, errors = _open_at(browser, server, width, tab)
+    fit = page.evaluate(OUTSIDE)
+    assert fit["page"] <= width and fit["main"] <= fit["main_width"], fit
+    assert fit["outside"] == [], fit
+    assert errors == []
+    page.close()
+
+
+@pytest.mark.parametrize(("width", "beside"), [(800, False), (1400, False), (2000, True)])
+def test_the_friction_map_stands_beside_or_below_the_stability_diagram(
+    server, browser, width, beside
+):
+    """The (β1, β2) map of balancer 1 is drawn whole beside the stability diagram where
+    the window has room for both, else below it (and below the inputs, at 800 px)."""
+    page, errors = _open_at(browser, server, width, "shaft")
+    left, top, w, h = page.evaluate(PLOT_BOX, "held by friction")
+    d_left, d_top, d_w, d_h = page.evaluate(PLOT_BOX, "Stability of the balanced state:")
+    assert w >= 290 and h >= 290  # drawn, at a readable size
+    if beside:
+        assert left >= d_left + d_w and abs(top - d_top) < 30
+    else:
+        assert top >= d_top + d_h and left < d_left + d_w
+    assert left >= 0
+    if FRICTION_TAB_FITS_800 or width > 800:  # else the tabs are wider than the window
+        assert left + w <= width
+    assert errors == []
+    page.close()
+
+
+def test_the_friction_coefficient_redraws_the_shaft_friction_map(server, browser):
+    """A μ typed into the shaft tab's slider (Enter, as a release sends) redraws the
+    (β1, β2) map at that μ; μ = 0 says that only the balanced state holds the balls."""
+    page, errors = _open(browser, server)
+    _shaft_tab(page)
+    _wait_for_title(page, "held by friction: ω = 300 rad/s, μ = 0.01", timeout=60)
+    field = page.locator(".shaft-mu input").first
+    field.fill("0.03")
+    field.press("Enter")
+    _wait_for_title(page, "held by friction: ω = 300 rad/s, μ = 0.03")
+    page.wait_for_selector("text=of the (β1, β2) plane", timeout=30000)
+    field.fill("0")
+    field.press("Enter")
+    deadline = time.monotonic() + 30
+    while not any(t.endswith("μ = 0") for t in page.evaluate(TITLES)):
+        assert time.monotonic() < deadline, page.evaluate(TITLES)
+        time.sleep(0.1)
+    page.wait_for_selector("text=μ = 0: no friction.", timeout=30000)
+    assert errors == []
+    page.close()
+
+
+def test_a_new_speed_on_the_shaft_tab_does_not_lay_out_the_page_again(server, browser):
+    """A new ω redraws the stability diagrams, the summary, the (β1, β2) map and the shapes
+    in place: BokehJS lays out no part of the page again (on the shaft tab, whose plots
+    stretch, each layout pass took 0.1 to 0.5 s; a progress bar shown or hidden made two)."""
+    page, errors = _open_at(browser, server, 1400, "shaft")
+    page.evaluate(COUNT_LAYOUTS)
+    field = page.locator(".shaft-speed input").first
+    field.fill("290")
+    field.press("Enter")
+    for title in ("ω = 290 rad/s (dashed)", "ω = 290 rad/s, μ", "Mode shapes at ω = 290 rad/s"):
+        _wait_for_title(page, title)
+    page.wait_for_timeout(500)
+    assert page.evaluate("() => window.__layouts") == 0
     assert errors == []
     page.close()

@@ -84,6 +84,9 @@ __all__ = [
     "resting_points",
     "set_fraction_figure",
     "shaft_friction_set_figure",
+    "shaft_friction_set_frame",
+    "shaft_friction_set_overlay",
+    "shaft_friction_set_title",
     "shaft_response_figure",
     "shaft_whirl_figure",
     "shaft_whirl_frame",
@@ -753,70 +756,127 @@ PLACEMENT_CMAP = "viridis"
 
 TARGET = hv.Dimension("target", label="target function rs1² + rb1² + rim1²", unit="mm²")
 TARGET_CONTOUR_LABEL = "J = J₀, the target function without balls"
+BALANCED_LABEL = "balanced state"
+#: Bokeh style of the line J = J₀: dark, on a map mostly blank (white).
+TARGET_CONTOUR_STYLE = {"color": "black", "line_width": 2, "line_dash": "dashed"}
+#: Bokeh style of the balanced state's mark on the shaft's friction set.
+BALANCED_STYLE = {"marker": "star", "size": 18, "color": MARKER_COLOR, "line_color": "white"}
 
 
-def shaft_friction_set_figure(
-    result: ShaftFrictionSet, *, width: int = 680, height: int = 640
-) -> hv.Overlay:
-    """The equilibrium set of a shaft's balancer over its two ball angles (deg, from the
-    first unbalance): the target function rs1² + rb1² + rim1² (mm²) where friction holds
-    every ball, blank elsewhere, and a dashed line where it equals the rotor's without
-    balls. The title names the balancer, ω and μ."""
+def shaft_friction_set_title(result: ShaftFrictionSet) -> str:
+    """The shaft friction set's title: the balancer, ω and μ (short: the dashboard's plot
+    may be 400 px wide)."""
+    mu = format_mu(result.mu)
+    return f"Balancer {result.balancer} held by friction: ω = {result.omega:.4g} rad/s, μ = {mu}"
+
+
+def shaft_friction_set_frame(
+    result: ShaftFrictionSet, balanced: Sequence[Sequence[float]] | None = None
+) -> Frame:
+    """The data of a shaft friction set (:func:`shaft_friction_set_overlay`): the target
+    function (mm², float32, rows β2, columns β1) where friction holds every ball, NaN
+    elsewhere; the line where the target function equals the rotor's without balls (over
+    the whole plane); its colour range (of the set; of the plane when the set is empty);
+    when ``balanced`` is given (rows of (β1, β2), rad from the first unbalance; may be
+    empty), a layer marking those ball angles."""
     x, y = np.degrees(result.beta1), np.degrees(result.beta2)
     field = result.target.T  # rows β2, columns β1
     inside = result.in_set.T
-    shown = np.where(inside, field, np.nan)
-    span = colour_range(
-        (float(field[inside].min()), float(field[inside].max()))
-        if inside.any()
-        else (float(field.min()), float(field.max()))
-    )
+    shown = field[inside] if inside.any() else field
+    span = colour_range((float(shown.min()), float(shown.max())))
+    xs, ys = level_lines(x, y, field, result.target_without)
+    layers: dict[str, dict[str, Any]] = {
+        "Target": {"x": x, "y": y, "z": np.where(inside, field, np.nan).astype(np.float32)},
+        "No_balls": {"xs": xs, "ys": ys},
+    }
+    if balanced is not None:
+        rows = np.degrees(np.mod(np.asarray(balanced, dtype=float).reshape(-1, 2), 2 * np.pi))
+        layers["Balanced"] = {"beta1": rows[:, 0], "beta2": rows[:, 1]}
+    return Frame(shaft_friction_set_title(result), layers, color_range=span)
+
+
+def shaft_friction_set_overlay(frame: Frame, *, width: int = 680, height: int = 640) -> hv.Overlay:
+    """The shaft friction set of ``frame`` (:func:`shaft_friction_set_frame`); see
+    :func:`shaft_friction_set_figure`."""
+    image = frame.layers["Target"]
+    span = frame.color_range
     colours = {"cmap": "viridis", "colorbar": True, "clim": span}
     axes = {"xticks": MAP_TICKS, "yticks": MAP_TICKS}
-    image = (
-        hv.Image((x, y, shown), kdims=[BETA1, BETA2], vdims=[TARGET.clone(range=span)])
+    # the colour bar below the map: its width goes to the map in a narrow plot
+    below = {"colorbar_position": "bottom"}
+    target = (
+        hv.Image(
+            (image["x"], image["y"], image["z"]),
+            kdims=[BETA1, BETA2],
+            vdims=[TARGET.clone(range=span)],
+            group="Target",
+        )
         .opts(
             **colours,
             **axes,
+            **below,
             clipping_colors={"NaN": "transparent"},
             tools=["hover"],
             backend="bokeh",
         )
         .opts(**colours, **axes, clipping_colors={"NaN": "white"}, backend="matplotlib")
     )
-    xs, ys = level_lines(x, y, field, result.target_without)
+    paths = frame.layers["No_balls"]
     line = (
         hv.Contours(
-            [{"beta1": a, "beta2": b} for a, b in zip(xs, ys, strict=True)],
+            [{"beta1": a, "beta2": b} for a, b in zip(paths["xs"], paths["ys"], strict=True)],
             kdims=[BETA1, BETA2],
+            group="No_balls",
             label=TARGET_CONTOUR_LABEL,
         )
-        .opts(**CONTOUR_STYLE, backend="bokeh")
+        .opts(**TARGET_CONTOUR_STYLE, backend="bokeh")
         .opts(color="black", linewidth=1.5, linestyle="dashed", backend="matplotlib")
     )
-    title = (
-        f"Where friction holds the balls of balancer {result.balancer} "
-        f"(ω = {result.omega:.4g} rad/s, μ = {format_mu(result.mu)}; blank: they slip)"
-    )
+    elements: list[hv.Element] = [target, line]
+    if "Balanced" in frame.layers:
+        mark = MARKER_STYLES[True]
+        elements.append(
+            _points(frame.layers["Balanced"], [BETA1, BETA2], [], group="Balanced")
+            .relabel(BALANCED_LABEL)
+            .opts(**BALANCED_STYLE, tools=["hover"], backend="bokeh")
+            .opts(marker="*", s=220, color=mark["color"], edgecolors="white", backend="matplotlib")
+        )
     return (
-        hv.Overlay([image, line])
+        hv.Overlay(elements)
         .opts(
-            title=title,
+            title=frame.title,
             width=width,
             height=height,
             legend_position="bottom",
-            legend_opts={"background_fill_color": "#a8a8a8", "background_fill_alpha": 1.0},
+            legend_cols=1,  # within the map's width in a plot 400 px wide
+            legend_opts={"location": "top_left"},  # Bokeh's default cut off its bottom
             fontsize=LONG_TITLE,
             backend="bokeh",
         )
         .opts(
-            title=title,
+            title=frame.title,
             legend_position="bottom",
             fig_inches=(width / 100, height / 100),
             aspect="square",
             backend="matplotlib",
         )
     )
+
+
+def shaft_friction_set_figure(
+    result: ShaftFrictionSet,
+    balanced: Sequence[Sequence[float]] | None = None,
+    *,
+    width: int = 680,
+    height: int = 640,
+) -> hv.Overlay:
+    """The equilibrium set of a shaft's balancer over its two ball angles (deg, from the
+    first unbalance): the target function rs1² + rb1² + rim1² (mm²) where friction holds
+    every ball, blank elsewhere, a dashed line where it equals the rotor's without balls
+    and, when ``balanced`` is given (rows of the balancer's two ball angles, rad from the
+    first unbalance), a star at each. The title names the balancer, ω and μ."""
+    frame = shaft_friction_set_frame(result, balanced)
+    return shaft_friction_set_overlay(frame, width=width, height=height)
 
 
 def placement_title(result: PlacementDesign) -> str:
