@@ -12,6 +12,7 @@ exception (a bug, or a check still missing) with status 1 and one line naming it
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import os
@@ -185,14 +186,31 @@ def cmd_design_placement(args: argparse.Namespace) -> Result:
         cases=args.cases,
         seed=args.seed,
     )
-    return design_placement(
-        _shaft_params(args),
+    if args.rest_runs is not None and args.mu is None:
+        raise ParameterError("--rest-runs needs --mu (the friction of the stick-slip runs)")
+    params = _shaft_params(args)
+    design = design_placement(
+        params,
         z_grid=None if args.grid is None else np.linspace(*args.grid),
         unbalances=unknown,
         speeds=None if args.speeds is None else np.linspace(*args.speeds),
         objective=args.objective,
         **_where(args, 1),
     )
+    if args.mu is None or not np.isfinite(design.best_z).all():  # no feasible placement
+        return design
+    from autobalancer.shaft.placement_friction import resting_targets
+
+    friction = resting_targets(
+        params,
+        design.best_z,
+        unknown,
+        args.mu,
+        runs=8 if args.rest_runs is None else args.rest_runs,
+        seed=args.seed,
+        **_where(args),
+    )
+    return dataclasses.replace(design, with_friction=friction)
 
 
 def cmd_shaft_friction_set(args: argparse.Namespace) -> Result:
@@ -687,6 +705,21 @@ def build_parser() -> argparse.ArgumentParser:
         choices=("worst", "expected"),
         default="worst",
         help="minimise the worst or the mean target function over the cases (worst)",
+    )
+    placement.add_argument(
+        "--mu",
+        type=_finite_float,
+        default=None,
+        help=(
+            "with Coulomb friction of every ball: also where the balls of the best placement "
+            "rest from random starts, per case (with_friction)"
+        ),
+    )
+    placement.add_argument(
+        "--rest-runs",
+        type=_positive_int,
+        default=None,
+        help="stick-slip runs per case with --mu (8)",
     )
     # sweeps (autobalancer.parallel), with their default number of local processes
     sweeps = {"friction-sim": "up to 2", "friction-startup": "up to 2"}

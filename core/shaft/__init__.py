@@ -16,6 +16,7 @@ The analyses (each returns a :class:`~autobalancer.results.Result`):
 :func:`compare_responses`   the responses with and without balls, side by side
 :func:`from_ross`           the parameters of a ROSS rotor (the optional extra ``[ross]``)
 :func:`design_placement`    where to put two balancers for an unknown unbalance
+:func:`resting_targets`     with friction: where the balls of a placement rest, per case
 :func:`friction_set_map`    where Coulomb friction holds a balancer's balls (β1, β2)
 :func:`friction_set_fractions` the same fractions of all balls' angles, by sampling
 :func:`simulate_stick_slip` a stick-slip time response with Coulomb friction, to rest
@@ -31,6 +32,7 @@ Campbell diagram), :mod:`.shapes` (mode shapes and the deflected shape along the
 :mod:`.branch` (the balanced branch over speeds, stability sweeps and maps),
 :mod:`.response` (time responses), :mod:`.forced_response` (the steady whirl without
 balls), :mod:`.ross` (rotors from ROSS), :mod:`.placement` (balancer placement),
+:mod:`.placement_friction` (its resting target functions with friction),
 :mod:`.friction_set` (equilibrium sets with Coulomb friction), :mod:`.friction_stepping`
 (nonsmooth generalized-α steps with Coulomb friction, compiled), :mod:`.stick_slip`
 (stick-slip runs to rest and their Monte Carlo).
@@ -53,6 +55,7 @@ __all__ = [
     "friction_set_map",
     "from_ross",
     "mode_shapes",
+    "resting_targets",
     "simulate",
     "simulate_stick_slip",
     "simulate_to_rest",
@@ -77,6 +80,7 @@ _API = {
     "simulate_to_rest": ("response", "simulate_to_rest"),
     "compare_responses": ("response", "compare_responses"),
     "design_placement": ("placement", "design_placement"),
+    "resting_targets": ("placement_friction", "resting_targets"),
     "UnbalanceRange": ("placement", "UnbalanceRange"),
     "friction_set_map": ("friction_set", "friction_set_map"),
     "friction_set_fractions": ("friction_set", "friction_set_fractions"),

@@ -506,6 +506,11 @@ class PlacementDesign(Result):
             "feasible (placement, case) points, relative to the largest J there"
         ),
         "evaluations": "the (placement, case) points computed",
+        "with_friction": (
+            "with Coulomb friction (--mu): where the balls of the best placement rest from "
+            "random starts, per case, and the expected resting target function "
+            "(autobalancer.shaft.placement_friction; null without friction)"
+        ),
     }
     MISSING: ClassVar[frozenset[str]] = frozenset(
         {
@@ -518,6 +523,7 @@ class PlacementDesign(Result):
             "without_balls_*",
             "case_*",
             "linear_difference",
+            "with_friction",
         }
     )
 
@@ -544,6 +550,9 @@ class PlacementDesign(Result):
     verified: bool
     linear_difference: float
     evaluations: int
+    #: With friction: the resting target functions at the best placement
+    #: (:func:`~autobalancer.shaft.placement_friction.resting_targets`), or None.
+    with_friction: Result | None = None
 
     @property
     def objective_map(self) -> NDArray:
@@ -551,7 +560,9 @@ class PlacementDesign(Result):
         return self.worst if self.objective == "worst" else self.expected
 
     def _dict(self) -> dict:
-        return {name: getattr(self, name) for name in self.FIELDS}
+        out = {name: getattr(self, name) for name in self.FIELDS if name != "with_friction"}
+        out["with_friction"] = None if self.with_friction is None else self.with_friction._dict()
+        return out
 
     def columns(self) -> Table:
         """One row per grid cell: z_b1, z_b2 (m), worst, expected (mm², NaN where
