@@ -43,6 +43,11 @@ def _all_results() -> dict[str, Result]:
         "placement": ab.shaft.design_placement(shaft, z_grid=np.linspace(0.4, 1.6, 4)),
         "shaft_friction_set": ab.shaft.friction_set_map(shaft, 0.05, grid=16),
         "shaft_friction_fractions": ab.shaft.friction_set_fractions(shaft, 0.05, samples=1000),
+        "shaft_stick_slip": ab.shaft.simulate_stick_slip(shaft, 0.05),
+        "shaft_stick_slip_runs": ab.shaft.stick_slip_runs(shaft, 0.05, 2, 0),
+        "resting_targets": ab.shaft.resting_targets(
+            shaft, (1.0, 1.0), ab.shaft.UnbalanceRange(z=0.9, mass=0.3, cases=1), 0.01, runs=2
+        ),
         "simulate": ab.shaft.simulate(shaft, 0.01),
         "compare_responses": ab.shaft.compare_responses(shaft, 0.01),
         "simulate_to_rest": ab.shaft.simulate_to_rest(
