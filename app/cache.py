@@ -121,16 +121,28 @@ class Finished:
 # -- dry friction (paper 001) ----------------------------------------------------------------
 
 
-@lru_cache(maxsize=32)
 def cached_map(params: FrictionParams, grid: int) -> EquilibriumSetMap:
-    """:func:`equilibrium_set_map` on ``grid`` points per angle, cached."""
-    return equilibrium_set_map(params, grid=grid)
+    """:func:`equilibrium_set_map` on ``grid`` points per angle, cached on the parameters
+    it depends on: a new ball damping c (the viscous variant's) gives the same map (the
+    same object, so the page does not send its image again)."""
+    return _cached_map(params.replace(ball_damping=0.0), grid)
+
+
+@lru_cache(maxsize=32)
+def _cached_map(key: FrictionParams, grid: int) -> EquilibriumSetMap:
+    return equilibrium_set_map(key, grid=grid)
+
+
+def cached_equilibria(params: FrictionParams) -> tuple[ViscousEquilibrium, ...]:
+    """:func:`viscous_equilibria`, cached on the parameters they depend on: not on the
+    Coulomb coefficients μ (no dry friction in the viscous variant), so that a new μ
+    reuses them."""
+    return _cached_equilibria(params.replace(mu=0.0))
 
 
 @lru_cache(maxsize=128)
-def cached_equilibria(params: FrictionParams) -> tuple[ViscousEquilibrium, ...]:
-    """:func:`viscous_equilibria`, cached on the parameter set."""
-    return tuple(viscous_equilibria(params))
+def _cached_equilibria(key: FrictionParams) -> tuple[ViscousEquilibrium, ...]:
+    return tuple(viscous_equilibria(key))
 
 
 #: Finished stick-slip runs by (parameters, seed, t_max) and start-up comparisons by

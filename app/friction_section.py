@@ -10,7 +10,9 @@ rest from a grid of starts) with its progress.
 
 from __future__ import annotations
 
+import functools
 import io
+import weakref
 from typing import Any, ClassVar
 
 import panel as pn
@@ -206,7 +208,16 @@ class FrictionSection(Section):
         self.download_basins = csv_download(
             lambda: self.basins.columns(), "basin-map.csv", "basin map"
         )
-        self._show(self._compute(self.base))  # the first page arrives complete
+        self._show(self._compute(self.base))  # the first page arrives with its map
+        # In a server session the parameter card and the parts below the map and its
+        # summary join the page once it has loaded, each on a tick of the event loop of
+        # its own (:meth:`later`): the first page is lighter, and building a page no
+        # longer holds the loop that every session shares for a second or more at once.
+        self._later: list[tuple[pn.Column, list[pn.viewable.Viewable]]] = []
+        doc = pn.state.curdoc
+        self._deferred = doc is not None and doc.session_context is not None
+        if self._deferred:
+            pn.state.onload(functools.partial(_add_later, weakref.ref(self)))
 
     @staticmethod
     def accepts(params: ParameterSet) -> bool:
@@ -238,9 +249,13 @@ class FrictionSection(Section):
         shown = (
             None if rests is None else (rests.beta[rests.settled], rests.amplitude[rests.settled])
         )
-        with hold():  # the browser receives the map and the summary in one message
-            self.plot.show(result, equilibria, shown)  # new data, same figure: the zoom stays
-            self.summary.object = summary_markdown(params, result, equilibria, rests)
+        text = summary_markdown(params, result, equilibria, rests)
+        # New data, same figure (the zoom stays); the summary changes with the map's models,
+        # so that the browser receives both in one message.
+        self.plot.show(result, equilibria, shown, then=functools.partial(self._summarise, text))
+
+    def _summarise(self, text: str) -> None:
+        self.summary.object = text
 
     def run_stick_slip(self) -> bool:
         """Simulate one stick-slip run at the current Ω, μ off the event loop (the button);
@@ -335,17 +350,38 @@ class FrictionSection(Section):
         self.download_basins.disabled = False
         self.basin_summary.object = basin_markdown(self.basins)
 
+    def later(self, objects: list[pn.viewable.Viewable]) -> pn.Column:
+        """A column of ``objects``; in a server session empty until the page has loaded,
+        then filled on a tick of the event loop of its own (in the order of the calls)."""
+        column = pn.Column(sizing_mode="stretch_width", margin=0)
+        if self._deferred:
+            self._later.append((column, objects))
+        else:
+            column.objects = objects
+        return column
+
     def sidebar(self) -> list[pn.viewable.Viewable]:
-        """The page's sidebar: how to use it, then the inputs."""
+        """The page's sidebar: how to use it, then the inputs (the parameter card joins
+        once the page has loaded: :meth:`later`)."""
         intro = pn.pane.Markdown(help_text("friction-intro"), sizing_mode="stretch_width")
-        return [intro, *self.controls()]
+        card = self.parameters.card
+        return [intro, *(self.later([c]) if c is card else c for c in self.controls())]
 
     def panel(self) -> pn.Column:
-        """The section's main area: alert, map, results and help."""
+        """The section's main area: alert, map, results and help (what is below the map and
+        its summary joins once the page has loaded, a part at a time: :meth:`later`)."""
         side = {"sizing_mode": "stretch_width", "min_width": 280}
         return pn.Column(
             self.alert,
             pn.Row(self.plot.pane, pn.Column(self.summary.view, self.help, **side)),
+            self.later(self._basin_part(side)),
+            self.later(self._stick_slip_part(side)),
+            self.later(self._startup_part(side)),
+            sizing_mode="stretch_width",
+        )
+
+    def _basin_part(self, side: dict) -> list[pn.viewable.Viewable]:
+        return [
             pn.pane.Markdown("### Basins of attraction: where the balls rest from each start"),
             self.basin_job.progress,
             # Below the map, at the page's width: its two panels do not fit beside it.
@@ -359,6 +395,10 @@ class FrictionSection(Section):
                 pn.Column(self.basin_summary, width=360),
                 pn.Column(self.basin_help, **side),
             ),
+        ]
+
+    def _stick_slip_part(self, side: dict) -> list[pn.viewable.Viewable]:
+        return [
             pn.pane.Markdown("### Stick-slip time response"),
             self.sim_job.progress,
             pn.Row(
@@ -377,6 +417,10 @@ class FrictionSection(Section):
                 self.sim_plot,
                 pn.Column(self.sim_help, **side),
             ),
+        ]
+
+    def _startup_part(self, side: dict) -> list[pn.viewable.Viewable]:
+        return [
             pn.pane.Markdown("### Start-up: direct or staged (paper 001, Sec. 7)"),
             self.startup_job.progress,
             pn.Row(
@@ -384,8 +428,28 @@ class FrictionSection(Section):
                 self.startup_plot,
                 pn.Column(self.startup_summary, self.startup_help, **side),
             ),
-            sizing_mode="stretch_width",
-        )
+        ]
+
+
+def _add_later(ref: weakref.ref) -> None:
+    """Fill the next column of :meth:`FrictionSection.later` of the section ``ref`` (held
+    weakly: a session closed before its page loaded leaves nothing behind), then schedule
+    the one after on the next tick of the event loop (Panel may run this on a thread: the
+    columns are filled on the loop's own ticks)."""
+    section = ref()
+    if section is None:
+        return
+    pn.state.execute(functools.partial(_fill_next, ref), schedule=True)
+
+
+def _fill_next(ref: weakref.ref) -> None:
+    section = ref()
+    if section is None or not section._later:
+        return
+    column, objects = section._later.pop(0)
+    column.objects = objects
+    if section._later:
+        pn.state.execute(functools.partial(_fill_next, ref), schedule=True)
 
 
 def basin_markdown(result: BasinMap) -> str:

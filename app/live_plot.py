@@ -26,11 +26,13 @@ import numpy as np
 import panel as pn
 from bokeh.core.property.vectorization import value
 from bokeh.models import DataRange1d
+from panel.io import hold
 
 from autobalancer.friction.equilibrium_set import EquilibriumSetMap
 from autobalancer.friction.viscous import ViscousEquilibrium
 from autobalancer.shaft.branch import StabilityMap, StabilitySweep
 from autobalancer.views.figures import (
+    EQUILIBRIA_LAYERS,
     Frame,
     equilibrium_set_frame,
     equilibrium_set_overlay,
@@ -80,6 +82,12 @@ def _unchanged(new: dict[str, Any], old: dict[str, Any]) -> bool:
     return new is old or (_empty(new) and _empty(old))
 
 
+def _held(apply: Callable[[], None]) -> None:
+    """``apply()`` with the document held: its changes reach the browser in one message."""
+    with hold():
+        apply()
+
+
 class LivePlot:
     """A figure of :mod:`autobalancer.views.figures` in the page, updated in place.
 
@@ -121,14 +129,19 @@ class LivePlot:
         self._legend: list[tuple[Any, list[str]]] = []
         self.pane = pn.pane.Bokeh(None, width=width, height=height)
 
-    def show(self, frame: Frame, *, append: bool = False) -> None:
+    def show(
+        self, frame: Frame, *, append: bool = False, then: Callable[[], None] | None = None
+    ) -> None:
         """Show ``frame``: its layers' data, lines, colour range and title in the figure;
         with ``append`` its layers' rows are added to those shown (the layers' names as
         before). A frame whose layers have other names than the figure's is drawn in a new
-        figure.
+        figure. ``then()``, if given, runs right after the figure's models have changed
+        (e.g. to change a summary beside the plot in the same message).
 
         In a server session the models change on the session's event loop, on its next
-        tick (a new figure at once, before it enters the page)."""
+        tick (a new figure at once, before it enters the page), all in one message to the
+        browser (one ``PATCH-DOC``: each change sent alone cost the server a message of its
+        own, 9 for a new map)."""
         if self.frame is not None and set(frame.layers) != set(self.frame.layers):
             if append:
                 raise ValueError(f"cannot append layers {sorted(frame.layers)} to this figure")
@@ -167,6 +180,8 @@ class LivePlot:
                 if names and names[0] in frame.labels:
                     item.label = value(frame.labels[names[0]])
             self.bokeh.title.text = frame.title
+            if then is not None:
+                then()
 
         if first:  # the new figure is in no document yet: complete it, then show it
             apply()
@@ -174,7 +189,7 @@ class LivePlot:
         else:  # on the next tick, holding the document: a button's event is handled
             # without the lock although Panel deems it safe ('auto'), and under load Bokeh
             # then refused the change ('_pending_writes should be non-None')
-            pn.state.execute(apply, schedule=True)
+            pn.state.execute(functools.partial(_held, apply), schedule=True)
 
     def source(self, layer: str):
         """The Bokeh data source of ``layer`` (after the first :meth:`show`)."""
@@ -240,6 +255,11 @@ class LivePlot:
         return ranges
 
 
+#: The layers of the equilibrium-set map that depend on the map alone (not on the viscous
+#: equilibria or the resting positions).
+MAP_LAYERS = ("Amplitude", "No_balancer")
+
+
 class LiveMap(LivePlot):
     """The equilibrium-set map (:func:`~autobalancer.views.figures.equilibrium_set_figure`).
 
@@ -261,12 +281,35 @@ class LiveMap(LivePlot):
         result: EquilibriumSetMap,
         equilibria: Iterable[ViscousEquilibrium],
         rests: tuple[np.ndarray, np.ndarray] | None = None,
+        *,
+        then: Callable[[], None] | None = None,
     ) -> None:
         """Show ``result``, ``equilibria`` and the resting positions ``rests`` of simulated
-        runs at the same parameters (None: none; the layer stays, empty)."""
-        self.result, self.equilibria, self.rests = result, tuple(equilibria), rests
-        none = (np.zeros((0, 2)), np.zeros(0))
-        super().show(equilibrium_set_frame(result, self.equilibria, rests or none))
+        runs at the same parameters (None: none; the layer stays, empty); ``then``: see
+        :meth:`LivePlot.show`."""
+        equilibria = tuple(equilibria)
+        previous = self.frame
+        same_map, same_equilibria = result is self.result, equilibria is self.equilibria
+        if previous is not None and same_map and same_equilibria and rests is self.rests:
+            frame = previous  # the same map again: nothing of the figure is sent again
+        else:
+            none = (np.zeros((0, 2)), np.zeros(0))
+            frame = equilibrium_set_frame(result, equilibria, rests or none)
+            if previous is not None:
+                # The layers of what did not change stay the objects shown: not sent again
+                # (a new ball damping c keeps the map, a new μ the viscous equilibria).
+                kept = dict.fromkeys(MAP_LAYERS if same_map else ())
+                if same_equilibria:
+                    kept.update(dict.fromkeys(EQUILIBRIA_LAYERS.values()))
+                if rests is self.rests:
+                    kept["Rests"] = None
+                layers = {
+                    name: previous.layers[name] if name in kept else data
+                    for name, data in frame.layers.items()
+                }
+                frame = dataclasses.replace(frame, layers=layers)
+        self.result, self.equilibria, self.rests = result, equilibria, rests
+        super().show(frame, then=then)
 
 
 class LiveStability(LivePlot):

@@ -31,9 +31,10 @@ garbage collection, the per-session objects still alive (``live``, by class:
 :func:`autobalancer.app.page.live_objects`), the Bokeh sessions the server holds
 (``sessions``) and the process's resident memory (``rss_kib``, VmRSS, after giving free
 heap memory back to the system, :func:`trim_memory`, as the server also does 10 s after
-sessions are discarded). A closed session
-is discarded :data:`UNUSED_SESSION_LIFETIME_MS` after its WebSocket closed (checked every
-:data:`CHECK_UNUSED_SESSIONS_MS`); its objects must then all be gone.
+sessions are discarded). With ``?tracemalloc=start``, later ``?tracemalloc=diff``, it also
+lists where the allocations still alive grew most in between (:func:`_trace`). A closed
+session is discarded :data:`UNUSED_SESSION_LIFETIME_MS` after its WebSocket closed
+(checked every :data:`CHECK_UNUSED_SESSIONS_MS`); its objects must then all be gone.
 """
 
 from __future__ import annotations
@@ -300,15 +301,47 @@ def _debug_handler(sessions: Callable[[], int]) -> type:
 
     from .page import live_objects
 
+    snapshots: list = []
+
     class DebugSessions(RequestHandler):
         def get(self) -> None:
             live = live_objects()  # collects garbage first
             trim_memory()
             report = {"live": live, "sessions": sessions(), "rss_kib": rss_kib()}
+            trace = self.get_query_argument("tracemalloc", "")
+            if trace:
+                report["tracemalloc"] = _trace(trace, snapshots)
             self.set_header("Content-Type", "application/json")
             self.write(json.dumps(report))
 
     return DebugSessions
+
+
+def _trace(what: str, snapshots: list) -> list[str]:
+    """``?tracemalloc=start``: trace allocations from now on (25 frames; slow), the
+    snapshot to compare with taken; ``=diff``: the 40 places whose allocations still alive
+    grew most since (``file:line: size diff`` with the innermost frames of the package);
+    ``=stop``: stop tracing."""
+    import tracemalloc
+
+    if what == "start":
+        tracemalloc.start(25)
+        snapshots[:] = [tracemalloc.take_snapshot()]
+        return []
+    if what == "stop":
+        tracemalloc.stop()
+        snapshots.clear()
+        return []
+    if what != "diff" or not snapshots:
+        return ["give tracemalloc=start, then tracemalloc=diff (or stop)"]
+    stats = tracemalloc.take_snapshot().compare_to(snapshots[0], "traceback")
+    lines = []
+    for stat in stats[:40]:
+        frames = [f"{f.filename.split('site-packages/')[-1]}:{f.lineno}" for f in stat.traceback]
+        lines.append(
+            f"{stat.size_diff / 1024:+.0f} KiB {stat.count_diff:+d}: " + " < ".join(frames[-8:])
+        )
+    return lines
 
 
 def _quiet_closed_connections(loop: object) -> None:

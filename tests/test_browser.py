@@ -194,6 +194,10 @@ SUMMARY_TEXT = """
 def test_a_new_map_and_summary_do_not_lay_out_the_page_again(server, browser):
     page, errors = _open(browser, server)
     _wait_for_title(page, "Equilibrium set at Ω = 216.4 rad/s")
+    # the parts below the map join after the page has loaded (one per tick): their layout
+    # passes are the page's build, not the update's
+    page.wait_for_selector("text=Start-up: direct or staged", timeout=30000)
+    time.sleep(1.0)
     before = page.evaluate(SUMMARY_TEXT)
     page.evaluate(COUNT_LAYOUTS)
     field = page.locator("input").first

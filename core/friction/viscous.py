@@ -35,6 +35,7 @@ from autobalancer.errors import ConvergenceError
 from autobalancer.friction.equilibrium_set import damped_eigenfrequency, receptance, whirl
 from autobalancer.friction.model import BalancerModel
 from autobalancer.friction.params import FrictionParams
+from autobalancer.numerics.complex_step import STEP
 from autobalancer.numerics.complex_step import jacobian as complex_step_jacobian
 from autobalancer.numerics.stability import Verdict, verdict
 from autobalancer.results import Result, Table
@@ -146,9 +147,13 @@ def viscous_equilibria(params: FrictionParams) -> list[ViscousEquilibrium]:
 
     For more than two balls the balanced equilibria form a continuum (not isolated) and
     are not listed; the non-balancing ones are.
+
+    The residual forces, the complex steps of every Jacobian and the eigenvalues are
+    evaluated for all the equilibria at once (one batch each; each row the same numbers
+    as evaluated alone).
     """
     model = BalancerModel(params)
-    found = []
+    kinds, states = [], []
     for kind, angle_sets in (
         ("balanced", _balanced_angles(params)),
         ("unbalanced", _unbalanced_angles(params)),
@@ -160,19 +165,32 @@ def viscous_equilibria(params: FrictionParams) -> list[ViscousEquilibrium]:
                 z = 0j  # exactly: U(beta) = 0 up to round-off
             elif not (np.all(np.isfinite(beta)) and np.isfinite(z)):
                 continue  # undamped at the natural frequency: no bounded whirl
-            state = np.concatenate([[z.real, z.imag], beta, np.zeros(model.ndof)])
-            residual = float(np.max(np.abs(_static_force(model, state))))
-            eig = np.linalg.eigvals(jacobian(model, state, params.omega))
-            found.append(
-                ViscousEquilibrium(
-                    kind, tuple(float(b) for b in beta), z.real, z.imag, eig, residual
-                )
-            )
-    return found
+            kinds.append(kind)
+            states.append(np.concatenate([[z.real, z.imag], beta, np.zeros(model.ndof)]))
+    if not states:
+        return []
+    state = np.array(states)  # (E, 2 ndof)
+    residuals = np.max(np.abs(_static_force(model, state)), axis=-1)
+    size = state.shape[1]
+    # One complex step per column of each Jacobian (complex_step.jacobian), all in one batch.
+    steps = state.astype(complex)[:, None, :] + 1j * STEP * np.eye(size)
+    rhs = model.viscous_rhs(steps.reshape(-1, size), params.omega).reshape(steps.shape)
+    eigenvalues = np.linalg.eigvals(np.swapaxes(rhs.imag / STEP, -1, -2))
+    return [
+        ViscousEquilibrium(
+            kind,
+            tuple(float(b) for b in row[2 : model.ndof]),
+            float(row[0]),
+            float(row[1]),
+            eig,
+            float(residual),
+        )
+        for kind, row, eig, residual in zip(kinds, state, eigenvalues, residuals, strict=True)
+    ]
 
 
 def _static_force(model: BalancerModel, state: NDArray) -> NDArray:
-    q, v = state[: model.ndof], state[model.ndof :]
+    q, v = state[..., : model.ndof], state[..., model.ndof :]
     f, _ = model.forces(q, v, model.params.omega, 0.0, viscous=True)
     return f
 
