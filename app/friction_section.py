@@ -41,7 +41,15 @@ from .live_plot import LiveMap
 from .section import Section, checked_int, checked_time, help_text
 from .state import FrictionInputs
 from .summaries import startup_markdown, summary_markdown
-from .widgets import LiveMarkdown, csv_download, label
+from .widgets import (
+    PLOT_WIDTH,
+    TEXT_BESIDE,
+    LiveMarkdown,
+    csv_download,
+    flex_item,
+    label,
+    stretched_figure,
+)
 
 __all__ = [
     "DEFAULT_BASIN_GRID",
@@ -156,7 +164,7 @@ class FrictionSection(Section):
         )
         self.simulate = pn.widgets.Button(**label("Simulate stick-slip"))
         self.simulate.on_click(lambda _event: self.run_stick_slip())
-        self.sim_plot = pn.pane.HoloViews(None, linked_axes=False)
+        self.sim_plot = _stretching_pane()
         self.sim_help = pn.pane.Markdown(help_text("stick-slip"), sizing_mode="stretch_width")
         self.sim_job = Job(self._show_stick_slip, self._invalid)
         self.sim_result: StickSlipResult | None = None
@@ -184,7 +192,7 @@ class FrictionSection(Section):
         )
         self.compare = pn.widgets.Button(**label("Compare start-ups"))
         self.compare.on_click(lambda _event: self.run_startup())
-        self.startup_plot = pn.pane.HoloViews(None, linked_axes=False)
+        self.startup_plot = _stretching_pane()
         self.startup_summary = pn.pane.Markdown("", sizing_mode="stretch_width")
         self.startup_help = pn.pane.Markdown(help_text("startup"), sizing_mode="stretch_width")
         self.startup_job = Job(self._show_startup, self._invalid)
@@ -200,7 +208,7 @@ class FrictionSection(Section):
         )
         self.map_basins = pn.widgets.Button(**label("Map where the balls rest"))
         self.map_basins.on_click(lambda _event: self.run_basins())
-        self.basin_plot = pn.pane.HoloViews(None, linked_axes=False)
+        self.basin_plot = _stretching_pane(max_width=1000)
         self.basin_summary = pn.pane.Markdown("", sizing_mode="stretch_width")
         self.basin_help = pn.pane.Markdown(help_text("basins"), sizing_mode="stretch_width")
         self.basin_job = Job(self._show_basins, self._invalid)
@@ -277,7 +285,8 @@ class FrictionSection(Section):
 
     def _stick_slip(self, params: FrictionParams, seed: int, t_max: float, cancelled) -> tuple:
         result = cached_stick_slip(params, seed, t_max, cancelled)
-        return result, result.plot()  # the recorded run, titled (autobalancer.views)
+        # the recorded run, titled (autobalancer.views), stretching over the room it has
+        return result, stretched_figure(result.plot())
 
     def _show_stick_slip(self, computed: tuple) -> None:
         self.sim_result, self.sim_plot.object = computed
@@ -320,7 +329,7 @@ class FrictionSection(Section):
     def _show_startup(self, comparison: StartupComparison) -> None:
         self.startup = comparison
         self.download_startup.disabled = False
-        self.startup_plot.object = startup_figure(comparison)
+        self.startup_plot.object = stretched_figure(startup_figure(comparison))
         self.startup_summary.object = startup_markdown(comparison)
 
     def run_basins(self) -> bool:
@@ -340,7 +349,8 @@ class FrictionSection(Section):
         def work(emit, cancelled) -> tuple:
             result = cached_basins(params, grid, emit, cancelled)
             outline = cached_map(params, grid_of_set)
-            return result, basin_map_figure(result, outline, width=1000, height=500)
+            figure = basin_map_figure(result, outline, width=1000, height=500)
+            return result, stretched_figure(figure, min_width=150, max_width=500)
 
         self.basin_job.start(work)
         return True
@@ -369,39 +379,50 @@ class FrictionSection(Section):
 
     def panel(self) -> pn.Column:
         """The section's main area: alert, map, results and help (what is below the map and
-        its summary joins once the page has loaded, a part at a time: :meth:`later`)."""
-        side = {"sizing_mode": "stretch_width", "min_width": 280}
+        its summary joins once the page has loaded, a part at a time: :meth:`later`). Every
+        row wraps (``pn.FlexBox``): the plots stretch over the room they have, between the
+        widths of :data:`~autobalancer.app.widgets.PLOT_WIDTH`, and the explanations
+        stand beside them where the row has room, else below."""
+        # the map keeps its aspect (square axes) while it stretches
+        self.plot.pane.param.update(
+            width=None, sizing_mode="scale_width", min_width=300, max_width=680,
+            styles=flex_item(420),
+        )  # fmt: skip
         return pn.Column(
             self.alert,
-            pn.Row(self.plot.pane, pn.Column(self.summary.view, self.help, **side)),
-            self.later(self._basin_part(side)),
-            self.later(self._stick_slip_part(side)),
-            self.later(self._startup_part(side)),
+            pn.FlexBox(
+                self.plot.pane,
+                pn.Column(self.summary.view, self.help, **TEXT_BESIDE),
+                sizing_mode="stretch_width",
+            ),
+            self.later(self._basin_part()),
+            self.later(self._stick_slip_part()),
+            self.later(self._startup_part()),
             sizing_mode="stretch_width",
         )
 
-    def _basin_part(self, side: dict) -> list[pn.viewable.Viewable]:
+    def _basin_part(self) -> list[pn.viewable.Viewable]:
         return [
             pn.pane.Markdown("### Basins of attraction: where the balls rest from each start"),
             self.basin_job.progress,
             # Below the map, at the page's width: its two panels do not fit beside it.
-            pn.Row(
+            _row(
                 pn.Column(self.basin_grid, width=260),
                 pn.Column(self.map_basins, width=220, align="end"),
                 pn.Column(self.download_basins, width=300, align="end"),
             ),
             self.basin_plot,
-            pn.Row(
+            _row(
                 pn.Column(self.basin_summary, width=360),
-                pn.Column(self.basin_help, **side),
+                pn.Column(self.basin_help, **TEXT_BESIDE),
             ),
         ]
 
-    def _stick_slip_part(self, side: dict) -> list[pn.viewable.Viewable]:
+    def _stick_slip_part(self) -> list[pn.viewable.Viewable]:
         return [
             pn.pane.Markdown("### Stick-slip time response"),
             self.sim_job.progress,
-            pn.Row(
+            _row(
                 pn.Column(
                     self.seed,
                     self.sim_t_max,
@@ -415,20 +436,38 @@ class FrictionSection(Section):
                     width=260,
                 ),
                 self.sim_plot,
-                pn.Column(self.sim_help, **side),
+                pn.Column(self.sim_help, **TEXT_BESIDE),
             ),
         ]
 
-    def _startup_part(self, side: dict) -> list[pn.viewable.Viewable]:
+    def _startup_part(self) -> list[pn.viewable.Viewable]:
         return [
             pn.pane.Markdown("### Start-up: direct or staged (paper 001, Sec. 7)"),
             self.startup_job.progress,
-            pn.Row(
+            _row(
                 pn.Column(self.runs, self.compare, self.download_startup, width=260),
                 self.startup_plot,
-                pn.Column(self.startup_summary, self.startup_help, **side),
+                pn.Column(self.startup_summary, self.startup_help, **TEXT_BESIDE),
             ),
         ]
+
+
+def _row(*objects: pn.viewable.Viewable) -> pn.FlexBox:
+    """A row that wraps where the page is too narrow for its items side by side."""
+    return pn.FlexBox(*objects, sizing_mode="stretch_width")
+
+
+def _stretching_pane(**sizes: int) -> pn.pane.HoloViews:
+    """A pane for a figure of :func:`~autobalancer.app.widgets.stretched_figure`: it
+    stretches between the widths of :data:`~autobalancer.app.widgets.PLOT_WIDTH` (or
+    ``sizes``) as an item of a flex row."""
+    return pn.pane.HoloViews(
+        None,
+        linked_axes=False,
+        sizing_mode="stretch_width",
+        styles=flex_item(420),
+        **{**PLOT_WIDTH, **sizes},
+    )
 
 
 def _add_later(ref: weakref.ref) -> None:

@@ -8,6 +8,7 @@ from collections.abc import Callable, Collection
 from html import escape
 from typing import ClassVar
 
+import holoviews as hv
 import panel as pn
 import param
 from bokeh.models import CustomJS
@@ -180,6 +181,8 @@ def stretched_figure(figure, **sizes: int):
     def stretch(plot, _element) -> None:
         plot.state.update(sizing_mode="stretch_width", **widths)
 
+    if isinstance(figure, hv.Layout):  # every panel stretches (``sizes``: each panel's)
+        return figure.map(lambda e: e.opts(hooks=[stretch], backend="bokeh"), [hv.Overlay])
     return figure.opts(hooks=[stretch], backend="bokeh")
 
 

@@ -388,7 +388,7 @@ def test_a_stick_slip_run_appears_and_a_bad_model_parameter_shows_a_message(
 #: Whether the dry-friction tab fits an 800 px window. Its layout (app/friction_section.py:
 #: the map 680 px wide beside a 280 px column, rows of fixed widths) makes the tabs at least
 #: 960 px wide, which clips both tabs beside the 340 px sidebar. True once it stretches.
-FRICTION_TAB_FITS_800 = False
+FRICTION_TAB_FITS_800 = True
 
 #: What sticks out of the window: the page's and its main area's scroll widths, and every
 #: plot, canvas, text, table and input (shadow roots included) not inside [0, innerWidth].

@@ -383,7 +383,7 @@ def equilibrium_set_overlay(
         .opts(
             title=frame.title,
             legend_position=legend or "bottom",
-            legend_cols=2,  # the four entries in two rows: within the map's width
+            legend_cols=1,  # one entry a row: within the width of a map 300 px wide
             # a grey ground: the white line a = a0 shows in the legend
             legend_opts={"background_fill_color": "#a8a8a8", "background_fill_alpha": 1.0},
             show_legend=legend is not None,
