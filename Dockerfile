@@ -29,9 +29,10 @@ RUN pip install --no-cache-dir .
 #   AUTOBALANCER_ALLOW_WEBSOCKET_ORIGIN  host[:port] entries (comma-separated) that the page
 #                                        is opened from, as in the browser's address bar
 #   AUTOBALANCER_NUM_PROCS               server processes (0: one per CPU); two by default: a
-#                                        class of 30 entering a value a second asks ~30 maps/s,
-#                                        at the limit of one process (docs/dashboard.md,
-#                                        "Serving a class"); each process holds ~0.4-0.5 GiB
+#                                        class of 30 entering a value a second gets its maps
+#                                        within 0.5 s (95 %) from two, only sometimes from
+#                                        one (docs/dashboard.md, "Serving a class"); each
+#                                        process holds ~0.4-0.5 GiB
 #   AUTOBALANCER_NUM_THREADS             threads that process browser events
 ENV AUTOBALANCER_ADDRESS=0.0.0.0 \
     AUTOBALANCER_PORT=5006 \
