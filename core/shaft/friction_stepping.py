@@ -56,7 +56,7 @@ from numpy.typing import NDArray
 
 from autobalancer.friction.compiled import _friction_impulse
 from autobalancer.shaft import compiled
-from autobalancer.shaft.compiled import ShaftData, _nodes, speed
+from autobalancer.shaft.compiled import ShaftData, _nodes, _second, speed
 from autobalancer.shaft.model import ShaftModel
 
 __all__ = ["REFRESH_ANGLE", "FrictionData", "advance_steps", "normal_forces", "pack_friction"]
@@ -126,20 +126,11 @@ def normal_forces(q, v, a, w, wd, data: ShaftData, out):
         rx, ry = ux + g0[0], uy + g0[1]
         vx = n[4] + ga[0] * dal + gb[0] * dbe + gp[0] * dph
         vy = n[5] + ga[1] * dal + gb[1] * dbe + gp[1] * dph
-        acc = np.empty(3)
-        for c in range(3):
-            acc[c] = (
-                ga[c] * ddal
-                + gb[c] * ddbe
-                + gp[c] * ddph
-                + gaa[c] * dal * dal
-                + gbb[c] * dbe * dbe
-                + gpp[c] * dph * dph
-                + 2.0 * (gab[c] * dal * dbe + gap[c] * dal * dph + gbp[c] * dbe * dph)
-            )
-        ax = acc[0] + n[8] - 2.0 * w * vy - w * w * rx - wd * ry
-        ay = acc[1] + n[9] + 2.0 * w * vx - w * w * ry + wd * rx
-        out[b] = -mass * (ax * g0[0] + ay * g0[1] + acc[2] * g0[2]) / radius
+        rates = (dal, dbe, dph, ddal, ddbe, ddph)
+        g = (ga, gb, gp, gaa, gbb, gpp, gab, gap, gbp)
+        ax = _second(g, rates, 0) + n[8] - 2.0 * w * vy - w * w * rx - wd * ry
+        ay = _second(g, rates, 1) + n[9] + 2.0 * w * vx - w * w * ry + wd * rx
+        out[b] = -mass * (ax * g0[0] + ay * g0[1] + _second(g, rates, 2) * g0[2]) / radius
 
 
 @numba.njit(cache=True, nogil=True, inline="always")
