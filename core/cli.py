@@ -390,6 +390,7 @@ def cmd_export(args: argparse.Namespace) -> dict | None:
     if args.list:
         given = {"--figure": args.figure, "--out": args.out, "--format": args.format}
         given.update({"--preset": args.preset, "--set": args.set})
+        given.update({"--width": args.width, "--height": args.height, "--dpi": args.dpi})
         unused = [option for option, value in given.items() if value is not None]
         if unused:  # refused, not ignored (issue 17)
             raise ParameterError(f"--list lists the figures and takes no {unused[0]}")
@@ -418,14 +419,30 @@ def cmd_export(args: argparse.Namespace) -> dict | None:
         if spec.model == "flexible-shaft"
         else _friction_params(params_args)
     )
-    return export(args.figure, fmt, args.out, params, options)
+    size = {"width": args.width, "height": args.height, "dpi": args.dpi}
+    return export(args.figure, fmt, args.out, params, options, **size)
 
 
 def cmd_figures(args: argparse.Namespace) -> dict:
     """The papers' figures that exist so far, as PNG, SVG and CSV, with an index.html."""
     from autobalancer.export import export_papers
 
-    return export_papers(args.out, quick=args.quick)
+    size = {"width": args.width, "height": args.height, "dpi": args.dpi}
+    return export_papers(args.out, quick=args.quick, **size)
+
+
+def _figure_size(parser: argparse.ArgumentParser, dpi_help: str) -> None:
+    """The size options of ``export`` and ``figures``: integers, their ranges checked by
+    :func:`autobalancer.export.check_size` (one line, exit status 2)."""
+    for name, what in (("--width", "width"), ("--height", "height")):
+        parser.add_argument(
+            name,
+            type=_positive_int,
+            metavar="PX",
+            help=f"figure {what} in pixels at 100 dpi, 200 to 4000 (the figure's own; given "
+            "alone, the other side keeps the figure's proportions)",
+        )
+    parser.add_argument("--dpi", type=_positive_int, help=dpi_help)
 
 
 def _common(parser: argparse.ArgumentParser, parameters: bool = True) -> None:
@@ -825,7 +842,11 @@ def build_parser() -> argparse.ArgumentParser:
     export.add_argument(
         "--format", type=str.lower, default=None, help="png, svg or html (default: from --out)"
     )
-    export.add_argument("--out", metavar="PATH", help="figure file; the data go to PATH.csv")
+    export.add_argument(
+        "--out",
+        metavar="PATH",
+        help="figure file; the data go beside it, its suffix replaced by .csv (fig.png: fig.csv)",
+    )
     export.add_argument("--list", action="store_true", help="list the figure names")
     export.add_argument("--preset", help="preset name (default: the figure's model's preset)")
     export.add_argument(
@@ -835,10 +856,20 @@ def build_parser() -> argparse.ArgumentParser:
         help="override a preset parameter or a figure option (grid, omega_range=A:B:N, ...)",
     )
     export.add_argument("--json", action="store_true", help="print one JSON object")
+    _figure_size(
+        export,
+        "resolution of a PNG, dots per inch, 50 to 1200 (100): its pixels are the figure's "
+        "size x DPI / 100; refused for SVG and HTML, which scale to any resolution",
+    )
     papers = parsers["figures"]
     papers.add_argument("--out", metavar="DIR", required=True, help="output folder")
     papers.add_argument("--quick", action="store_true", help="coarse grids, few runs (preview)")
     papers.add_argument("--json", action="store_true", help="print one JSON object")
+    _figure_size(
+        papers,
+        "resolution of the PNGs, dots per inch, 50 to 1200 (100): their pixels are the "
+        "figure's size x DPI / 100; the SVGs have none",
+    )
     for p in (parser, *sub.choices.values()):  # before the command or after it
         p.add_argument(
             "--debug",

@@ -9,7 +9,8 @@ regenerates the figures of papers 000 and 001 that the package can compute so fa
 ``index.html`` that shows them with captions.
 
 PNG and SVG need no browser (matplotlib's Agg backend; SVG keeps its text as text). HTML
-files carry BokehJS inline, so they open offline.
+files carry BokehJS inline, so they open offline. Sizes and resolutions are those of
+:func:`autobalancer.views.files.render`: pixels at 100 dpi, a PNG's pixels size × dpi / 100.
 """
 
 from __future__ import annotations
@@ -31,11 +32,14 @@ from autobalancer.parameters import ParameterSet
 from autobalancer.presets import DEFAULTS, load, shaft_drags, shaft_speeds, views
 from autobalancer.results import Table, write_csv
 from autobalancer.shaft.response import concat_tables
-from autobalancer.views import FORMATS, figures, render
+from autobalancer.views import FORMATS, figures
+from autobalancer.views.files import DPI_LIMITS, SIZE_LIMITS, check_output, check_size, render
 
 __all__ = [
+    "DPI_LIMITS",
     "FIGURES",
     "FORMATS",
+    "SIZE_LIMITS",
     "FigureSpec",
     "export",
     "export_papers",
@@ -535,17 +539,24 @@ def export(
     out_path: str | os.PathLike,
     params: ParameterSet | None = None,
     options: Mapping[str, Any] | None = None,
+    *,
+    width: int | None = None,
+    height: int | None = None,
+    dpi: int | None = None,
 ) -> dict[str, Any]:
     """Write figure ``name`` as ``fmt`` (png, svg, html) to ``out_path`` and its data as CSV
     next to it (same stem, ``.csv``).
 
     ``params`` defaults to the figure's preset; ``options`` override the figure options of
-    the spec (e.g. ``{"grid": 64}``). Returns the paths written and the figure's title.
+    the spec (e.g. ``{"grid": 64}``). ``width`` and ``height`` are the figure's size in
+    pixels at 100 dpi (None: the figure's own; one alone keeps its proportions); ``dpi``
+    is a PNG's resolution, dots per inch (None: :data:`~autobalancer.views.files.DPI`, 100),
+    refused for SVG and HTML, which have none. Returns the paths written and the figure's
+    title.
     """
     spec = _spec(name)
     fmt = fmt.lower()
-    if fmt not in FORMATS:
-        raise ParameterError(f"unknown format '{fmt}'; known: {', '.join(FORMATS)}")
+    check_output(fmt, width, height, dpi)
     unknown = set(options or {}) - set(spec.options)
     if unknown:
         raise ParameterError(
@@ -560,7 +571,7 @@ def export(
     chosen = {**spec.options, **_rotor_speeds(spec, params), **(options or {})}
     obj, table = spec.build(params, **chosen)
     title = _title(obj)
-    render(obj, fmt, path, title)
+    render(obj, fmt, path, title, width=width, height=height, dpi=dpi)
     data = path.with_suffix(".csv")
     write_csv(table, data)
     return {"figure": name, "format": fmt, "path": str(path), "csv": str(data), "title": title}
@@ -583,12 +594,13 @@ def _rotor_speeds(spec: FigureSpec, params: ParameterSet) -> dict[str, Any]:
 
 @dataclass(frozen=True)
 class PaperFigure:
-    """A figure of paper 000 or 001: ``build`` is None when it is not generated yet."""
+    """A figure of paper 000 or 001: ``build()`` gives its HoloViews object and data table;
+    None when it is not generated yet."""
 
     stem: str
     label: str
     caption: str
-    build: Callable[[bool], tuple[Any, Table]] | None = None
+    build: Callable[[], tuple[Any, Table]] | None = None
 
 
 def _friction(**overrides: float) -> ParameterSet:
@@ -599,17 +611,27 @@ def _shaft() -> ParameterSet:
     return load(DEFAULTS["flexible-shaft"]).params
 
 
+#: Simulated time of the paper 000 responses (Figs. 6-10), s: the paper's 20 s, or 2 s quick.
+PAPER_RESPONSE = {False: 20.0, True: 2.0}
+#: Stick-slip runs of paper 001, Fig. 13, and the cap on each run's time (s): the paper's
+#: 64 runs of at most 6 s, or 8 of at most 1 s quick.
+PAPER_RUNS = {False: (64, 6.0), True: (8, 1.0)}
+
 MU_FIG11 = (1e-4, 1e-3, 2.75e-3, 3.5e-3)
 OMEGA_FIG12 = (150.0, 170.0, 179.0, 185.0, 200.0, 216.4)
 
 
-def paper_figures() -> list[PaperFigure]:
-    """The figures of papers 001 and 000, with builders ``build(quick)`` where available."""
+def paper_figures(quick: bool = False) -> list[PaperFigure]:
+    """The figures of papers 001 and 000, with builders where available; ``quick``: coarse
+    grids, few runs and short responses (:data:`PAPER_RUNS`, :data:`PAPER_RESPONSE`), which
+    the captions state."""
+    runs, t_max = PAPER_RUNS[quick]
+    t_end = PAPER_RESPONSE[quick]
 
-    def grid(quick: bool, full: int = FRICTION_VIEWS["grid"]) -> int:
+    def grid(full: int = FRICTION_VIEWS["grid"]) -> int:
         return 48 if quick else full
 
-    def sweep(quick: bool, full: tuple[float, float, int], count: int = 12):
+    def sweep(full: tuple[float, float, int], count: int = 12) -> tuple[float, float, int]:
         return (*full[:2], count) if quick else full
 
     return [
@@ -618,7 +640,7 @@ def paper_figures() -> list[PaperFigure]:
             "Paper 001, Fig. 9",
             "Equilibrium set at Ω = 216.4 rad/s, μ = 2.75e-3 (preset cd-drive), coloured by the "
             "whirl amplitude, with the viscous balancer's equilibria.",
-            lambda q: _equilibrium_set(_friction(), grid(q)),
+            lambda: _equilibrium_set(_friction(), grid()),
         ),
         PaperFigure(
             "paper001-fig10",
@@ -626,7 +648,7 @@ def paper_figures() -> list[PaperFigure]:
             "The same map as Fig. 9: our equilibrium-set figure already draws the amplitude "
             "as a colour map with the contour a = a₀ (amplitude without balancer), which is "
             "what Fig. 10 shows.",
-            lambda q: _equilibrium_set(_friction(), grid(q)),
+            lambda: _equilibrium_set(_friction(), grid()),
         ),
         PaperFigure(
             "paper001-fig11",
@@ -634,7 +656,7 @@ def paper_figures() -> list[PaperFigure]:
             "Equilibrium sets at Ω = 216.4 rad/s for μ = "
             + ", ".join(f"{m:g}" for m in MU_FIG11)
             + ". The CSV has a column mu.",
-            lambda q: _set_layout(_friction(), "mu", MU_FIG11, grid(q, 128)),
+            lambda: _set_layout(_friction(), "mu", MU_FIG11, grid(128)),
         ),
         PaperFigure(
             "paper001-fig12",
@@ -642,18 +664,16 @@ def paper_figures() -> list[PaperFigure]:
             "Equilibrium sets at μ = 2.75e-3 for Ω = "
             + ", ".join(f"{w:g}" for w in OMEGA_FIG12)
             + " rad/s. The CSV has a column omega.",
-            lambda q: _set_layout(_friction(), "omega", OMEGA_FIG12, grid(q, 128)),
+            lambda: _set_layout(_friction(), "omega", OMEGA_FIG12, grid(128)),
         ),
         PaperFigure(
             "paper001-fig13",
             "Paper 001, Fig. 13",
-            "Resting points of 64 stick-slip runs (each until its balls rest, at most 6 s; "
-            "seed 1) from random initial conditions on the equilibrium set at Ω = 216.4 rad/s, "
-            "μ = 2.75e-3; runs still moving at 6 s are not drawn (the CSV lists every run "
-            "with settled 0/1).",
-            lambda q: _resting_points(
-                _friction(), runs=8 if q else 64, seed=1, t_max=1.0 if q else 6.0, grid=grid(q)
-            ),
+            f"Resting points of {runs} stick-slip runs (each until its balls rest, at most "
+            f"{t_max:g} s; seed 1) from random initial conditions on the equilibrium set at "
+            f"Ω = 216.4 rad/s, μ = 2.75e-3; runs still moving at {t_max:g} s are not drawn "
+            "(the CSV lists every run with settled 0/1).",
+            lambda: _resting_points(_friction(), runs=runs, seed=1, t_max=t_max, grid=grid()),
         ),
         PaperFigure(
             "paper001-fig14",
@@ -665,79 +685,75 @@ def paper_figures() -> list[PaperFigure]:
             "paper001-fig16",
             "Paper 001, Fig. 16",
             "Equilibrium set with the identified μ = 0.03 at Ω = 216.4 rad/s: the whole plane.",
-            lambda q: _equilibrium_set(_friction(mu=0.03), grid(q)),
+            lambda: _equilibrium_set(_friction(mu=0.03), grid()),
         ),
         PaperFigure(
             "paper001-set-vs-mu",
             "Paper 001, supplement to Fig. 11",
             "Fraction of the plane in the set, and in it and worse than without balancer, "
             "against μ at Ω = 216.4 rad/s.",
-            lambda q: _set_vs_mu(_friction(), sweep(q, FRICTION_VIEWS["mu_sweep"]), grid(q)),
+            lambda: _set_vs_mu(_friction(), sweep(FRICTION_VIEWS["mu_sweep"]), grid()),
         ),
         PaperFigure(
             "paper001-set-vs-omega",
             "Paper 001, supplement to Fig. 12",
             "Fraction of the plane in the set, and in it and worse than without balancer, "
             "against Ω at μ = 2.75e-3.",
-            lambda q: _set_vs_omega(_friction(), sweep(q, FRICTION_VIEWS["omega_sweep"]), grid(q)),
+            lambda: _set_vs_omega(_friction(), sweep(FRICTION_VIEWS["omega_sweep"]), grid()),
         ),
         PaperFigure(
             "paper000-fig05a",
             "Paper 000, Fig. 5a",
             "Stability of the balanced state of the flexible shaft (preset flexible-shaft) "
             "against the drive speed, 10 to 330 rad/s.",
-            lambda q: _shaft_stability(_shaft(), sweep(q, SHAFT_VIEWS["speeds"], 21)),
+            lambda: _shaft_stability(_shaft(), sweep(SHAFT_VIEWS["speeds"], 21)),
         ),
         PaperFigure(
             "paper000-fig05b",
             "Paper 000, Fig. 5b",
             "Stability of the balanced state over the drive speed (20 to 330 rad/s) and the "
             "ball drag D (0 to 10 N m s).",
-            lambda q: _shaft_stability_map(
-                _shaft(), (20.0, 330.0, 10 if q else 40), (0.0, 10.0, 10 if q else 40)
+            lambda: _shaft_stability_map(
+                _shaft(), (20.0, 330.0, 10 if quick else 40), (0.0, 10.0, 10 if quick else 40)
             ),
         ),
         PaperFigure(
             "paper000-fig06",
             "Paper 000, Fig. 6",
             "Whirl radii rs1, rb1, rim1 of the flexible shaft without balls at ω = 300 rad/s "
-            "from the initial state of Table 2, 20 s; the bands are the extremes of every "
+            f"from the initial state of Table 2, {t_end:g} s; the bands are the extremes of every "
             "integration step between the drawn samples.",
-            lambda q: _paper_response(_shaft(), q, runs=("_free",)),
+            lambda: _paper_response(_shaft(), quick, runs=("_free",)),
         ),
         PaperFigure(
             "paper000-fig07",
             "Paper 000, Fig. 7",
             "The same with the two ball balancers of Table 1 (at 0.5 and 1.5 m): whirl "
             "radii rs1, rb1, rim1.",
-            lambda q: _paper_response(_shaft(), q, runs=("",)),
+            lambda: _paper_response(_shaft(), quick, runs=("",)),
         ),
         PaperFigure(
             "paper000-fig08",
             "Paper 000, Fig. 8",
             "Ball angles φ11, φ12 (first balancer) and φ21, φ22 from the unbalance over "
             "time, with the balancer whirl rb1 in the CSV.",
-            lambda q: _paper_response(_shaft(), q, angles=True),
+            lambda: _paper_response(_shaft(), quick, angles=True),
         ),
         PaperFigure(
             "paper000-fig09",
             "Paper 000, Fig. 9",
             "Whirl radii with the balancers at (a) 0.2 and 1.8 m, (b) 0.7 and 1.3 m, (c) 1 m "
-            "(the unbalance plane), 20 s each; the CSV has columns zb1, zb2.",
-            lambda q: _placements(_shaft(), q),
+            f"(the unbalance plane), {t_end:g} s each; the CSV has columns zb1, zb2.",
+            lambda: _placements(_shaft(), quick),
         ),
         PaperFigure(
             "paper000-fig10",
             "Paper 000, Fig. 10",
             "Whirl radii with both balancers in the unbalance plane (zb1 = zb2 = 1 m): the "
             "whirl decays towards perfect balancing.",
-            lambda q: _paper_response(_shaft().replace(balancer_z=(1.0, 1.0)), q, runs=("",)),
+            lambda: _paper_response(_shaft().replace(balancer_z=(1.0, 1.0)), quick, runs=("",)),
         ),
     ]
-
-
-#: Simulated time of the paper 000 responses (Figs. 6-10), s: the paper's 20 s, or 2 s quick.
-PAPER_RESPONSE = {False: 20.0, True: 2.0}
 
 
 @lru_cache(maxsize=8)
@@ -799,22 +815,33 @@ def _index_html(entries: list[tuple[PaperFigure, bool]]) -> str:
     return "\n".join(parts) + "\n"
 
 
-def export_papers(out_dir: str | os.PathLike, quick: bool = False) -> dict[str, Any]:
+def export_papers(
+    out_dir: str | os.PathLike,
+    quick: bool = False,
+    *,
+    width: int | None = None,
+    height: int | None = None,
+    dpi: int | None = None,
+) -> dict[str, Any]:
     """Regenerate the papers' figures that exist so far in ``out_dir``: PNG, SVG and CSV per
     figure and an ``index.html`` with captions (relative links). ``quick`` uses coarse grids
-    and few runs (for tests). Returns the files written and the figures not generated.
+    and few runs (for tests). ``width``, ``height`` (px at 100 dpi) and ``dpi`` (of the
+    PNGs; the SVGs have none) as for :func:`export`, for every figure. Returns the files
+    written and the figures not generated.
     """
+    check_size(width, height, dpi)
     out = Path(out_dir)
     _writable(out / "index.html")
     written: list[str] = []
     entries = []
-    for fig in paper_figures():
+    for fig in paper_figures(quick):
         if fig.build is None:
             entries.append((fig, False))
             continue
-        obj, table = fig.build(quick)
+        obj, table = fig.build()
         for fmt in ("png", "svg"):
-            render(obj, fmt, out / f"{fig.stem}.{fmt}")
+            resolution = dpi if fmt == "png" else None
+            render(obj, fmt, out / f"{fig.stem}.{fmt}", width=width, height=height, dpi=resolution)
             written.append(f"{fig.stem}.{fmt}")
         write_csv(table, out / f"{fig.stem}.csv")
         written.append(f"{fig.stem}.csv")

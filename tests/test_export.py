@@ -8,6 +8,7 @@ import functools
 import html
 import json
 import re
+import shutil
 import struct
 import subprocess
 import sys
@@ -175,7 +176,10 @@ def papers(request, tmp_path_factory):
 
 
 def run(capsys, *argv: str) -> tuple[int, str, str]:
-    code = main(list(argv))
+    try:
+        code = main(list(argv))
+    except SystemExit as exc:  # an argument argparse refuses
+        code = exc.code
     out, err = capsys.readouterr()
     return code, out, err
 
@@ -217,7 +221,7 @@ def test_export_png_svg_html_and_csv(name, tmp_path, capsys):
     assert root.tag.endswith("svg")
     text = " ".join(root.itertext())
     assert axis_label in text
-    assert title in text
+    assert " ".join(title.split()) in " ".join(text.split())  # a long title wraps
 
     export_json(capsys, name, "html", tmp_path / f"{name}.html", sets)
     page = (tmp_path / f"{name}.html").read_text(encoding="utf-8")
@@ -344,6 +348,29 @@ def test_figures_writes_index_with_every_png(papers):
     with open(out_dir / "paper001-fig11.csv", newline="", encoding="utf-8") as fh:
         header = next(csv.reader(fh))
     assert header == ["mu", "beta1", "beta2", "in_set", "amplitude"]
+    # The captions state the quick run's values, which its data show.
+    with open(out_dir / "paper001-fig13.csv", newline="", encoding="utf-8") as fh:
+        rows = list(csv.DictReader(fh))
+    times = [float(r["settle_time"]) for r in rows if r["settled"] == "1"]
+    assert len(rows) == 8 and all(t <= 1.0 for t in times)
+    assert "Resting points of 8 stick-slip runs (each until its balls rest, at most 1 s;" in index
+    assert "runs still moving at 1 s are not drawn" in index
+    assert (
+        "from the initial state of Table 2, 2 s;" in index
+        and "(the unbalance plane), 2 s each" in index
+    )
+    assert " 20 s" not in index and "64 " not in index and " 6 s" not in index
+
+
+def test_full_captions_state_the_papers_values():
+    """Without --quick the captions give the papers' 64 runs of at most 6 s and 20 s."""
+    from autobalancer.export import paper_figures
+
+    captions = {f.stem: f.caption for f in paper_figures(quick=False)}
+    assert "of 64 stick-slip runs" in captions["paper001-fig13"]
+    assert "at most 6 s;" in captions["paper001-fig13"]
+    assert "Table 2, 20 s;" in captions["paper000-fig06"]
+    assert "20 s each" in captions["paper000-fig09"]
 
 
 def test_shaft_figures_of_a_machine_of_ones_own_span_its_speeds(tmp_path):
@@ -369,3 +396,167 @@ def test_shaft_figures_of_a_machine_of_ones_own_span_its_speeds(tmp_path):
     )
     with open(written["csv"], encoding="utf-8") as rows:
         assert [float(row["omega"]) for row in csv.DictReader(rows)] == [20.0, 30.0, 40.0]
+
+
+# -- size and resolution (issue 14) ----------------------------------------------------------
+
+#: A cheap figure, its size at 100 dpi (figures.stability_figure: 720 x 420 px).
+STABILITY = ["--figure", "shaft-stability", "--set", "omega_range=20:300:8"]
+
+
+@pytest.mark.parametrize(
+    ("size", "expected"),
+    [
+        ([], (720, 420)),
+        (["--dpi", "300"], (2160, 1260)),
+        (["--dpi", "50"], (360, 210)),
+        (["--width", "1000", "--height", "600"], (1000, 600)),
+        (["--width", "1000", "--height", "600", "--dpi", "200"], (2000, 1200)),
+        (["--width", "1440"], (1440, 840)),  # alone: the figure's proportions
+        (["--height", "210"], (360, 210)),
+    ],
+)
+def test_png_has_the_size_and_resolution_asked_for(size, expected, tmp_path, capsys):
+    code, _, err = run(capsys, "export", *STABILITY, "--out", str(tmp_path / "f.png"), *size)
+    assert code == 0, err
+    assert png_size(tmp_path / "f.png") == expected
+
+
+def test_svg_and_html_take_the_size(tmp_path, capsys):
+    size = ["--width", "1000", "--height", "500"]  # Bokeh's default height, 600, is not written
+    code, _, err = run(capsys, "export", *STABILITY, "--out", str(tmp_path / "f.svg"), *size)
+    assert code == 0, err
+    root = ET.parse(tmp_path / "f.svg").getroot()
+    assert (root.get("width"), root.get("height")) == ("720pt", "360pt")  # 10 x 5 in
+    code, _, err = run(capsys, "export", *STABILITY, "--out", str(tmp_path / "f.html"), *size)
+    assert code == 0, err
+    page = (tmp_path / "f.html").read_text(encoding="utf-8")
+    assert '"width":1000' in page and '"height":500' in page
+
+
+@pytest.mark.parametrize(
+    "size",
+    [
+        ["--dpi", "49"],
+        ["--dpi", "1201"],
+        ["--dpi", "150.5"],
+        ["--width", "199"],
+        ["--height", "4001"],
+        ["--width", "wide"],
+        ["--height", "0"],
+    ],
+)
+@pytest.mark.parametrize("command", ["export", "figures"])
+def test_bad_size_exits_2_with_one_line(command, size, tmp_path, capsys):
+    where = [*STABILITY, "--out", "f.png"] if command == "export" else ["--quick", "--out", "p"]
+    code, out, err = run(
+        capsys, command, *[str(tmp_path / a) if a in ("f.png", "p") else a for a in where], *size
+    )
+    assert code == 2, err
+    assert out == "" and err.startswith("autobalancer: error:") and err.count("\n") == 1
+    assert size[0].lstrip("-") in err and "Traceback" not in err
+    assert not list(tmp_path.iterdir())  # refused before anything is written
+
+
+@pytest.mark.parametrize("suffix", ["svg", "html"])
+def test_dpi_is_refused_for_svg_and_html(suffix, tmp_path, capsys):
+    out_path = tmp_path / f"f.{suffix}"
+    code, _, err = run(capsys, "export", *STABILITY, "--out", str(out_path), "--dpi", "300")
+    assert code == 2 and err.count("\n") == 1
+    assert f"dpi applies to PNG only; {suffix.upper()} scales to any resolution" in err
+    assert not out_path.exists()
+
+
+def test_figures_size_reaches_every_png(tmp_path, capsys, monkeypatch):
+    """``figures --width --height --dpi`` sizes each figure (here paper 000, Fig. 5a only)."""
+    from autobalancer import export as module
+
+    real = module.paper_figures
+    monkeypatch.setattr(
+        module, "paper_figures", lambda quick: [f for f in real(quick) if f.stem.endswith("05a")]
+    )
+    size = ["--width", "800", "--height", "500", "--dpi", "150"]
+    code, _, err = run(capsys, "figures", "--out", str(tmp_path), "--quick", *size)
+    assert code == 0, err
+    assert png_size(tmp_path / "paper000-fig05a.png") == (1200, 750)
+    root = ET.parse(tmp_path / "paper000-fig05a.svg").getroot()
+    assert (root.get("width"), root.get("height")) == ("576pt", "360pt")  # 8 x 5 in
+
+
+@pytest.mark.parametrize(
+    ("name", "sets"),
+    [
+        ("shaft-stability-map", ["omega_range=20:300:5", "damping_range=0:10:4"]),
+        ("equilibrium-set", ["grid=16"]),  # a square map
+    ],
+)
+def test_colour_bar_is_beside_the_map_at_any_size(name, sets, tmp_path, capsys, monkeypatch):
+    """The colour bar neither covers the map nor drifts away from it, and everything is
+    inside the figure, at the figure's own size and at wide and tall ones (issue 14)."""
+    from matplotlib.figure import Figure
+
+    drawn = []  # (map box, colour bar box: display pixels; figure box, ink box: inches)
+    save = Figure.savefig
+
+    def savefig(fig, *args, **kwargs):
+        renderer = fig.canvas.get_renderer()
+        data, bar = (ax.get_window_extent(renderer) for ax in fig.axes)
+        drawn.append((data, bar, fig.bbox_inches, fig.get_tightbbox(renderer)))
+        return save(fig, *args, **kwargs)
+
+    monkeypatch.setattr(Figure, "savefig", savefig)
+    for size in ([], ["--width", "1000", "--height", "500"], ["--width", "500", "--height", "900"]):
+        argv = ["--figure", name, "--out", str(tmp_path / "f.png"), *size]
+        code, _, err = run(capsys, "export", *argv, *[f"--set={s}" for s in sets])
+        assert code == 0, err
+    assert len(drawn) == 3
+    for data, bar, figure, ink in drawn:
+        assert data.x1 <= bar.x0 <= data.x1 + 20  # beside the map, a few pixels off
+        assert data.y0 - 1 <= bar.y0 and bar.y1 <= data.y1 + 1
+        assert figure.x0 <= ink.x0 and ink.x1 <= figure.x1 + 0.01  # nothing cut off
+        assert figure.y0 <= ink.y0 and ink.y1 <= figure.y1 + 0.01
+
+
+# -- HTML opened from file:// in a browser ---------------------------------------------------
+
+#: Representatives of the HTML figures: a friction map, a shaft figure and a layout.
+OFFLINE = {name: CASES[name][0] for name in ("equilibrium-set", "shaft-stability", "stick-slip")}
+
+
+def open_offline(browser, path: Path) -> tuple[list[str], list[str]]:
+    """Open ``path`` from file:// in a new page until Bokeh has drawn its plots; the URLs it
+    requested that are neither files nor data, and its console errors."""
+    page = browser.new_page()
+    requests: list[str] = []
+    errors: list[str] = []
+
+    def request(r) -> None:
+        if not r.url.startswith(("file://", "data:")):
+            requests.append(r.url)
+
+    page.on("request", request)
+    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.goto(path.as_uri(), wait_until="networkidle")
+    page.wait_for_function("() => Object.keys(window.Bokeh?.index ?? {}).length > 0")
+    page.close()
+    return requests, errors
+
+
+def test_html_opens_offline_from_file(tmp_path, capsys):
+    """Each HTML export, opened from file:// in chromium, requests nothing but files and
+    logs no console error once Bokeh has drawn it."""
+    playwright = pytest.importorskip("playwright.sync_api")
+    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+    if chromium is None:
+        pytest.skip("Debian's chromium is not installed")
+    for name, sets in OFFLINE.items():
+        export_json(capsys, name, "html", tmp_path / f"{name}.html", sets)
+    with playwright.sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=chromium, args=["--no-sandbox"])
+        try:
+            for name in OFFLINE:
+                requests, errors = open_offline(browser, tmp_path / f"{name}.html")
+                assert (name, requests, errors) == (name, [], [])
+        finally:
+            browser.close()

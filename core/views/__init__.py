@@ -3,14 +3,13 @@
 :mod:`.figures` holds the HoloViews figures (styled for Bokeh: the page and HTML; and for
 matplotlib: PNG and SVG without a browser). :func:`figure` gives the figure of any
 :class:`~autobalancer.results.Result` that has one (what ``result.plot()`` returns);
-:func:`render` writes a figure to a file. This package imports HoloViews (and so Panel);
-the solvers never import it: :meth:`Result.plot` imports it when called.
+:func:`render` (:mod:`.files`) writes a figure to a file at the size asked for. This
+package imports HoloViews (and so Panel); the solvers never import it: :meth:`Result.plot`
+imports it when called.
 """
 
 from __future__ import annotations
 
-import os
-from pathlib import Path
 from typing import Any
 
 import matplotlib
@@ -18,18 +17,12 @@ import matplotlib
 matplotlib.use("Agg")  # no display needed; must precede pyplot (imported by HoloViews)
 matplotlib.rcParams["svg.fonttype"] = "none"  # SVG text stays searchable text
 
-import holoviews as hv  # noqa: E402
-
-from autobalancer.errors import AutobalancerError, ParameterError  # noqa: E402
+from autobalancer.errors import ParameterError  # noqa: E402
 from autobalancer.results import Result  # noqa: E402
 
+from .files import DPI, FORMATS, render  # noqa: E402
+
 __all__ = ["DPI", "FORMATS", "figure", "render"]
-
-#: Output formats and the HoloViews backend that renders each.
-FORMATS = {"png": "matplotlib", "svg": "matplotlib", "html": "bokeh"}
-
-#: Resolution of PNG files, dots per inch (figure sizes are set in inches = pixels / 100).
-DPI = 100
 
 
 def figure(result: Result, **options: Any):
@@ -91,21 +84,3 @@ def figure(result: Result, **options: Any):
             result.columns(), float(result.t[-1]), runs=("",), **options
         )
     raise ParameterError(f"{type(result).__name__} has no figure yet; use to_frame() or save()")
-
-
-def render(obj: Any, fmt: str, path: str | os.PathLike, title: str | None = None) -> None:
-    """Save a HoloViews object as PNG/SVG (matplotlib) or HTML (Bokeh) at ``path``."""
-    if fmt not in FORMATS:
-        raise ParameterError(f"unknown format '{fmt}'; known: {', '.join(FORMATS)}")
-    path = Path(path)
-    try:
-        if fmt == "html":
-            hv.save(obj, path, backend="bokeh", fmt="html", resources="inline", title=title)
-        else:
-            hv.save(obj, path, backend="matplotlib", fmt=fmt, dpi=DPI)
-    except OSError as exc:
-        raise AutobalancerError(f"cannot write {path}: {exc.strerror or exc}") from None
-    finally:
-        import matplotlib.pyplot as plt
-
-        plt.close("all")
