@@ -9,7 +9,10 @@ parameters in a collapsed card, the (β1, β2) map of the equilibrium set, a sti
 and the start-up strategies) and the shaft's
 (:class:`~autobalancer.app.shaft_section.ShaftSection`: sliders for ω, D and the balancer
 positions, the stability diagram and (ω, D) map, the time responses with and without
-balls); both extend :class:`~autobalancer.app.section.Section`. Results follow a released
+balls); both extend :class:`~autobalancer.app.section.Section`. Above the tabs, the
+guided start (:class:`~autobalancer.app.lessons.LessonGuide`): five lessons, each opening
+its tab with a preset that shows one effect and a paragraph for students; in the header,
+the switch to the dark or the light theme (:func:`theme_switch`). Results follow a released
 slider or a typed value (``value_throttled``). The quick results are computed in the
 input's callback and drawn in the views' figures rendered once and patched in place
 (:mod:`autobalancer.app.live_plot`); the longer
@@ -25,20 +28,65 @@ from __future__ import annotations
 import gc
 import weakref
 from collections import Counter
+from typing import ClassVar
 
 import panel as pn
 import param
+from bokeh.themes import Theme as BokehTheme
 from panel.template.base import BaseTemplate
+from panel.theme.base import Theme
+from panel.theme.bootstrap import Bootstrap, BootstrapDarkTheme
 
 from .friction_section import DEFAULT_GRID, DEFAULT_PRESET, FrictionSection
-from .section import help_text
+from .lessons import LessonGuide
+from .section import Section, help_text
 from .shaft_section import ShaftSection
 
-__all__ = ["create_app", "live_objects"]
+__all__ = [
+    "FRICTION_TAB",
+    "SHAFT_TAB",
+    "PageDesign",
+    "create_app",
+    "live_objects",
+    "theme_switch",
+]
+
+#: The numbers of the page's tabs.
+FRICTION_TAB, SHAFT_TAB = 0, 1
 
 #: The per-session objects of every page built (the template, its sections and their jobs),
 #: held weakly: what :func:`live_objects` counts. A closed session's must all be collected.
 _SESSION_OBJECTS: weakref.WeakSet = weakref.WeakSet()
+
+
+#: The theme each theme's switch goes to, and its caption.
+_OTHER_THEME = {"default": ("dark", "Dark theme"), "dark": ("default", "Light theme")}
+
+
+#: The switch as a small outlined button in the header's colours.
+_SWITCH_STYLE = """
+.theme-switch {
+  color: inherit; text-decoration: none; white-space: nowrap;
+  border: 1px solid currentColor; border-radius: 4px; padding: 4px 10px;
+}
+.theme-switch:hover { opacity: 0.8; }
+"""
+
+
+class _DarkPage(BootstrapDarkTheme):
+    """Bootstrap's dark theme for the page, without its Bokeh theme: the plots keep the
+    white ground their colours are chosen for (black dots of resting balls, dark lines on
+    maps mostly blank, white contours on colour maps), readable as light cards on the dark
+    page. With Panel's dark Bokeh theme the friction map's ground turned dark and its
+    black title and axis labels all but vanished."""
+
+    bokeh_theme = param.ClassSelector(class_=(BokehTheme, str), default=None)
+
+
+class PageDesign(Bootstrap):
+    """The page's design: Bootstrap, with :class:`_DarkPage` as its dark theme."""
+
+    _themes: ClassVar[dict[str, type[Theme]]] = {**Bootstrap._themes, "dark": _DarkPage}
 
 
 def live_objects() -> dict[str, int]:
@@ -72,14 +120,25 @@ def create_app(preset: str = DEFAULT_PRESET, grid: int = DEFAULT_GRID) -> BaseTe
         dynamic=True,
         sizing_mode="stretch_width",
     )
+    built: list[ShaftSection] = []  # the shaft's section, once built
 
     def open_shaft(event: param.parameterized.Event) -> None:
-        if event.new == 1 and not shaft.objects:
+        if event.new == SHAFT_TAB and not built:
             with pn.config.set(design=None):  # the page's design, not one of its own
                 section = ShaftSection()
                 shaft.objects = [section.panel()]
+            built.append(section)
             _SESSION_OBJECTS.add(section)
+            guide.follow(section, SHAFT_TAB)
 
+    def open_section(model: str) -> Section:
+        """Open the tab of ``model``'s section and return the section (the shaft's built
+        by opening its tab)."""
+        tabs.active = SHAFT_TAB if model == ShaftSection.model.model else FRICTION_TAB
+        return built[0] if tabs.active == SHAFT_TAB else friction
+
+    guide = LessonGuide(tabs, open_section)
+    guide.follow(friction, FRICTION_TAB)
     tabs.param.watch(open_shaft, "active")
     # The sidebar holds the open tab's inputs: the friction section's, or a note on the
     # shaft tab (whose inputs stand beside its plots; two presets, cards and resets at once
@@ -90,17 +149,36 @@ def create_app(preset: str = DEFAULT_PRESET, grid: int = DEFAULT_GRID) -> BaseTe
     )
 
     def show_inputs(event: param.parameterized.Event) -> None:
-        friction_inputs.visible = event.new == 0
-        shaft_note.visible = event.new == 1
+        friction_inputs.visible = event.new == FRICTION_TAB
+        shaft_note.visible = event.new == SHAFT_TAB
 
     tabs.param.watch(show_inputs, "active")
-    # Inputs in the sidebar; the tabs in the main area.
+    # Inputs in the sidebar; the lessons and the tabs in the main area; the theme's switch
+    # in the header.
     template = pn.template.BootstrapTemplate(
         title="autobalancer",
+        design=PageDesign,
+        header=[theme_switch(pn.config.theme)],
         sidebar=[friction_inputs, shaft_note],
-        main=[tabs],
+        main=[guide.card, tabs],
         sidebar_width=340,
         busy_indicator=None,
     )
     _SESSION_OBJECTS.add(template)
     return template
+
+
+def theme_switch(theme: str) -> pn.pane.HTML:
+    """The header's switch from ``theme`` (Panel's ``"default"``, light, or ``"dark"``) to
+    the other one: a link to the page with the query ``?theme=...``, which Panel's templates
+    (and the Bokeh plots in them) take their theme from. The page loads again, its inputs
+    from their presets."""
+    other, caption = _OTHER_THEME[theme]
+    return pn.pane.HTML(
+        f'<a class="theme-switch" href="?theme={other}" title="Show the page in the '
+        f'{"light" if other == "default" else "dark"} theme (the page loads again)">'
+        f"{caption}</a>",
+        stylesheets=[_SWITCH_STYLE],
+        margin=(0, 10),
+        align="center",
+    )
