@@ -11,7 +11,6 @@ rest from a grid of starts) with its progress.
 from __future__ import annotations
 
 import functools
-import io
 import weakref
 from typing import Any, ClassVar
 
@@ -26,7 +25,7 @@ from autobalancer.friction.startup import StartupComparison
 from autobalancer.friction.viscous import ViscousEquilibrium
 from autobalancer.parameters import ParameterSet
 from autobalancer.presets import DEFAULTS, views
-from autobalancer.views.figures import basin_map_figure, startup_figure
+from autobalancer.views.figures import basin_map_figure, format_mu, startup_figure
 
 from .background import Job
 from .cache import (
@@ -45,9 +44,12 @@ from .widgets import (
     PLOT_WIDTH,
     TEXT_BESIDE,
     LiveMarkdown,
+    case_download,
     csv_download,
     flex_item,
+    keep_range_switch,
     label,
+    on_the_loop,
     stretched_figure,
 )
 
@@ -99,12 +101,18 @@ class FrictionSection(Section):
     plot : LiveMap
         The (β1, β2) map, Bokeh models updated in place (it keeps the user's zoom); its
         ``figure`` is the same map as a HoloViews figure.
+    keep_range : pn.Row
+        The checkbox "Keep the colour range" of the map (with its tooltip).
     summary : LiveMarkdown
         Fractions of the plane, amplitude without balancer, ω_d, equilibria count.
     params, result, equilibria
         The last valid parameter set and its results.
     seed, sim_t_max, simulate, sim_plot, sim_result
         One stick-slip run at the current Ω, μ (button :attr:`simulate`, off the event loop).
+    pin_run, unpin_run, pinned_run
+        *Pin this run* keeps the run shown (:meth:`pin_stick_slip`): its amplitude is drawn
+        faint in every later run's plot, named by its values in the legend, until *Unpin*;
+        ``pinned_run`` is its (result, label) or None.
     rest_runs, scatter, rests
         Runs from random initial states (button :attr:`scatter`) and, as (parameters,
         result), where they came to rest: dots on the map while those parameters are shown.
@@ -115,7 +123,11 @@ class FrictionSection(Section):
         :attr:`map_basins`): where the balls rest from every start on a grid of
         ``basin_grid`` initial angles per ball, beside the equilibrium-set map.
     download_data, download_run, download_rests, download_startup, download_basins
-        CSV of each plot's data (enabled once the data exist).
+        CSV of each plot's data (enabled once the data exist), each file named after the
+        inputs of its data (:meth:`~autobalancer.app.section.Section.filename`).
+    sim_params, startup_params, basin_params
+        The parameters of the stick-slip run, the start-up comparison and the basin map
+        shown (None before the first).
     job, sim_job, rest_job, startup_job, basin_job : Job
         The map (on a worker thread only for grids finer than :data:`SYNCHRONOUS_GRID`),
         the stick-slip run, the resting positions, the start-up comparison and the basin
@@ -132,7 +144,7 @@ class FrictionSection(Section):
         "ball_damping": {"format": "0.0000000"},
     }
     parameters_title = "dashboard: dry-friction balancer"
-    parameters_file = "friction-parameters.toml"
+    parameters_file = "friction-parameters"
     kept = " The map still shows the last valid values."
 
     def __init__(self, preset: str = DEFAULT_PRESET, grid: int = DEFAULT_GRID) -> None:
@@ -140,13 +152,13 @@ class FrictionSection(Section):
         self.grid = grid
         self.result: EquilibriumSetMap | None = None
         self.equilibria: tuple[ViscousEquilibrium, ...] = ()
-        self.download_data = pn.widgets.FileDownload(
-            callback=lambda: io.StringIO(self.result.to_csv()),
-            filename="equilibrium-set.csv",
-            label="Download map data (CSV)",
-            sizing_mode="stretch_width",
+        self.download_data = case_download(
+            lambda: self.result.to_csv(),
+            lambda: self.filename("equilibrium-set", "csv", keep="Omega mu"),
+            "Download map data (CSV)",
         )
         self.plot = LiveMap()
+        self.keep_range = keep_range_switch(self.plot.keep_color_range)
         self.summary = LiveMarkdown()
         self.help = pn.pane.Markdown(help_text("friction-map"), sizing_mode="stretch_width")
         self.job = Job(self._show, self._invalid)
@@ -168,8 +180,31 @@ class FrictionSection(Section):
         self.sim_help = pn.pane.Markdown(help_text("stick-slip"), sizing_mode="stretch_width")
         self.sim_job = Job(self._show_stick_slip, self._invalid)
         self.sim_result: StickSlipResult | None = None
+        self.sim_params: FrictionParams | None = None
+        self.pinned_run: tuple[StickSlipResult, str] | None = None
+        self.pin_run = pn.widgets.Button(
+            **label("Pin this run"),
+            description=(
+                "Keep this run's whirl amplitude: later runs draw it faint beside their "
+                "own, named by its values in the legend."
+            ),
+            disabled=True,
+            sizing_mode="stretch_width",
+        )
+        self.pin_run.on_click(lambda _event: on_the_loop(self.pin_stick_slip))
+        self.unpin_run = pn.widgets.Button(
+            **label("Unpin"),
+            description="Remove the pinned run from the plot.",
+            disabled=True,
+            sizing_mode="stretch_width",
+        )
+        self.unpin_run.on_click(lambda _event: on_the_loop(self.unpin_stick_slip))
         self.download_run = csv_download(
-            lambda: self.sim_result.trajectory.columns(), "stick-slip-run.csv", "run"
+            lambda: self.sim_result.trajectory.columns(),
+            lambda: self.filename(
+                "stick-slip-run", "csv", self.sim_params, seed=self.sim_result.seed
+            ),
+            "run",
         )
 
         self.rest_runs = pn.widgets.IntInput(
@@ -182,7 +217,9 @@ class FrictionSection(Section):
         self.rest_job = Job(self._show_rests, self._invalid)
         self.rests: tuple[FrictionParams, StickSlipResult] | None = None
         self.download_rests = csv_download(
-            lambda: self.rests[1].columns(), "resting-positions.csv", "resting positions"
+            lambda: self.rests[1].columns(),
+            lambda: self.filename("resting-positions", "csv", self.rests[0]),
+            "resting positions",
         )
 
         self.runs = pn.widgets.IntInput(
@@ -197,8 +234,11 @@ class FrictionSection(Section):
         self.startup_help = pn.pane.Markdown(help_text("startup"), sizing_mode="stretch_width")
         self.startup_job = Job(self._show_startup, self._invalid)
         self.startup: StartupComparison | None = None
+        self.startup_params: FrictionParams | None = None
         self.download_startup = csv_download(
-            lambda: self.startup.columns(), "startup-runs.csv", "start-up runs"
+            lambda: self.startup.columns(),
+            lambda: self.filename("startup-runs", "csv", self.startup_params),
+            "start-up runs",
         )
 
         self.basin_grid = pn.widgets.IntInput(
@@ -213,8 +253,11 @@ class FrictionSection(Section):
         self.basin_help = pn.pane.Markdown(help_text("basins"), sizing_mode="stretch_width")
         self.basin_job = Job(self._show_basins, self._invalid)
         self.basins: BasinMap | None = None
+        self.basin_params: FrictionParams | None = None
         self.download_basins = csv_download(
-            lambda: self.basins.columns(), "basin-map.csv", "basin map"
+            lambda: self.basins.columns(),
+            lambda: self.filename("basin-map", "csv", self.basin_params),
+            "basin map",
         )
         self._show(self._compute(self.base))  # the first page arrives with its map
         # In a server session the parameter card and the parts below the map and its
@@ -231,6 +274,11 @@ class FrictionSection(Section):
     def accepts(params: ParameterSet) -> bool:
         """Two-ball friction presets (the map is over the angles of two balls)."""
         return isinstance(params, FrictionParams) and params.balls == 2
+
+    @staticmethod
+    def case(params: FrictionParams) -> dict[str, float | tuple[float, ...]]:
+        """Ω (``Omega``, rad/s), μ (``mu``) and c (``c``, N m s) of ``params``."""
+        return {"Omega": params.omega, "mu": params.mu, "c": params.ball_damping}
 
     def recompute(self, params: FrictionParams) -> None:
         """Show the map of ``params``: in this callback (a few milliseconds, cached), or
@@ -285,12 +333,37 @@ class FrictionSection(Section):
 
     def _stick_slip(self, params: FrictionParams, seed: int, t_max: float, cancelled) -> tuple:
         result = cached_stick_slip(params, seed, t_max, cancelled)
-        # the recorded run, titled (autobalancer.views), stretching over the room it has
-        return result, stretched_figure(result.plot())
+        return params, result, self._stick_slip_figure(result)
+
+    def _stick_slip_figure(self, result: StickSlipResult):
+        """The recorded run, titled (:mod:`autobalancer.views`), with the pinned run
+        (:attr:`pinned_run`), stretching over the room it has."""
+        pinned = self.pinned_run
+        case = None if pinned is None else (pinned[0].trajectory, pinned[1])
+        return stretched_figure(result.plot(pinned=case))
 
     def _show_stick_slip(self, computed: tuple) -> None:
-        self.sim_result, self.sim_plot.object = computed
+        self.sim_params, self.sim_result, self.sim_plot.object = computed
         self.download_run.disabled = False
+        self.pin_run.disabled = False
+
+    def pin_stick_slip(self) -> None:
+        """Pin the stick-slip run shown: its whirl amplitude is drawn faint in the plot of
+        this and every later run, named in the legend by its seed, Ω, μ and c (in two
+        lines: the plot may be 300 px wide)."""
+        result = self.sim_result
+        omega, mu = self.sim_params.omega, format_mu(self.sim_params.mu)
+        c = format_mu(self.sim_params.ball_damping)
+        label = f"run {result.seed} at Ω = {omega:.4g} rad/s,\nμ = {mu}, c = {c} N m s"
+        self.pinned_run = (result, label)
+        self.sim_plot.object = self._stick_slip_figure(result)
+        self.unpin_run.disabled = False
+
+    def unpin_stick_slip(self) -> None:
+        """Remove the pinned run from the stick-slip plot."""
+        self.pinned_run = None
+        self.sim_plot.object = self._stick_slip_figure(self.sim_result)
+        self.unpin_run.disabled = True
 
     def run_rests(self) -> bool:
         """Simulate runs from random initial states at the current parameters off the event
@@ -323,10 +396,13 @@ class FrictionSection(Section):
         self.startup_summary.object = (
             f"Simulating {2 * runs} start-ups (about {STARTUP_SECONDS_PER_RUN * runs:.0f} s) …"
         )
-        self.startup_job.start(lambda _emit, cancelled: cached_startup(params, runs, cancelled))
+        self.startup_job.start(
+            lambda _emit, cancelled: (params, cached_startup(params, runs, cancelled))
+        )
         return True
 
-    def _show_startup(self, comparison: StartupComparison) -> None:
+    def _show_startup(self, computed: tuple[FrictionParams, StartupComparison]) -> None:
+        self.startup_params, comparison = computed
         self.startup = comparison
         self.download_startup.disabled = False
         self.startup_plot.object = stretched_figure(startup_figure(comparison))
@@ -350,13 +426,13 @@ class FrictionSection(Section):
             result = cached_basins(params, grid, emit, cancelled)
             outline = cached_map(params, grid_of_set)
             figure = basin_map_figure(result, outline, width=1000, height=500)
-            return result, stretched_figure(figure, min_width=150, max_width=500)
+            return params, result, stretched_figure(figure, min_width=150, max_width=500)
 
         self.basin_job.start(work)
         return True
 
     def _show_basins(self, computed: tuple) -> None:
-        self.basins, self.basin_plot.object = computed
+        self.basin_params, self.basins, self.basin_plot.object = computed
         self.download_basins.disabled = False
         self.basin_summary.object = basin_markdown(self.basins)
 
@@ -392,7 +468,7 @@ class FrictionSection(Section):
             self.alert,
             pn.FlexBox(
                 self.plot.pane,
-                pn.Column(self.summary.view, self.help, **TEXT_BESIDE),
+                pn.Column(self.keep_range, self.summary.view, self.help, **TEXT_BESIDE),
                 sizing_mode="stretch_width",
             ),
             self.later(self._basin_part()),
@@ -427,6 +503,7 @@ class FrictionSection(Section):
                     self.seed,
                     self.sim_t_max,
                     self.simulate,
+                    pn.Row(self.pin_run, self.unpin_run, sizing_mode="stretch_width"),
                     self.download_run,
                     pn.pane.Markdown("**Resting positions on the map**"),
                     self.rest_runs,

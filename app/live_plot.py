@@ -12,6 +12,12 @@ data in one message; no HoloViews update runs (100–150 ms on the page: it re-i
 whole document; 0.4 s for the two streamed time-response figures, which held the event loop
 that all sessions share for most of a long run), and the figure keeps the user's zoom. A
 streamed time response (:class:`LiveResponse`) sends only its new rows.
+
+A plot can keep its colour range (:meth:`LivePlot.keep_color_range`: colours compare
+between inputs), and the stability diagram and the time responses can show a pinned case
+beside the current one (``pin``: the layers of
+:func:`~autobalancer.views.figures.pinned_frame`, drawn by the views' figure; pinning or
+unpinning draws a new figure, later frames patch the pinned layers' data in as any other's).
 """
 
 from __future__ import annotations
@@ -30,12 +36,15 @@ from panel.io import hold
 
 from autobalancer.friction.equilibrium_set import EquilibriumSetMap
 from autobalancer.friction.viscous import ViscousEquilibrium
+from autobalancer.results import Table
 from autobalancer.shaft.branch import StabilityMap, StabilitySweep
 from autobalancer.views.figures import (
     EQUILIBRIA_LAYERS,
+    PINNED,
     Frame,
     equilibrium_set_frame,
     equilibrium_set_overlay,
+    pinned_frame,
     stability_frame,
     stability_map_frame,
     stability_map_overlay,
@@ -98,9 +107,9 @@ class LivePlot:
     width, height : int
         The figure's size (pixels).
     y_follows : tuple of str, or True
-        Layers whose data the vertical axis follows on each new frame (until the user
-        zooms; True: all layers); otherwise the vertical axis stays as first drawn, or
-        follows the image.
+        Layers whose data (and that of the layers pinning them) the vertical axis follows
+        on each new frame (until the user zooms; True: all layers); otherwise the vertical
+        axis stays as first drawn, or follows the image.
 
     Attributes
     ----------
@@ -109,7 +118,9 @@ class LivePlot:
     bokeh : bokeh.plotting.figure or None
         The rendered figure (None before the first :meth:`show`).
     frame : Frame or None
-        The frame shown last.
+        The frame shown last (with the colour range shown).
+    kept_range : tuple[float, float] or None
+        The colour range kept (:meth:`keep_color_range`); None: each frame's own.
     """
 
     def __init__(
@@ -127,7 +138,20 @@ class LivePlot:
         self._handles: dict[str, dict[str, Any]] = {}
         self._image_kind: dict[str, bool] = {}
         self._legend: list[tuple[Any, list[str]]] = []
+        self.kept_range: tuple[float, float] | None = None
+        self._own_range: tuple[float, float] | None = None  # the last frame's, unkept
         self.pane = pn.pane.Bokeh(None, width=width, height=height)
+
+    def keep_color_range(self, keep: bool) -> None:
+        """Keep (``keep``) the colour range shown for every later frame, so that colours
+        compare between inputs; or (not ``keep``) colour each frame by its own range again,
+        the frame shown too (sends only the new range)."""
+        if keep:
+            self.kept_range = None if self.frame is None else self.frame.color_range
+            return
+        self.kept_range = None
+        if self.frame is not None and self.frame.color_range != self._own_range:
+            LivePlot.show(self, dataclasses.replace(self.frame, color_range=self._own_range))
 
     def show(
         self, frame: Frame, *, append: bool = False, then: Callable[[], None] | None = None
@@ -141,7 +165,12 @@ class LivePlot:
         In a server session the models change on the session's event loop, on its next
         tick (a new figure at once, before it enters the page), all in one message to the
         browser (one ``PATCH-DOC``: each change sent alone cost the server a message of its
-        own, 9 for a new map)."""
+        own, 9 for a new map). While a colour range is kept (:attr:`kept_range`) the frame
+        is coloured by that range instead of its own."""
+        if frame is not self.frame:  # (the frame shown again is coloured as it is)
+            self._own_range = frame.color_range
+        if self.kept_range is not None and frame.color_range is not None:
+            frame = dataclasses.replace(frame, color_range=self.kept_range)
         if self.frame is not None and set(frame.layers) != set(self.frame.layers):
             if append:
                 raise ValueError(f"cannot append layers {sorted(frame.layers)} to this figure")
@@ -230,8 +259,9 @@ class LivePlot:
             for legend in figure.legend
             for item in legend.items
         ]
-        if self._y_follows:
+        if self._y_follows:  # (and the layers pinning these)
             follows = frame.layers if self._y_follows is True else self._y_follows
+            follows = [n for n in frame.layers if n.removeprefix(PINNED) in follows]
             renderers = [self._handles[n]["glyph_renderer"] for n in follows]
             figure.y_range = DataRange1d(renderers=renderers)
         self.bokeh = figure
@@ -320,6 +350,8 @@ class LiveStability(LivePlot):
     ----------
     sweep, natural_frequency, omega
         What was shown last (None before the first :meth:`show`).
+    pinned : tuple[StabilitySweep, str] or None
+        The pinned case's sweep and its label (:meth:`pin`), drawn with every sweep.
     """
 
     def __init__(self, width: int = 720, height: int = 420) -> None:
@@ -329,15 +361,33 @@ class LiveStability(LivePlot):
         self.sweep: StabilitySweep | None = None
         self.natural_frequency: float | None = None
         self.omega: float | None = None
+        self.pinned: tuple[StabilitySweep, str] | None = None
+        self._pinned_layers: dict[str, dict[str, Any]] = {}
+
+    def pin(self, sweep: StabilitySweep | None, label: str = "") -> None:
+        """Draw the curve of ``sweep`` (another case; None: none) faint with every later
+        sweep, named ``pinned: <label>`` in the legend; redraws the sweep shown (in a new
+        figure: the layers change)."""
+        self.pinned = None if sweep is None else (sweep, label)
+        self._pinned_layers = {}
+        if sweep is not None:
+            self._pinned_layers = {"Growth": stability_frame(sweep, None, None).layers["Growth"]}
+        if self.sweep is not None:
+            self.sweep, sweep = None, self.sweep  # not "the same sweep": its layers change
+            self.show(sweep, self.natural_frequency, self.omega)
 
     def show(  # type: ignore[override]
         self, sweep: StabilitySweep, natural_frequency: float | None, omega: float | None
     ) -> None:
         """Show ``sweep`` with the speeds ``natural_frequency`` and ``omega`` (rad/s) marked
-        (None or NaN: not marked). A new speed sends two numbers and a title."""
+        (None or NaN: not marked), and the pinned case (:meth:`pin`). A new speed sends two
+        numbers and a title."""
         frame = stability_frame(sweep, natural_frequency, omega)
         if sweep is self.sweep:  # only the marks move: the curve is not sent again
             frame = dataclasses.replace(frame, layers=self.frame.layers)
+        elif self.pinned is not None:  # the same pinned layer object: not sent again
+            case = Frame("", self._pinned_layers)
+            frame = pinned_frame(frame, case, self.pinned[1])
         self.sweep, self.natural_frequency, self.omega = sweep, natural_frequency, omega
         super().show(frame)
 
@@ -376,7 +426,19 @@ class LiveResponse(LivePlot):
     computed: :meth:`start` empties it, :meth:`append` adds a block of rows (only the new
     rows reach the browser, so a streamed run costs the server's event loop about the same
     however long it already is), :meth:`finish` shows the whole table unless every row of
-    it was appended. The vertical axis follows the data until the user zooms.
+    it was appended. The vertical axis follows the data until the user zooms. A pinned run
+    (:meth:`pin`) is drawn faint with every later one.
+
+    Parameters
+    ----------
+    frame : callable
+        The figure's frame of a table up to a time (s): ``frame(table, t_end)``.
+    overlay : callable
+        The figure's ``*_overlay(frame, width=, height=)``.
+    pinned : callable, optional
+        The frame of a pinned run (by default ``frame``: all its curves).
+    width, height : int
+        The figure's size (pixels).
 
     Attributes
     ----------
@@ -384,6 +446,8 @@ class LiveResponse(LivePlot):
         The number of table rows shown.
     t_end : float
         The end of the time axis, s.
+    pinned : tuple[Frame, str] or None
+        The pinned run's frame and its label (:meth:`pin`).
     """
 
     def __init__(
@@ -391,26 +455,62 @@ class LiveResponse(LivePlot):
         frame: Callable[[dict, float], Frame],
         overlay: Callable[..., hv.Overlay],
         *,
+        pinned: Callable[[dict, float], Frame] | None = None,
         width: int,
         height: int,
     ) -> None:
         super().__init__(overlay, width=width, height=height, y_follows=True)
         self._frame_of = frame
+        self._pinned_of = pinned or frame
+        self.pinned: tuple[Frame, str] | None = None
         self.rows = 0
         self.t_end = 1.0
+        self._names: list[str] = []  # the columns of the run shown
+        self._blocks: list[Table] = []  # the rows shown (to draw them again when pinning)
 
     def start(self, columns: Iterable[str], t_end: float) -> None:
         """Show no rows of a table with ``columns`` on the time axis [0, ``t_end``] s."""
         self.rows, self.t_end = 0, t_end
-        self.show(self._frame_of({name: np.zeros(0) for name in columns}, t_end))
+        self._names, self._blocks = list(columns), []
+        self.show(self._frame(self._table()))
 
     def append(self, block: dict) -> None:
         """Add the rows of ``block`` (the table's next rows) to the figure."""
         self.rows += len(block["t"])
-        self.show(self._frame_of(block, self.t_end), append=True)
+        self._blocks.append(block)
+        self.show(self._frame(block, append=True), append=True)
 
     def finish(self, table: dict) -> None:
         """Show the whole ``table`` (sent only if some of its rows were not appended)."""
+        self._blocks = [table]
         if self.rows != len(table["t"]):
             self.rows = len(table["t"])
-            self.show(self._frame_of(table, self.t_end))
+            self.show(self._frame(table))
+
+    def pin(self, table: Table | None, t_end: float = 1.0, label: str = "") -> None:
+        """Draw the run ``table`` (another case's, up to ``t_end`` s; None: none) faint with
+        this and every later run, named ``pinned: <label>`` in the legend (the rows shown
+        drawn again, in a new figure: the layers change)."""
+        self.pinned = None if table is None else (self._pinned_of(table, t_end), label)
+        if self._names:
+            self.show(self._frame(self._table()))
+
+    def _table(self) -> Table:
+        """The rows shown, as one table."""
+        if not self._blocks:
+            return {name: np.zeros(0) for name in self._names}
+        if len(self._blocks) == 1:
+            return self._blocks[0]
+        return {k: np.concatenate([b[k] for b in self._blocks]) for k in self._blocks[0]}
+
+    def _frame(self, table: Table, append: bool = False) -> Frame:
+        """The frame of ``table`` with the pinned run (no rows of it when ``append``: they
+        are drawn already)."""
+        frame = self._frame_of(table, self.t_end)
+        if self.pinned is None:
+            return frame
+        case, label = self.pinned
+        if append:
+            empty = {n: {k: v[:0] for k, v in layer.items()} for n, layer in case.layers.items()}
+            case = dataclasses.replace(case, layers=empty)
+        return pinned_frame(frame, case, label)

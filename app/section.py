@@ -3,7 +3,6 @@ the inputs that are not model parameters and the texts of ``app/text/``."""
 
 from __future__ import annotations
 
-import io
 import math
 from abc import ABC, abstractmethod
 from collections.abc import Callable
@@ -20,7 +19,14 @@ from autobalancer.presets import load, parse
 
 from .background import Job
 from .state import Inputs
-from .widgets import ParameterPanel, PromptFloatSlider, label, preset_names
+from .widgets import (
+    ParameterPanel,
+    PromptFloatSlider,
+    case_download,
+    case_filename,
+    label,
+    preset_names,
+)
 
 __all__ = ["Section", "checked_int", "checked_time", "help_text"]
 
@@ -75,7 +81,7 @@ class Section(ABC):
     alert : pn.pane.Alert
         Visible only while an input is invalid.
     download_parameters : pn.widgets.FileDownload
-        The parameters shown, as a preset file (TOML).
+        The parameters shown, as a preset file (TOML) named after them (:meth:`filename`).
     upload : pn.widgets.FileInput
         A preset file to start from (:meth:`load_file`): what :attr:`download_parameters`
         wrote, or one written by hand.
@@ -90,7 +96,7 @@ class Section(ABC):
     fixed: ClassVar[frozenset[str]]
     #: Further keywords of each slider by input (format, CSS classes).
     slider_options: ClassVar[dict[str, dict[str, Any]]] = {}
-    #: Title and file name of the parameters' download.
+    #: Title and file name (its start: :meth:`filename`) of the parameters' download.
     parameters_title: ClassVar[str]
     parameters_file: ClassVar[str]
     #: Follows the alert's message: what the plots show meanwhile.
@@ -125,11 +131,10 @@ class Section(ABC):
         self.reset = pn.widgets.Button(**label("Reset to preset"))
         self.reset.on_click(lambda _event: self.reset_inputs())
         self.alert = pn.pane.Alert("", alert_type="danger", visible=False)
-        self.download_parameters = pn.widgets.FileDownload(
-            callback=lambda: io.StringIO(self.params.to_toml(self.parameters_title)),
-            filename=self.parameters_file,
-            label="Download parameters (TOML)",
-            sizing_mode="stretch_width",
+        self.download_parameters = case_download(
+            lambda: self.params.to_toml(self.parameters_title),
+            lambda: self.filename(self.parameters_file, "toml"),
+            "Download parameters (TOML)",
         )
         self.upload = pn.widgets.FileInput(
             accept=".toml", multiple=False, sizing_mode="stretch_width"
@@ -147,6 +152,29 @@ class Section(ABC):
     @abstractmethod
     def accepts(params: ParameterSet) -> bool:
         """Whether the section can show a preset's ``params``."""
+
+    @staticmethod
+    @abstractmethod
+    def case(params: ParameterSet) -> dict[str, float | tuple[float, ...]]:
+        """The section's main inputs in ``params`` by short ASCII names (``omega``, ``D``):
+        what names a download's file (:meth:`filename`)."""
+
+    def filename(
+        self,
+        stem: str,
+        suffix: str,
+        params: ParameterSet | None = None,
+        keep: str = "",
+        **extra: float,
+    ) -> str:
+        """The file name of a download of the results of ``params`` (default: those shown):
+        ``stem``, the values of :meth:`case` (only those named in ``keep``, a space-separated
+        list, if given: the inputs the data depend on), then ``extra`` values (e.g. a seed)
+        and ``.suffix``."""
+        values = self.case(self.params if params is None else params)
+        if keep:
+            values = {name: values[name] for name in keep.split()}
+        return case_filename(stem, {**values, **extra}, suffix)
 
     @abstractmethod
     def recompute(self, params: ParameterSet) -> None:

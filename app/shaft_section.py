@@ -7,6 +7,11 @@ The tab fits windows from 800 px wide (issue 14): every row is a flex box whose 
 stretch over the room they have and whose explanations stand beside the plots where there
 is room, else below (:meth:`ShaftSection.panel`).
 
+An engineer compares cases (issue 14): *Pin this case* keeps the stability diagram's curve
+and the time responses shown and draws them faint beside those of later inputs, named by
+their values in the legend (:meth:`ShaftSection.pin_case`); the maps can keep their colour
+range; every download's file name carries the inputs of its data.
+
 The diagrams come from one *linearised balanced branch* per set of parameters other than ω
 and D (:func:`~autobalancer.app.cache.cached_branch`): with the branch known, a new ω only
 moves the marks and a new D costs one batch of eigenvalues, in the input's callback. A new
@@ -18,6 +23,7 @@ describes the timings.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import time
 from collections.abc import Callable
@@ -83,7 +89,9 @@ from .widgets import (
     PromptFloatSlider,
     csv_download,
     flex_item,
+    keep_range_switch,
     label,
+    on_the_loop,
     page_title,
     quiet_progress,
     stretched_figure,
@@ -97,6 +105,7 @@ __all__ = [
     "QUICK_STEP",
     "REFINE_AFTER",
     "ShaftSection",
+    "case_label",
     "friction_markdown",
 ]
 
@@ -202,9 +211,18 @@ class ShaftSection(Section):
     friction : ShaftFrictionSet or None
         The (β1, β2) map shown.
     download_data, download_map, download_responses
-        CSV of the diagram, the (ω, D) map and the responses.
+        CSV of the diagram, the (ω, D) map and the responses; every download's file is
+        named after the inputs of its data (:meth:`~autobalancer.app.section.Section.filename`).
+    keep_map_range, keep_friction_range : pn.Row
+        The checkboxes "Keep the colour range" of the (ω, D) map and of the (β1, β2) map.
     whirl_plot, angle_plot : LiveResponse
         The time responses; they grow while :attr:`response_job` streams them.
+    response_case : tuple[ShaftParams, float]
+        The parameters and simulated time (s) of the responses shown or being computed.
+    pin, unpin : pn.widgets.Button
+        *Pin this case* (:meth:`pin_case`) and *Unpin* (:meth:`unpin_case`).
+    pinned : ShaftParams or None
+        The case pinned.
     job, response_job : Job
         The stability computations and the time responses, each off the event loop.
     placement : PlacementPanel
@@ -221,7 +239,7 @@ class ShaftSection(Section):
         **{f"z{k}": {"css_classes": [f"shaft-z{k}"]} for k in range(1, MAX_PAGE_BALANCERS + 1)},
     }
     parameters_title = "dashboard: flexible shaft"
-    parameters_file = "shaft-parameters.toml"
+    parameters_file = "shaft-parameters"
 
     def __init__(
         self, preset: str = DEFAULTS["flexible-shaft"], t_end: float = DEFAULT_T_END
@@ -263,36 +281,53 @@ class ShaftSection(Section):
         self.friction_summary = LiveMarkdown()
         self.friction_help = pn.pane.Markdown(help_text("shaft-friction-map"), **text)
         self.download_friction = csv_download(
-            lambda: self.friction.columns(), "shaft-friction-set.csv", "(β1, β2) map data"
+            lambda: self.friction.columns(),
+            lambda: self.filename(
+                "shaft-friction-set", "csv", self._friction_inputs[0], mu=self.friction.mu
+            ),
+            "(β1, β2) map data",
         )
+        self.keep_friction_range = keep_range_switch(self.friction_plot.keep_color_range)
         self.help = pn.pane.Markdown(help_text("shaft-stability"), **text)
         self.map_help = pn.pane.Markdown(help_text("shaft-map"), **text)
         self.response_help = pn.pane.Markdown(help_text("shaft-responses"), **text)
         self.response_summary = pn.pane.Markdown("", **text)
         self.download_data = csv_download(
-            lambda: self.sweep.columns(), "shaft-stability.csv", "diagram data"
+            lambda: self.sweep.columns(),
+            lambda: self.filename("shaft-stability", "csv", keep="D z"),
+            "diagram data",
         )
         self.download_map = csv_download(
             lambda: self.map_plot.result.columns(),
-            "shaft-stability-map.csv",
+            lambda: self.filename("shaft-stability-map", "csv", keep="z"),
             "(ω, D) map data",
         )
+        self.keep_map_range = keep_range_switch(self.map_plot.keep_color_range)
         self.download_responses = csv_download(
-            lambda: self.response, "shaft-responses.csv", "time responses"
+            lambda: self.response,
+            lambda: self.filename("shaft-responses", "csv", self.response_case[0]),
+            "time responses",
         )
         self.response: Table = {}
+        self.response_case: tuple[ShaftParams, float] = (self.base, self.t_end.value)
+        # the legends below the plots (a pinned case's label is long), in two columns
+        with_balls = functools.partial(shaft_whirl_frame, runs=("",))  # pinned: those only
+        whirl = _legend_below(shaft_whirl_overlay)
         self.whirl_plot = _stretched(
-            _Response(shaft_whirl_frame, shaft_whirl_overlay, width=720, height=380), 380
+            _Response(shaft_whirl_frame, whirl, pinned=with_balls, width=720, height=480), 480
         )
+        angles = _legend_below(ball_angle_overlay)
         self.angle_plot = _stretched(
-            _Response(ball_angle_frame, ball_angle_overlay, width=720, height=320), 320
+            _Response(ball_angle_frame, angles, width=720, height=400), 400
         )
         for plot in self.response_plots:
             plot.start(pair_columns(self.base), self.t_end.value)
         # shown from the first run (empty, they have no axes); a Bokeh pane's own
         # visibility cannot change (Panel then copies the figure's style sheets onto it)
         self.response_plots_shown = pn.Column(
-            *(plot.pane for plot in self.response_plots),
+            self.whirl_plot.pane,
+            pn.Spacer(height=12),  # (its legend reaches down to the bottom of its pane)
+            self.angle_plot.pane,
             visible=False,
             sizing_mode="stretch_width",
             max_width=720,
@@ -300,6 +335,24 @@ class ShaftSection(Section):
         )
         self.run = pn.widgets.Button(**label("Run the time responses"))
         self.run.on_click(lambda _event: self.run_responses())
+        self.pin = pn.widgets.Button(
+            **label("Pin this case"),
+            description=(
+                "Keep the stability diagram's curve and the time responses shown (once "
+                "run): later inputs draw them faint beside their own, named by their "
+                "values in the legend."
+            ),
+            sizing_mode="stretch_width",
+        )
+        self.pin.on_click(lambda _event: on_the_loop(self.pin_case))
+        self.unpin = pn.widgets.Button(
+            **label("Unpin"),
+            description="Remove the pinned case from the plots.",
+            disabled=True,
+            sizing_mode="stretch_width",
+        )
+        self.unpin.on_click(lambda _event: on_the_loop(self.unpin_case))
+        self.pinned: ShaftParams | None = None
         self.responses_on = False  # after the first run, new inputs restart the responses
         self.requested: ShaftParams = self.base  # the latest valid inputs
         self._shown_branch: LinearisedBranch | None = None  # the diagram's, last computed
@@ -316,7 +369,9 @@ class ShaftSection(Section):
         )
         self.campbell_help = pn.pane.Markdown(help_text("shaft-campbell"), **text)
         self.download_campbell = csv_download(
-            lambda: self.campbell.columns(), "shaft-campbell.csv", "Campbell diagram data"
+            lambda: self.campbell.columns(),
+            lambda: self.filename("shaft-campbell", "csv", keep="z"),
+            "Campbell diagram data",
         )
         self.campbell_job = Job(self._show_campbell, self._invalid)
         self.deflected_plot = _stretched(
@@ -345,6 +400,41 @@ class ShaftSection(Section):
         """Rotors with 1 to :data:`MAX_PAGE_BALANCERS` balancers (a slider sets each one's
         position)."""
         return isinstance(params, ShaftParams) and 1 <= params.balancers <= MAX_PAGE_BALANCERS
+
+    @staticmethod
+    def case(params: ShaftParams) -> dict[str, float | tuple[float, ...]]:
+        """ω (``omega``, rad/s), D (``D``, N m s, per balancer) and the balancer positions
+        (``z``, m) of ``params``."""
+        return {"omega": params.omega, "D": params.ball_damping, "z": params.balancer_z}
+
+    def pin_case(self) -> None:
+        """Pin the case shown: the stability diagram's curve (of its D and balancer
+        positions) and the time responses with balls (at once if they have run to their
+        end, else once they have, unless the inputs change first) are drawn faint beside
+        those of every later input, named by their values in the legend
+        (:func:`case_label`), until :meth:`unpin_case` or another pin."""
+        self.pinned = self.params
+        self.plot.pin(self.plot.sweep, case_label(self.params, speed=False))
+        if self.response:
+            self._pin_responses()
+        else:  # pinned once they have run
+            for plot in self.response_plots:
+                plot.pin(None)
+        self.unpin.disabled = False
+
+    def _pin_responses(self) -> None:
+        """Pin the time responses shown (of :attr:`response_case`)."""
+        shown, t_end = self.response_case
+        for plot in self.response_plots:
+            plot.pin(self.response, t_end, case_label(shown))
+
+    def unpin_case(self) -> None:
+        """Remove the pinned case from the plots."""
+        self.pinned = None
+        self.plot.pin(None)
+        for plot in self.response_plots:
+            plot.pin(None)
+        self.unpin.disabled = True
 
     def refresh(self) -> bool:
         """Recompute from the inputs; a new number of balancers typed in the card takes the
@@ -536,7 +626,7 @@ class ShaftSection(Section):
 
     def _start_response(self, params: ShaftParams, t_end: float) -> None:
         """Clear the response plots and stream the responses of ``params`` up to ``t_end`` s."""
-        self.response = {}
+        self.response, self.response_case = {}, (params, t_end)
         self.download_responses.disabled = True
         self.response_summary.object = f"Computing the time responses up to t = {t_end:g} s …"
 
@@ -564,6 +654,9 @@ class ShaftSection(Section):
             plot.finish(table)
         self.response_plots_shown.visible = True
         self.response = table
+        pinned = self.pinned is not None and self.whirl_plot.pinned is None
+        if pinned and self.response_case[0] == self.pinned:  # pinned while it ran
+            self._pin_responses()
         self.download_responses.disabled = False
         self.response_summary.object = response_summary(table)
 
@@ -577,7 +670,7 @@ class ShaftSection(Section):
         720 px wide): the tab fits a window 800 px wide (issue 14)."""
         inputs = [
             quiet_progress(item) if item is self.job.progress else item
-            for item in self.controls(self.mu, self.t_end, self.run)
+            for item in self.controls(self.mu, self.t_end, self.run, pn.Row(self.pin, self.unpin))
         ]
         controls = pn.Column(*inputs, width=320, styles={"flex": "0 0 auto"})
         stability = pn.Column(
@@ -590,6 +683,7 @@ class ShaftSection(Section):
         )
         friction = pn.Column(
             self.friction_plot.pane,
+            self.keep_friction_range,
             self.friction_summary.view,
             self.friction_help,
             self.download_friction,
@@ -608,7 +702,7 @@ class ShaftSection(Section):
             ),
             pn.FlexBox(
                 self.map_plot.pane,
-                pn.Column(self.map_help, self.download_map, **TEXT_BESIDE),
+                pn.Column(self.keep_map_range, self.map_help, self.download_map, **TEXT_BESIDE),
                 **row,
             ),
             quiet_progress(self.campbell_job.progress),
@@ -685,6 +779,17 @@ def friction_markdown(result: ShaftFrictionSet, where: str) -> str:
     if len(result.others) > 1:
         lines.append(f"The other balancers' balls are held {where}.")
     return "\n\n".join(lines)
+
+
+def case_label(params: ShaftParams, speed: bool = True) -> str:
+    """The values of a case in words for a legend: ω (with ``speed``; rad/s, then a line
+    break: the legends below the time responses have two columns), D (N m s; one value when
+    every balancer's is the same) and the balancer positions z (m), e.g.
+    "ω = 300 rad/s,\nD = 3.6 N m s, z = 0.5, 1.5 m"."""
+    drags = list(dict.fromkeys(params.ball_damping))
+    label = "D = " + ", ".join(f"{d:.3g}" for d in drags) + " N m s, "
+    label += "z = " + ", ".join(f"{z:.3g}" for z in params.balancer_z) + " m"
+    return f"ω = {params.omega:.4g} rad/s,\n{label}" if speed else label
 
 
 def _checked_t_end(t_end: float | None) -> float:

@@ -1,10 +1,12 @@
-"""Widgets shared by the dashboard's sections: captions, prompt sliders, CSV downloads, the
-model-parameter panel and Markdown that is cheap to change."""
+"""Widgets shared by the dashboard's sections: captions, prompt sliders, downloads named
+after the case they hold, the colour-range switch of the maps, the model-parameter panel
+and Markdown that is cheap to change."""
 
 from __future__ import annotations
 
 import io
-from collections.abc import Callable, Collection
+import re
+from collections.abc import Callable, Collection, Sequence
 from html import escape
 from typing import ClassVar
 
@@ -28,9 +30,13 @@ __all__ = [
     "LiveMarkdown",
     "ParameterPanel",
     "PromptFloatSlider",
+    "case_download",
+    "case_filename",
     "csv_download",
     "flex_item",
+    "keep_range_switch",
     "label",
+    "on_the_loop",
     "page_title",
     "preset_names",
     "quiet_progress",
@@ -186,15 +192,91 @@ def stretched_figure(figure, **sizes: int):
     return figure.opts(hooks=[stretch], backend="bokeh")
 
 
-def csv_download(table: Callable[[], Table], filename: str, what: str) -> pn.widgets.FileDownload:
-    """A CSV download of ``table()``, disabled until the section enables it (its data exist)."""
-    return pn.widgets.FileDownload(
-        callback=lambda: io.StringIO(write_csv(table())),
-        filename=filename,
-        label=f"Download the {what} (CSV)",
-        disabled=True,
+#: What a download's file name keeps of a value's text: letters, digits, "-", "_", ".".
+_UNSAFE = re.compile(r"[^A-Za-z0-9._-]")
+
+
+def _name_part(value: float | Sequence[float]) -> str:
+    """A value in a file name: 4 significant digits; a list by "-" (one value when its
+    items are equal); only the characters of :data:`_UNSAFE`'s complement."""
+    if isinstance(value, Sequence) and not isinstance(value, str):
+        values = [float(v) for v in value]
+        if values and all(v == values[0] for v in values):
+            values = values[:1]
+        return "-".join(_name_part(v) for v in values)
+    return _UNSAFE.sub("", f"{float(value):.4g}")
+
+
+def case_filename(stem: str, values: dict[str, float | Sequence[float]], suffix: str) -> str:
+    """A download's file name that carries its case: ``stem``, then ``_name-value`` for each
+    of ``values`` (the section's main inputs, by ASCII names), then ``.suffix``; e.g.
+    ``shaft-responses_omega-300_D-3.6_z-0.5-1.5.csv``. Only letters, digits, "-", "_" and
+    "." (what every file system and browser keeps)."""
+    parts = [_UNSAFE.sub("", stem)]
+    parts += [f"{_UNSAFE.sub('', name)}-{_name_part(v)}" for name, v in values.items()]
+    return "_".join(parts) + "." + _UNSAFE.sub("", suffix)
+
+
+def case_download(
+    content: Callable[[], str], filename: Callable[[], str], text: str, **options
+) -> pn.widgets.FileDownload:
+    """A download button (caption ``text``) of the text ``content()``, saved as
+    ``filename()``: both computed when it is clicked (Panel's FileDownload names the file
+    it sends by its ``filename`` after running the callback), so the name carries the case
+    the data are of. ``options``: further keywords of the FileDownload."""
+
+    def fetch() -> io.StringIO:
+        data = content()
+        download.filename = filename()
+        return io.StringIO(data)
+
+    download = pn.widgets.FileDownload(
+        callback=fetch,
+        label=text,
         sizing_mode="stretch_width",
+        **options,
     )
+    return download
+
+
+def csv_download(
+    table: Callable[[], Table], filename: str | Callable[[], str], what: str
+) -> pn.widgets.FileDownload:
+    """A CSV download of ``table()``, disabled until the section enables it (its data exist);
+    saved as ``filename`` (or ``filename()`` when clicked: see :func:`case_download`)."""
+    name = filename if callable(filename) else lambda: filename
+    return case_download(
+        lambda: write_csv(table()), name, f"Download the {what} (CSV)", disabled=True
+    )
+
+
+def on_the_loop(action: Callable[[], None]) -> None:
+    """``action()`` on the next tick of the session's event loop in a server session, else
+    at once (for a button's callback: a button's event is handled without the document's
+    lock, and new figures set there reached the browser only with the next change)."""
+    doc = pn.state.curdoc
+    if doc is not None and doc.session_context:
+        pn.state.execute(action, schedule=True)
+    else:
+        action()
+
+
+#: The tooltip of :func:`keep_range_switch`.
+KEEP_RANGE_TIP = (
+    "Keep the colours of the map as they are now: each colour stays the same value when "
+    "the inputs change, so that maps of different settings can be compared (values beyond "
+    "the range take the colour of its end). Off: the colours span each new map's values."
+)
+
+
+def keep_range_switch(keep: Callable[[bool], None]) -> pn.Row:
+    """The checkbox "Keep the colour range" of a map (with a tooltip): ``keep(True)`` when
+    it is ticked, ``keep(False)`` when cleared (see
+    :meth:`~autobalancer.app.live_plot.LivePlot.keep_color_range`)."""
+    box = pn.widgets.Checkbox(**label("Keep the colour range"), value=False, margin=(8, 5, 5, 10))
+    box.param.watch(lambda event: keep(event.new), "value")
+    tip = pn.widgets.TooltipIcon(value=KEEP_RANGE_TIP, margin=(5, 0))
+    return pn.Row(box, tip, sizing_mode="stretch_width")
 
 
 def preset_names(model: str, accept: Callable[[ParameterSet], bool] = lambda p: True) -> list[str]:

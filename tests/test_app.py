@@ -24,6 +24,7 @@ from bokeh.plotting import figure
 
 from autobalancer.app.cache import cached_equilibria, cached_map
 from autobalancer.app.friction_section import FrictionSection
+from autobalancer.app.lessons import LESSONS
 from autobalancer.app.page import create_app
 from autobalancer.app.section import help_text
 from autobalancer.friction.equilibrium_set import equilibrium_set_map
@@ -189,7 +190,8 @@ def test_create_app_builds_a_document():
     (model,) = doc.select({"type": Tabs})
     titles = [panel.title for panel in model.tabs]
     assert titles == ["Dry friction (paper 001)", "Flexible shaft (paper 000)"]
-    tabs = app.main.objects[0]
+    guide, tabs = app.main.objects  # the lessons above the tabs
+    assert guide.title == "Start here: lessons"
     assert tabs[1].objects == []
     friction_inputs, shaft_note = app.sidebar.objects
     assert friction_inputs.visible and not shaft_note.visible
@@ -867,8 +869,8 @@ def test_shaft_time_responses_stream_and_end_with_the_target_function(shaft):
     assert len(sizes) >= 2 and sizes == sorted(sizes) and sizes[-1] == 2001
     assert len(shaft.response["t"]) == 2001
     for live, exported in (
-        (shaft.whirl_plot, figures.shaft_whirl_figure(shaft.response, 10.0)),
-        (shaft.angle_plot, figures.ball_angle_figure(shaft.response, 10.0)),
+        (shaft.whirl_plot, figures.shaft_whirl_figure(shaft.response, 10.0, height=480)),
+        (shaft.angle_plot, figures.ball_angle_figure(shaft.response, 10.0, height=400)),
     ):
         want = render(exported)
         live.bokeh.y_range = want.y_range  # the one difference: the live axis follows the data
@@ -987,7 +989,9 @@ def test_parameter_panel_lists_the_other_parameters_with_units(dash, params):
     assert stiffness.value == f"{params.support_stiffness:.10g}"
     assert panel.inputs["ball_mass"].value == ", ".join(f"{m:.10g}" for m in params.ball_mass)
     assert panel.inputs["balls"].disabled and not stiffness.disabled
-    assert dash.preset.options == ["cd-drive"] and dash.preset.value == "cd-drive"
+    # the friction presets: the paper's and the friction lesson
+    assert dash.preset.options == ["cd-drive", "lesson-friction-worse"]
+    assert dash.preset.value == "cd-drive"
 
 
 def test_the_sliders_are_built_from_the_parameters_specs(dash, shaft):
@@ -1029,7 +1033,8 @@ def test_the_texts_are_package_data():
     from importlib import resources
 
     names = [p.name for p in (resources.files("autobalancer.app") / "text").iterdir()]
-    assert "friction-map.md" in names and "shaft-friction-map.md" in names and len(names) == 14
+    assert "friction-map.md" in names and "shaft-friction-map.md" in names
+    assert {f"{lesson.preset}.md" for lesson in LESSONS} <= set(names) and len(names) == 19
     for name in names:
         assert help_text(name.removesuffix(".md")).strip()
 
@@ -1193,3 +1198,233 @@ def test_balancers_are_added_and_removed_in_the_card():
     card["balancers"].value = "5"
     assert section.alert.visible and "1 to 4 balancers (got 5)" in section.alert.object
     assert section.params == shown
+
+
+# -- the engineer's workflow: pinned cases, named downloads, kept colours (issue 14) -----------
+
+
+def _legend_labels(fig) -> list[str]:
+    """The labels of the visible legend items of a Bokeh figure."""
+    return [i.label.value for legend in fig.legend for i in legend.items if i.visible]
+
+
+def test_a_pinned_case_is_drawn_beside_later_responses_and_diagrams_until_unpinned(shaft):
+    """Pin the case shown, then a new ω: the time responses show the new run and, faint,
+    the pinned one (the views' figure of both, named by the pinned values in the legend);
+    a new D: the stability diagram shows the new curve and the pinned one. Unpin clears."""
+    from autobalancer.app.shaft_section import case_label
+    from autobalancer.app.widgets import page_title
+
+    shaft.reset_inputs()
+    wait_for(shaft.job)
+    wait_for(shaft.response_job)
+    old, t_end, old_sweep = shaft.response, shaft.t_end.value, shaft.sweep
+    shaft.pin_case()
+    assert not shaft.unpin.disabled
+    label = "ω = 300 rad/s,\nD = 3.6 N m s, z = 0.5, 1.5 m"  # two lines
+    assert case_label(shaft.params) == label
+    assert f"pinned: {label}" in _legend_labels(shaft.whirl_plot.bokeh)
+    assert "pinned: D = 3.6 N m s, z = 0.5, 1.5 m" in _legend_labels(shaft.plot.bokeh)
+    release(shaft, shaft.sliders["omega"], 280.0)
+    wait_for(shaft.response_job)
+    new = shaft.response
+    whirl = shaft.whirl_plot
+    assert f"pinned: {label}" in _legend_labels(whirl.bokeh)
+    assert "rs1 with balls" in _legend_labels(whirl.bokeh)
+    current, pinned = whirl.source("Whirl_rs1").data, whirl.source("Pinned_Whirl_rs1").data
+    assert len(current["t"]) == len(pinned["t"]) == 2 * len(new["t"])
+    np.testing.assert_allclose(pinned["whirl"][1::2], 1e3 * old["rs1_max"])
+    np.testing.assert_allclose(current["whirl"][1::2], 1e3 * new["rs1_max"])
+    assert not np.allclose(current["whirl"], pinned["whirl"])  # another speed, another run
+    assert "Pinned_Whirl_rs1_free" not in whirl._handles  # the run with balls only
+    pin = (old, t_end, label)
+    want = render(figures.shaft_whirl_figure(new, t_end, height=480, pinned=pin))
+    whirl.bokeh.y_range = want.y_range  # the live axis follows the data
+    want.title.text = page_title(want.title.text)
+    _assert_same_figure(whirl.bokeh, want)
+    angles = shaft.angle_plot
+    np.testing.assert_allclose(
+        angles.source("Pinned_Angle_phi11").data["phi"], np.degrees(old["phi11"])
+    )
+    # A new drag: a new curve in the diagram beside the pinned one, the views' figure.
+    release(shaft, shaft.sliders["ball_damping"], 5.0)
+    diagram = shaft.plot
+    np.testing.assert_array_equal(
+        diagram.source("Pinned_Growth").data["max_real_eigenvalue"],
+        old_sweep.max_real_eigenvalue,
+    )
+    assert not np.allclose(
+        diagram.source("Growth").data["max_real_eigenvalue"],
+        old_sweep.max_real_eigenvalue,
+        equal_nan=True,
+    )
+    pin = (old_sweep, "D = 3.6 N m s, z = 0.5, 1.5 m")
+    want = render(
+        figures.stability_figure(
+            shaft.sweep, diagram.natural_frequency, 280.0, width=640, height=400, pinned=pin
+        )
+    )
+    diagram.bokeh.y_range = want.y_range
+    want.title.text = page_title(want.title.text)
+    _assert_same_figure(diagram.bokeh, want)
+    # Pinned while the responses run: they are pinned once they have run to their end.
+    shaft.t_end.value = 3.0  # a run of a few tenths of a second, not cached
+    assert shaft.response == {}
+    shaft.pin_case()
+    wait_for(shaft.response_job)
+    assert len(whirl.source("Pinned_Whirl_rs1").data["t"]) == 2 * len(shaft.response["t"])
+    assert f"pinned: {case_label(shaft.params)}" in _legend_labels(whirl.bokeh)
+    # Unpin: the plots show the current case alone again.
+    shaft.unpin_case()
+    assert shaft.unpin.disabled and shaft.pinned is None
+    for plot in (diagram, whirl, angles):
+        assert not any(name.startswith("Pinned_") for name in plot._handles)
+        assert not any(text.startswith("pinned") for text in _legend_labels(plot.bokeh))
+    shaft.t_end.value = 0.1
+    shaft.reset_inputs()
+    wait_for(shaft.job)
+    wait_for(shaft.response_job)
+
+
+def test_a_run_pinned_while_another_streams_keeps_the_rows_shown():
+    """Pinning a case while a run streams draws the rows that arrived so far again (in a
+    new figure, beside the pinned run); the rows after them are appended as before."""
+    from autobalancer.app.live_plot import LiveResponse
+    from autobalancer.shaft.response import pair_columns, stream_pair
+
+    shaft = load("flexible-shaft").params
+    blocks = list(stream_pair(shaft, 0.05, chunk=10))
+    table = {k: np.concatenate([b[k] for b in blocks]) for k in blocks[0]}
+    live = LiveResponse(figures.ball_angle_frame, figures.ball_angle_overlay, width=720, height=320)
+    live.start(pair_columns(shaft), 0.05)
+    for block in blocks[:2]:
+        live.append(block)
+    first = live.bokeh
+    live.pin(table, 0.05, "ω = 300 rad/s")
+    assert live.bokeh is not first and live.pane.object is live.bokeh
+    rows = sum(len(b["t"]) for b in blocks[:2])
+    assert len(live.source("Angle_phi11").data["t"]) == rows
+    for block in blocks[2:]:
+        live.append(block)
+    assert len(live.source("Angle_phi11").data["t"]) == len(table["t"])
+    assert len(live.source("Pinned_Angle_phi11").data["t"]) == len(table["t"])  # not twice
+    want = render(figures.ball_angle_figure(table, 0.05, pinned=(table, 0.05, "ω = 300 rad/s")))
+    live.bokeh.y_range = want.y_range
+    _assert_same_figure(live.bokeh, want)
+    # one legend entry for all the pinned curves, in the balls' colours, faint
+    assert _legend_labels(live.bokeh) == ["φ11", "φ12", "φ21", "φ22", "pinned: ω = 300 rad/s"]
+
+
+def test_download_file_names_carry_the_case_in_safe_characters(dash, shaft):
+    """Every download's file is named after the inputs of its data when it is clicked:
+    letters, digits, '-', '_' and '.' only."""
+    import re
+
+    from autobalancer.app.widgets import case_filename
+
+    assert (
+        case_filename("a b/é", {"μ": (0.5, 0.5), "x": [1e-6, 2.5e5], "y": -2.0}, "c s v")
+        == "ab_-0.5_x-1e-06-2.5e05_y--2.csv"
+    )
+    release(dash, dash.sliders["omega"], 250.5)
+    names = {}
+    for download in (dash.download_parameters, dash.download_data):
+        download.callback()
+        names[download.label] = download.filename
+    assert names == {
+        "Download parameters (TOML)": "friction-parameters_Omega-250.5_mu-0.00275_c-1e-05.toml",
+        "Download map data (CSV)": "equilibrium-set_Omega-250.5_mu-0.00275.csv",
+    }
+    release(dash, dash.sliders["mu"], 0.004)
+    dash.download_data.callback()  # the name follows the inputs
+    assert dash.download_data.filename == "equilibrium-set_Omega-250.5_mu-0.004.csv"
+
+    shaft.reset_inputs()
+    wait_for(shaft.job)
+    wait_for(shaft.response_job)
+    expected = {
+        shaft.download_parameters: "shaft-parameters_omega-300_D-3.6_z-0.5-1.5.toml",
+        shaft.download_responses: "shaft-responses_omega-300_D-3.6_z-0.5-1.5.csv",
+        shaft.download_data: "shaft-stability_D-3.6_z-0.5-1.5.csv",
+        shaft.download_map: "shaft-stability-map_z-0.5-1.5.csv",
+        shaft.download_friction: "shaft-friction-set_omega-300_D-3.6_z-0.5-1.5_mu-0.01.csv",
+    }
+    for download, name in expected.items():
+        download.callback()
+        assert download.filename == name
+        assert re.fullmatch(r"[A-Za-z0-9._-]+", download.filename)
+
+
+def test_a_kept_colour_range_stays_and_a_cleared_one_follows_the_map(dash, shaft):
+    """ "Keep the colour range" freezes the colours of a map for new inputs; cleared, the
+    map is coloured by its own range again, at once."""
+    (box, _tip) = dash.keep_range.objects
+    mapper = dash.plot._handles["Amplitude"]["color_mapper"]
+    release(dash, dash.sliders["omega"], 230.0)
+    kept = (mapper.low, mapper.high)
+    assert kept == dash.plot.frame.color_range
+    box.value = True
+    release(dash, dash.sliders["omega"], 330.0)
+    own = figures.equilibrium_set_frame(dash.result).color_range
+    assert own != kept and (mapper.low, mapper.high) == kept
+    box.value = False
+    assert (mapper.low, mapper.high) == own == dash.plot.frame.color_range
+    release(dash, dash.sliders["omega"], 230.0)  # and follows again
+    assert (mapper.low, mapper.high) == kept
+
+    shaft.reset_inputs()
+    wait_for(shaft.job)
+    friction = shaft.friction_plot
+    mapper = friction._handles["Target"]["color_mapper"]
+    kept = (mapper.low, mapper.high)
+    shaft.keep_friction_range.objects[0].value = True
+    release(shaft, shaft.sliders["omega"], 280.0)  # (its range is the plane's at any μ)
+    own = figures.shaft_friction_set_frame(shaft.friction).color_range
+    assert own != kept and (mapper.low, mapper.high) == kept
+    shaft.keep_friction_range.objects[0].value = False
+    assert (mapper.low, mapper.high) == own
+    stability = shaft.map_plot
+    mapper = stability._handles["Growth_map"]["color_mapper"]
+    kept = (mapper.low, mapper.high)
+    shaft.keep_map_range.objects[0].value = True
+    release(shaft, shaft.sliders["z1"], 0.6)  # a new rotor: a new map
+    own = figures.stability_map_frame(stability.result).color_range
+    assert own != kept and (mapper.low, mapper.high) == kept
+    shaft.keep_map_range.objects[0].value = False
+    assert (mapper.low, mapper.high) == own
+    shaft.reset_inputs()
+    wait_for(shaft.job)
+
+
+def test_a_pinned_stick_slip_run_is_drawn_beside_later_runs(dash):
+    """Pin a stick-slip run, then another seed: the whirl amplitude of the new run and,
+    faint, the pinned one, named by its values in the legend; Unpin clears it. The file of
+    the run is named after its inputs and seed."""
+    dash.sim_t_max.value = 0.2
+    dash.seed.value = 1
+    assert dash.run_stick_slip()
+    wait_for(dash.sim_job)
+    assert dash.pin_run.disabled is False and dash.unpin_run.disabled
+    first = dash.sim_result
+    dash.download_run.callback()
+    assert dash.download_run.filename == (
+        "stick-slip-run_Omega-216.4_mu-0.00275_c-1e-05_seed-1.csv"
+    )
+    dash.pin_stick_slip()
+    dash.seed.value = 2
+    assert dash.run_stick_slip()
+    wait_for(dash.sim_job)
+    top = hv.render(dash.sim_plot.object.values()[0], backend="bokeh")
+    label = "pinned: run 1 at Ω = 216.4 rad/s,\nμ = 0.00275, c = 1e-05 N m s"
+    assert [i.label.value for i in top.legend[0].items] == ["with balancer", label]
+    curves = {i.label.value: i.renderers[0].data_source.data for i in top.legend[0].items}
+    np.testing.assert_allclose(curves[label]["amplitude"], 1e6 * first.trajectory.amplitude)
+    new = dash.sim_result.trajectory.amplitude
+    np.testing.assert_allclose(curves["with balancer"]["amplitude"], 1e6 * new)
+    assert not np.allclose(new[-10:], first.trajectory.amplitude[-10:])  # another start
+    dash.unpin_stick_slip()
+    top = hv.render(dash.sim_plot.object.values()[0], backend="bokeh")
+    assert top.legend == [] or not any(
+        i.label.value.startswith("pinned") for i in top.legend[0].items
+    )
+    assert dash.unpin_run.disabled

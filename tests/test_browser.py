@@ -526,3 +526,93 @@ def test_a_new_speed_on_the_shaft_tab_does_not_lay_out_the_page_again(server, br
     assert page.evaluate("() => window.__layouts") == 0
     assert errors == []
     page.close()
+
+
+# -- the engineer's workflow: a pinned case, downloads named after their case (issue 14) ----
+
+#: The figures in view whose title starts with the text: the labels of their visible legend
+#: items and the rows of each of their whirl-radius curves ([label, rows] pairs).
+SHOWN_CURVES = """
+(fragment) => Array.from(Bokeh.documents[0].all_models)
+  .filter((m) => m.title && m.title.text && m.title.text.startsWith(fragment)
+    && Bokeh.index.find_one(m))
+  .map((fig) => {
+    const panels = [...fig.center, ...fig.below, ...fig.right, ...fig.above, ...fig.left];
+    const items = [].concat(...panels.filter((p) => p.items).map((p) => p.items));
+    return {
+      legend: items.filter((i) => i.visible).map((i) => i.label.value),
+      curves: fig.renderers
+        .filter((r) => r.data_source && r.data_source.columns().includes('whirl'))
+        .map((r) => r.data_source.get_length()),
+    };
+  })
+"""
+
+
+def test_a_pinned_case_stays_beside_the_responses_of_a_new_speed(server, browser):
+    """Pin the shaft tab's case, then a new ω: the whirl radii show the new run and the
+    pinned one (its curves, and its values in the legend); Unpin removes it."""
+    page, errors = _open(browser, server)
+    _shaft_tab(page)
+    _set_t_end(page, 0.3)
+    _run_responses(page)
+    page.wait_for_selector("text=target function with balls", timeout=90000)
+    page.get_by_text("Pin this case").first.click()
+    pinned = "pinned: ω = 300 rad/s,\nD = 3.6 N m s, z = 0.5, 1.5 m"
+
+    def shown(want) -> dict:
+        deadline = time.monotonic() + 60
+        figures: list = []
+        while time.monotonic() < deadline:
+            figures = page.evaluate(SHOWN_CURVES, "Whirl radii over time")
+            if len(figures) == 1 and want(figures[0]):
+                return figures[0]
+            time.sleep(0.2)
+        pytest.fail(f"the whirl radii do not show what is expected: {figures}")
+
+    shown(lambda fig: pinned in fig["legend"])
+    field = page.locator(".shaft-speed input").first
+    field.fill("285")
+    field.press("Enter")
+    _wait_for_title(page, "ω = 285 rad/s (dashed)")
+    page.wait_for_selector("text=target function with balls", timeout=90000)
+    # six curves of the new run (with and without balls), three of the pinned run (with),
+    # all over the whole 0.3 s
+    rows = page.evaluate(SHOWN_CURVES, "Whirl radii over time")[0]["curves"][-1]
+    assert rows > 100
+    whirl = shown(lambda fig: fig["curves"] == [rows] * 9)
+    assert pinned in whirl["legend"] and "rs1 with balls" in whirl["legend"]
+    assert len(whirl["legend"]) == 7  # one entry for the pinned curves
+    diagram = page.evaluate(SHOWN_CURVES, "Stability of the balanced state:")
+    assert "pinned: D = 3.6 N m s, z = 0.5, 1.5 m" in diagram[0]["legend"]
+    page.get_by_text("Unpin").first.click()
+    whirl = shown(lambda fig: not any(label.startswith("pinned") for label in fig["legend"]))
+    assert whirl["curves"] == [rows] * 6
+    assert errors == []
+    page.close()
+
+
+def test_a_download_is_named_after_the_inputs_when_it_is_clicked(server, browser):
+    """The suggested file name of a download carries the inputs of its data (in safe
+    characters), those at the time of the click."""
+    page, errors = _open(browser, server)
+    _wait_for_title(page, "Equilibrium set at Ω = 216.4 rad/s")
+    for speed, name in (
+        ("216.4", "equilibrium-set_Omega-216.4_mu-0.00275.csv"),
+        ("247.5", "equilibrium-set_Omega-247.5_mu-0.00275.csv"),
+    ):
+        if speed != "216.4":
+            field = page.locator("input").first
+            field.fill(speed)
+            field.press("Enter")
+            _wait_for_title(page, f"Equilibrium set at Ω = {speed} rad/s")
+        with page.expect_download(timeout=30000) as info:
+            page.get_by_text("Download map data (CSV)").first.click()
+        assert info.value.suggested_filename == name
+    with page.expect_download(timeout=30000) as info:
+        page.get_by_text("Download parameters (TOML)").first.click()
+    assert info.value.suggested_filename == (
+        "friction-parameters_Omega-247.5_mu-0.00275_c-1e-05.toml"
+    )
+    assert errors == []
+    page.close()

@@ -14,8 +14,9 @@ eigenvalues in 1/s, ball drag in N m s.
 
 from __future__ import annotations
 
+import dataclasses
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -55,6 +56,7 @@ __all__ = [
     "EQUILIBRIA_LABELS",
     "MAP_TICKS",
     "MARKER_STYLES",
+    "PINNED",
     "Frame",
     "amplitude_field",
     "ball_angle_figure",
@@ -78,6 +80,7 @@ __all__ = [
     "mode_shapes_frame",
     "mode_shapes_overlay",
     "no_balancer_lines",
+    "pinned_frame",
     "placement_figure",
     "placement_title",
     "response_cases_figure",
@@ -143,6 +146,57 @@ class Frame:
     color_range: tuple[float, float] | None = None
     extent: tuple[float, float] | None = None
     labels: dict[str, str] = field(default_factory=dict)
+
+
+#: Prefix of the layers of a pinned case (:func:`pinned_frame`).
+PINNED = "Pinned_"
+#: Style of a pinned case's curves: its own colours, faint and wide (under the current
+#: case's lines, which they would otherwise hide where the two agree).
+PINNED_STYLE = {"alpha": 0.35, "line_width": 5}
+PINNED_MPL_STYLE = {"alpha": 0.35, "linewidth": 4}
+
+
+def pinned_frame(
+    frame: Frame, case: Frame | None, label: str, layers: Iterable[str] | None = None
+) -> Frame:
+    """``frame`` with the curves of another ``case`` of the same figure (its frame; None:
+    ``frame`` as it is) drawn too: each layer of ``case`` (those in ``layers``, by default
+    all) as the layer ``Pinned_<name>``, faint in its own colour, and one legend entry
+    ``pinned: <label>`` for them all (``label`` names the case's values, e.g.
+    "ω = 300 rad/s, D = 3.6 N m s"). The overlays of the curve figures draw such layers
+    (:func:`stability_overlay`, :func:`shaft_whirl_overlay`, :func:`ball_angle_overlay`)."""
+    if case is None:
+        return frame
+    names = list(case.layers if layers is None else layers)
+    extra = {PINNED + name: case.layers[name] for name in names}
+    labels = dict.fromkeys(extra, f"pinned: {label}")
+    return dataclasses.replace(
+        frame, layers={**frame.layers, **extra}, labels={**frame.labels, **labels}
+    )
+
+
+def _pinned_curves(
+    frame: Frame, kdims: list, vdims: list, color: Callable[[str], str]
+) -> list[hv.Curve]:
+    """The curves of the pinned layers of ``frame`` (:func:`pinned_frame`; columns named as
+    ``kdims`` + ``vdims``), each in the ``color`` of the layer it pins (its name)."""
+    names = [d.name for d in kdims + vdims]
+    curves = []
+    for name, layer in frame.layers.items():
+        if name.startswith(PINNED):
+            shade = color(name.removeprefix(PINNED))
+            curves.append(
+                hv.Curve(
+                    tuple(layer[n] for n in names),
+                    kdims=kdims,
+                    vdims=vdims,
+                    group=name,
+                    label=frame.labels[name],
+                )
+                .opts(color=shade, **PINNED_STYLE, backend="bokeh")
+                .opts(color=shade, **PINNED_MPL_STYLE, backend="matplotlib")
+            )
+    return curves
 
 
 def _points(columns: dict[str, Any], kdims: list, vdims: list, *, group: str, label: str = ""):
@@ -607,6 +661,7 @@ def stability_overlay(frame: Frame, *, width: int = 720, height: int = 420) -> h
         .opts(color="black", linewidth=0.8, backend="matplotlib")
     )
     layers: list[hv.Element] = [curve, marks, zero]  # the curve first: its axes name the plot
+    layers += _pinned_curves(frame, [OMEGA], [MAX_RE], lambda _: STABILITY_COLORS["curve"])
     for name, location in frame.lines.items():
         if location is not None:
             layers.append(_vline(location, *STABILITY_LINES[name], group=name))
@@ -622,6 +677,7 @@ def stability_figure(
     *,
     width: int = 720,
     height: int = 420,
+    pinned: tuple[StabilitySweep, str] | None = None,
 ) -> hv.Overlay:
     """max Re(λ) (1/s) of the balanced state against the drive speed ω (rad/s), Fig. 5a.
 
@@ -629,9 +685,13 @@ def stability_figure(
     where the balanced state does not exist, leave gaps). A solid line marks
     max Re λ = 0 (stable below), a dotted vertical line the first natural frequency
     ``natural_frequency`` (rad/s) and a dashed one the current speed ``omega`` (rad/s);
-    either may be None.
+    either may be None. ``pinned`` (sweep, label) draws another case's curve too, faint
+    (:func:`pinned_frame`; ``label`` names its values).
     """
     frame = stability_frame(sweep, natural_frequency, omega)
+    if pinned is not None:
+        case, label = pinned
+        frame = pinned_frame(frame, stability_frame(case, None, None), label, ["Growth"])
     return stability_overlay(frame, width=width, height=height)
 
 
@@ -1282,7 +1342,14 @@ def shaft_whirl_overlay(frame: Frame, *, width: int = 720, height: int = 380) ->
                 .opts(color=color, line_width=1.5, line_dash=dash, backend="bokeh")
                 .opts(color=color, linewidth=1.2, linestyle=dash, backend="matplotlib")
             )
+    curves += _pinned_curves(frame, [TIME], [WHIRL], _station_color)
     return _over_time(curves, frame.title, width, height, frame.extent[1])
+
+
+def _station_color(layer: str) -> str:
+    """The colour of a whirl layer ``Whirl_<station><suffix>``."""
+    station = layer.removeprefix("Whirl_").removesuffix("_free")
+    return STATION_COLORS[station]
 
 
 def shaft_whirl_figure(
@@ -1293,13 +1360,19 @@ def shaft_whirl_figure(
     height: int = 380,
     runs: Sequence[str] = ("", "_free"),
     title: str | None = None,
+    pinned: tuple[dict, float, str] | None = None,
 ) -> hv.Overlay:
     """Whirl radii rs1, rb1, rim1 (mm) against time (s), with balls (solid) and without
     (dashed), from a table of :func:`autobalancer.shaft.response.response_table` (SI units);
     see :func:`shaft_whirl_frame`. The time axis spans [0, ``t_end``] s, so a response that
     is still being computed grows into it. ``runs`` picks the runs drawn (suffixes of
-    :data:`RESPONSE_RUNS`); ``title`` replaces the first part of the title."""
+    :data:`RESPONSE_RUNS`); ``title`` replaces the first part of the title. ``pinned``
+    (table, t_end, label) draws another case's run with balls too, faint
+    (:func:`pinned_frame`; ``label`` names its values)."""
     frame = shaft_whirl_frame(table, t_end, runs=runs, title=title)
+    if pinned is not None:
+        case, case_end, label = pinned
+        frame = pinned_frame(frame, shaft_whirl_frame(case, case_end, runs=("",)), label)
     return shaft_whirl_overlay(frame, width=width, height=height)
 
 
@@ -1341,7 +1414,9 @@ def ball_angle_frame(table: dict, t_end: float) -> Frame:
 def ball_angle_overlay(frame: Frame, *, width: int = 720, height: int = 320) -> hv.Overlay:
     """The ball angles (deg) against time (s) of ``frame`` (:func:`ball_angle_frame`)."""
     curves = []
-    for i, (name, layer) in enumerate(frame.layers.items()):
+    balls = [name for name in frame.layers if not name.startswith(PINNED)]
+    for i, name in enumerate(balls):
+        layer = frame.layers[name]
         balancer = int(name.removeprefix("Angle_phi")[0])
         dash, mpl_dash, line_width = BALANCER_LINES[(balancer - 1) % len(BALANCER_LINES)]
         color = BALL_COLORS[i % len(BALL_COLORS)]
@@ -1356,6 +1431,9 @@ def ball_angle_overlay(frame: Frame, *, width: int = 720, height: int = 320) -> 
             .opts(color=color, line_dash=dash, line_width=line_width, backend="bokeh")
             .opts(color=color, linestyle=mpl_dash, linewidth=line_width * 0.8, backend="matplotlib")
         )
+    pinned = [name.removeprefix(PINNED) for name in frame.layers if name.startswith(PINNED)]
+    colors = {name: BALL_COLORS[i % len(BALL_COLORS)] for i, name in enumerate(pinned)}
+    curves += _pinned_curves(frame, [TIME], [BALL_ANGLE], colors.__getitem__)
     return _over_time(curves, frame.title, width, height, frame.extent[1])
 
 
@@ -1367,11 +1445,22 @@ BALANCER_LINES = (("solid", "-", 3.0), ("dashed", "--", 1.5), ("dotted", ":", 1.
 
 
 def ball_angle_figure(
-    table: dict, t_end: float, *, width: int = 720, height: int = 320
+    table: dict,
+    t_end: float,
+    *,
+    width: int = 720,
+    height: int = 320,
+    pinned: tuple[dict, float, str] | None = None,
 ) -> hv.Overlay:
     """Ball angles φ (deg, from the first unbalance) against time (s), one curve per ball,
-    from a table of :func:`autobalancer.shaft.response.response_table`; time axis [0, ``t_end``]."""
-    return ball_angle_overlay(ball_angle_frame(table, t_end), width=width, height=height)
+    from a table of :func:`autobalancer.shaft.response.response_table`; time axis [0, ``t_end``].
+    ``pinned`` (table, t_end, label) draws another case's angles too, faint
+    (:func:`pinned_frame`; ``label`` names its values)."""
+    frame = ball_angle_frame(table, t_end)
+    if pinned is not None:
+        case, case_end, label = pinned
+        frame = pinned_frame(frame, ball_angle_frame(case, case_end), label)
+    return ball_angle_overlay(frame, width=width, height=height)
 
 
 def shaft_response_figure(
@@ -1420,6 +1509,7 @@ def stick_slip_figure(
     title: str = "",
     width: int = 720,
     height: int = 300,
+    pinned: tuple[Trajectory, str] | None = None,
 ) -> hv.Layout:
     """One stick-slip run of the dry-friction balancer over time (paper 001, Sec. 5).
 
@@ -1427,7 +1517,8 @@ def stick_slip_figure(
     the ball angles β (deg in [0, 360), as dots, so a rolling ball draws a saw-tooth instead
     of a jump line). ``trajectory`` is
     :attr:`autobalancer.friction.simulation.StickSlipResult.trajectory`; ``title`` is put
-    before the panels' own titles.
+    before the panels' own titles. ``pinned`` (trajectory, label) draws the amplitude of
+    another run too, faint, named ``pinned: <label>`` in a legend (``label``: its values).
     """
     t = np.asarray(trajectory.t, dtype=float)
     level = amplitude_without_abb * UM_PER_M
@@ -1442,7 +1533,14 @@ def stick_slip_figure(
         .opts(color="black", line_dash="dashed", line_width=1.5, backend="bokeh")
         .opts(color="black", linestyle="dashed", linewidth=1.0, backend="matplotlib")
     )
-    top = _overlay([amplitude, without], title or "Stick-slip run", width, height, legend=None)
+    layers = [amplitude, without]
+    if pinned is not None:
+        case, label = pinned
+        run = {"t": case.t, "amplitude": case.amplitude * UM_PER_M}
+        frame = pinned_frame(Frame("", {}), Frame("", {"Amplitude": run}), label)
+        layers += _pinned_curves(frame, [TIME], [AMPLITUDE], lambda _: "#1f77b4")
+    legend = None if pinned is None else "bottom"  # (below: a pinned run's label is long)
+    top = _overlay(layers, title or "Stick-slip run", width, height, legend=legend)
     beta = np.degrees(np.mod(np.asarray(trajectory.q, dtype=float)[:, 2:], 2 * np.pi))
     colors = ("#d62728", "#2ca02c")
     balls = [
