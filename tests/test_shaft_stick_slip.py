@@ -12,6 +12,7 @@ from numpy.typing import NDArray
 from rotor_family import random_rotor, scaled
 from test_shaft_friction import planar_on_a_shaft
 
+from autobalancer import shaft as shaft_api
 from autobalancer.cli import main
 from autobalancer.errors import ParameterError
 from autobalancer.friction.equilibrium_set import whirl
@@ -21,7 +22,7 @@ from autobalancer.shaft import compiled, friction_stepping
 from autobalancer.shaft.friction_set import holds, station_whirls
 from autobalancer.shaft.model import ShaftModel
 from autobalancer.shaft.newton import newton
-from autobalancer.shaft.response import simulate_to_rest
+from autobalancer.shaft.response import rest_scales, simulate_to_rest
 from autobalancer.shaft.stick_slip import (
     random_starts,
     simulate_stick_slip,
@@ -136,6 +137,62 @@ def test_resting_states_lie_in_the_set_across_the_rotor_family(seed):
     rotor = random_rotor(np.random.default_rng(seed))
     result = stick_slip_runs(rotor, 0.1, 3, 0)
     _in_the_set(result)
+
+
+def _pushed_balanced_state(params) -> tuple[NDArray, NDArray]:
+    """The stable balanced state of ``params`` (at rest in the rotating frame) with its
+    first coordinate 2 % off: balls that need no holding torque, a shaft that rings."""
+    (balanced,) = [
+        e for e in shaft_api.find_equilibria(params).equilibria if e.kind == "balanced" and e.stable
+    ][:1]
+    q = balanced.q.copy()
+    q[0] *= 1.02
+    return q, np.zeros_like(q)
+
+
+@pytest.mark.parametrize(
+    "rotor, mu, divisors",
+    [("placed", 0.01, (2, 3)), ("seed 8", 0.02, (2,)), ("seed 11", 0.02, (3,))],
+)
+def test_held_balls_do_not_chatter(shaft, rotor, mu, divisors):
+    """Balls held at the balanced state while the shaft rings: they stay stuck from the
+    first step on, where they are, and the run rests. At the generalized-α steps' old
+    ρ∞ = 0.9 these steps (h/2, h/3 of rest_scales) let the rings above the resolved modes
+    grow under the one-step lag of the friction impulse until the balls chattered, stuck
+    and slipping by turns, and ratcheted away: the runs ended "slipping" or "settling" at
+    the cap (docs/shaft-friction.md, "Chatter"). The preset with its balancers at 0.75 and
+    1.25 m; family rotors 8 and 11."""
+    if rotor == "placed":
+        params = shaft.replace(balancer_z=(0.75, 1.25))
+    else:
+        params = random_rotor(np.random.default_rng(int(rotor.split()[1])))
+    q0, v0 = _pushed_balanced_state(params)
+    balls = model_balls(params)
+    revolution = 2 * np.pi / params.omega
+    for divisor in divisors:
+        h = rest_scales(params).h / divisor
+        run = simulate_stick_slip(
+            params, mu, initial=(q0, v0), h=h, t_max=600 * revolution, record=True
+        )
+        assert run.settled, run.reason
+        assert run.settle_time < 10 * h  # held from the first steps on
+        np.testing.assert_allclose(run.q[balls], q0[balls], rtol=0, atol=1e-6)
+        table = run.columns()
+        assert all(np.all(table[k][1:] == 1) for k in table if k.startswith("stuck"))
+
+
+def test_a_ball_pressed_against_its_friction_limit_rests():
+    """Family rotor 2 (12 g) at μ = 0.005: one ball comes to rest on the boundary of the
+    set, pressed against its friction limit; it creeps to it ever more slowly (3e-8 ω
+    after 200 revolutions, round-off after 400) and never sticks. It counts as held (at
+    most CREEP_RATE ω), so the run rests at the set's boundary instead of "slipping" at
+    the cap of 4000 revolutions."""
+    rotor = random_rotor(np.random.default_rng(2))
+    q0, v0 = random_starts(rotor, 2, seed=2)
+    run = simulate_stick_slip(rotor, 0.005, initial=(q0[0], v0[0]))
+    assert run.settled, run.reason
+    assert run.friction_ratio == pytest.approx(1.0, abs=5e-3)  # on the boundary (1.001)
+    assert run.t < 1000 * 2 * np.pi / rotor.omega
 
 
 def _planar_start(friction, rotor, beta, x, y):

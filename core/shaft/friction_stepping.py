@@ -67,6 +67,12 @@ REFRESH_ANGLE = 0.05
 #: A ball that has just stuck more than this (rad) away from where the mass matrix was
 #: formed has it formed again: a held ball's impulse is then exactly its static torque.
 STUCK_ANGLE = 1e-6
+#: A ball that slips at most this rate relative to ω (rad/s per rad/s) after its friction
+#: impulse counts as held (:func:`_impulse`): pressed against its friction limit, it
+#: creeps to it ever more slowly and never sticks in finite time (rates of 1e-14 ω seen,
+#: round-off), having but about CREEP_RATE ω over its decay rate of travel left. The same
+#: bound as the rest measure's for balls without friction (response.REST_TOL).
+CREEP_RATE = 1e-6
 #: Newton's contraction rate is measured again every so many steps (as generalized_alpha).
 _PROBE = 16
 
@@ -137,7 +143,8 @@ def normal_forces(q, v, a, w, wd, data: ShaftData, out):
 def _impulse(data, fric, minv, x, v, acc, kick, t, h, work):
     """Step 2 and 3 of the module docstring on the smooth end state (x, v) in place;
     ``kick`` (in: the previous step's friction acceleration, out: this step's). Returns
-    (every ball with friction stuck, solved)."""
+    (every ball with friction held: stuck, or creeping at most :data:`CREEP_RATE` ω;
+    solved)."""
     N, bound, W, vfree, P, previous, stick, G, xs = work
     nf = fric.column.size
     d = x.size
@@ -161,7 +168,7 @@ def _impulse(data, fric, minv, x, v, acc, kick, t, h, work):
         if fric.lever[i] > 0.0:
             if stick[i]:
                 v[fric.column[i]] = 0.0
-            else:
+            elif abs(v[fric.column[i]]) > CREEP_RATE * abs(w):
                 all_stuck = False
         else:
             stick[i] = False
@@ -190,10 +197,11 @@ def _loop(
     """``steps`` steps from step number ``first``, keeping every ``stride``-th: the loop of
     :func:`~autobalancer.numerics.generalized_alpha._advance` with the friction impulse
     after each step. ``state`` rows (x, v, acc, a, kick), ``scalars`` (θ, largest |acc|,
-    the time since when every ball with friction has stuck, NaN if not), ``anchor`` the
-    ball angles where the matrix was formed. Returns the kept positions, velocities,
-    the "stuck since" times and each ball's stick flag, the steps done (fewer when
-    Newton's method or the impulse problem failed) and whether the impulse failed."""
+    the time since when every ball with friction has been held, :func:`_impulse`, NaN if
+    not), ``anchor`` the ball angles where the matrix was formed. Returns the kept
+    positions, velocities, the "held since" times and each ball's stick flag, the steps
+    done (fewer when Newton's method or the impulse problem failed) and whether the impulse
+    failed."""
     am, af, g, b = coefficients
     c = (1 - af) / (1 - am)
     x, v, acc, a = state[0].copy(), state[1].copy(), state[2].copy(), state[3].copy()

@@ -22,8 +22,12 @@ With the step h, the sample stride, the window W and the whirl floor of
 :func:`~autobalancer.shaft.response.rest_scales` (the rotor's own time scales), a run is at
 rest at a sample t when
 
-1. every ball with friction has stuck (exactly φ' = 0 in the integrator) at every step
-   since a time :math:`t_s` with :math:`t - t_s \ge` ``hold`` (default: W), and
+1. every ball with friction has been held at every step since a time :math:`t_s` with
+   :math:`t - t_s \ge` ``hold`` (default: W): stuck (exactly φ' = 0 in the integrator),
+   or pressed against its friction limit and creeping at most
+   :data:`~autobalancer.shaft.friction_stepping.CREEP_RATE` ω (1e-6), which a ball that
+   comes to rest on the boundary of the equilibrium set does for ever, ever more slowly
+   (its rate decays to round-off, 1e-14 ω, and it never sticks in finite time), and
 2. the rest measure (:func:`~autobalancer.shaft.response.rest_measure`: the shaft's rates
    relative to ω times its whirl, the rates of the balls without friction relative to ω)
    has stayed at most ``tol`` over the last window W: the whirl is steady. The default
@@ -89,6 +93,7 @@ from autobalancer.shaft.response import (
 )
 
 __all__ = [
+    "FRICTION_RHO_INF",
     "MAX_RUNS",
     "STICK_TOL",
     "ShaftStickSlip",
@@ -106,6 +111,14 @@ PIECES_PER_WORKER = 8
 #: simulate_to_rest): every ball is then held exactly, and the whirl within about this
 #: fraction of its steady value (module docstring).
 STICK_TOL = 1e-3
+#: Default spectral radius at infinity of the generalized-α steps with friction (without:
+#: RHO_INF, as simulate_to_rest). The friction impulse reaches the smooth step one step
+#: late (friction_stepping), and with the weak damping of ρ∞ = 0.9 that lag made the
+#: lightly damped modes above the resolved ones grow under held balls at some steps, until
+#: the balls chattered (stuck and slipping by turns) and ratcheted away from where they
+#: rested (docs/shaft-friction.md, "Chatter"); ρ∞ = 0.8 damps them, at a small cost in
+#: accuracy at the stick-slip events (first order there either way).
+FRICTION_RHO_INF = 0.8
 #: Default whirl of the random starts, relative to the rotor's mass-centre offset e.
 WHIRL = 1e-2
 #: Most Newton iterations per step (as generalized_alpha.stream).
@@ -283,7 +296,7 @@ def _setup(
     window: float | None,
     hold: float | None,
     t_max: float | None,
-    rho_inf: float,
+    rho_inf: float | None,
 ) -> _Setup:
     if not isinstance(params, ShaftParams):
         raise ParameterError(f"params must be ShaftParams (got {type(params).__name__})")
@@ -297,6 +310,8 @@ def _setup(
     number = isinstance(tol, numbers.Real) and not isinstance(tol, bool)
     if not (number and math.isfinite(tol) and 0 < tol < 1):
         raise ParameterError(f"tol must be a number between 0 and 1 (got {tol!r})")
+    if rho_inf is None:
+        rho_inf = FRICTION_RHO_INF if any(m > 0 for m in mus) else RHO_INF
     GeneralizedAlpha(rho_inf)  # checks rho_inf
     used = params if drag else params.replace(ball_damping=0.0)
     scales = rest_scales(used)
@@ -580,7 +595,7 @@ def simulate_stick_slip(
     window: float | None = None,
     hold: float | None = None,
     t_max: float | None = None,
-    rho_inf: float = RHO_INF,
+    rho_inf: float | None = None,
     record: bool = False,
 ) -> ShaftStickSlip:
     """Integrate the shaft with Coulomb friction ``mu`` on its balls (one value, or one
@@ -588,7 +603,9 @@ def simulate_stick_slip(
     :func:`~autobalancer.shaft.response.initial_state`) until the balls rest, at most
     ``t_max`` s (module docstring; defaults of ``h``, ``window`` (s) from
     :func:`~autobalancer.shaft.response.rest_scales`, ``hold`` = the window). ``drag``:
-    the fluid drag D of the parameters acts beside the friction. ``record`` keeps the
+    the fluid drag D of the parameters acts beside the friction. ``rho_inf``: the
+    generalized-α spectral radius at infinity (default :data:`FRICTION_RHO_INF` with
+    friction, :data:`~autobalancer.shaft.response.RHO_INF` without). ``record`` keeps the
     samples (every stride steps) for :meth:`ShaftStickSlip.columns`."""
     setup = _setup(
         params, mu, drag=drag, tol=tol, h=h, window=window, hold=hold, t_max=t_max,
@@ -777,7 +794,7 @@ def stick_slip_runs(
     window: float | None = None,
     hold: float | None = None,
     t_max: float | None = None,
-    rho_inf: float = RHO_INF,
+    rho_inf: float | None = None,
 ) -> ShaftStickSlipRuns:
     """:func:`simulate_stick_slip` from ``runs`` random starts (:func:`random_starts` with
     ``seed`` and ``whirl``), each to rest or its cap, split into pieces over ``workers``
