@@ -28,7 +28,8 @@ container health checks.
 For the tests and benchmarks only, ``AUTOBALANCER_DEBUG_SESSIONS=1`` (:data:`ENV_DEBUG`)
 adds ``GET /debug/sessions`` (:data:`DEBUG_PATH`; one per server process): after a full
 garbage collection, the per-session objects still alive (``live``, by class:
-:func:`autobalancer.app.page.live_objects`), the Bokeh sessions the server holds
+:func:`autobalancer.app.page.live_objects`), how many objects the garbage collector
+tracks (``objects``; one page holds about 17 000), the Bokeh sessions the server holds
 (``sessions``) and the process's resident memory (``rss_kib``, VmRSS, after giving free
 heap memory back to the system, :func:`trim_memory`, as the server also does 10 s after
 sessions are discarded). With ``?tracemalloc=start``, later ``?tracemalloc=diff``, it also
@@ -40,6 +41,7 @@ session is discarded :data:`UNUSED_SESSION_LIFETIME_MS` after its WebSocket clos
 from __future__ import annotations
 
 import argparse
+import gc
 import ipaddress
 import json
 import os
@@ -307,7 +309,12 @@ def _debug_handler(sessions: Callable[[], int]) -> type:
         def get(self) -> None:
             live = live_objects()  # collects garbage first
             trim_memory()
-            report = {"live": live, "sessions": sessions(), "rss_kib": rss_kib()}
+            report = {
+                "live": live,
+                "objects": len(gc.get_objects()),  # collected by live_objects
+                "sessions": sessions(),
+                "rss_kib": rss_kib(),
+            }
             trace = self.get_query_argument("tracemalloc", "")
             if trace:
                 report["tracemalloc"] = _trace(trace, snapshots)

@@ -51,6 +51,9 @@ load.TIMEOUT = 120.0  # for one map or diagram
 
 #: Most memory (KiB) that a closed session may leave (10-12 % of the warm server for 50).
 MAX_KIB_PER_SESSION = 1024
+#: Most objects tracked by the garbage collector that 50 closed sessions may add (one
+#: page holds about 17 000; measured: +1 to +21, pending timers).
+MAX_NEW_OBJECTS = 1000
 
 #: What the log must never show (a traceback, an unretrieved task exception).
 FORBIDDEN = ("Traceback", "Task exception was never retrieved", "UnicodeDecodeError")
@@ -129,8 +132,12 @@ def test_closed_sessions_leave_nothing_behind(server):
     visits(port, 50)
     end = settled(port)
     assert end["live"] == {"Job": 0}, end  # no template, section or job of any session
-    # Measured: 0.4-0.5 MB per session here (6 % of the warm server; 5 % in one run of
-    # three), the allocator's slack still settling (a 3-minute soak levels off); before
+    # Nothing of theirs at all: the objects the collector tracks, the precise measure
+    # (the resident memory below also moves with the allocator's free lists).
+    assert end["objects"] - warm["objects"] <= MAX_NEW_OBJECTS, (warm["objects"], end["objects"])
+    # Measured: 0.4-0.7 MB per session here (-2.5 % to 8 % of the warm server over 50 in
+    # five runs) while Python's own allocations (tracemalloc, numpy's arrays included)
+    # grew by less than 10 KiB: heap the allocator keeps, levelling off over a soak; before
     # the fixes 2.2-7.4 MB per session, every one kept.
     per_session = (end["rss_kib"] - warm["rss_kib"]) / 50
     assert per_session < MAX_KIB_PER_SESSION, (
