@@ -195,6 +195,24 @@ def test_a_ball_pressed_against_its_friction_limit_rests():
     assert run.t < 1000 * 2 * np.pi / rotor.omega
 
 
+def test_a_run_the_step_does_not_resolve_is_run_again_with_smaller_steps(shaft):
+    """The preset with its unbalance 1.65 cm from balancer 1 (a short, stiff beam element
+    between them), μ = 0.03: at the default step one start failed (Newton's method, then
+    a singular matrix) and another blew up and stopped with a whirl of 1e100 m, "at rest"
+    where friction could hold nothing (holding torque 475 times its bound). Each run is
+    run again with the step halved until it resolves: all four rest, held, near 200 mm²."""
+    params = shaft.replace(unbalance_z=(0.5165276355285291,))
+    q0, v0 = random_starts(params, 4, 0)
+    h = rest_scales(params).h
+    for k in range(4):
+        run = simulate_stick_slip(params, 0.03, initial=(q0[k], v0[k]))
+        assert run.settled, run.reason
+        assert run.friction_ratio <= 1.0 and run.in_set
+        assert 100 < run.target_function_mm2 < 300
+        if k in (0, 3):  # the failed and the blown-up start
+            assert run.h <= h / 2 * (1 + 1e-12)
+
+
 def _planar_start(friction, rotor, beta, x, y):
     """The same start for both models: the balls at ``beta`` (rad from the unbalance), at
     rest, the table on the whirl of those angles moved by (x, y) (m); on the shaft its

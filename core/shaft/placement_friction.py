@@ -20,17 +20,18 @@ case the balanced state's target function (:func:`~autobalancer.shaft.placement.
 evaluate_placement`, NaN without one) shows what friction costs.
 
 The design itself (:func:`~autobalancer.shaft.placement.design_placement`) ranks the
-placements by the balanced state; a Monte Carlo at every grid point would cost 0.35 s
-per run and case where the balls stick soon (the preset at (1, 1) m) and up to 40 s where
-they creep (below), so this is the check of a chosen placement (the command line runs it
-at the design's best placement with ``--mu``).
+placements by the balanced state; this is the check of a chosen placement (the command
+line runs it at the design's best placement with ``--mu``). A run costs about 0.5 s (the
+preset, 11-19 s simulated to rest), so 20 cases of 8 runs take about a minute on two
+workers: a Monte Carlo at every point of a 40 x 40 grid would take a day.
 
-**Creeping balls.** With the fluid drag D beside the friction a ball driven towards the
-boundary of the equilibrium set slows as the torque driving it, less the friction bound,
-vanishes there: it creeps towards the boundary without reaching it in finite time, and
-the run ends at its cap as ``slipping`` (the preset at (0.75, 1.25) m, μ = 0.01: every run,
-after 419 s simulated, 38 s of computing). Such runs are not at rest, are reported by
-their states per case, and are left out of the means (NaN where no run rests).
+**Balls at the set's boundary.** With the fluid drag D beside the friction a ball driven
+towards the boundary of the equilibrium set slows as the torque driving it, less the
+friction bound, vanishes there: it creeps towards the boundary and never sticks in finite
+time; it counts as held once it creeps at most 1e-6 ω
+(:data:`~autobalancer.shaft.friction_stepping.CREEP_RATE`). Runs that still do not rest
+by their cap are reported by their states per case and left out of the means (NaN where no
+run rests).
 """
 
 from __future__ import annotations

@@ -56,6 +56,7 @@ friction's (a ball slipping at a speed of order ω relative to the rotor is brak
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import hashlib
 import inspect
@@ -125,6 +126,13 @@ WHIRL = 1e-2
 _MAX_ITER = 12
 #: Newton's tolerance relative to the change of the acceleration over a step (as stream).
 _NEWTON_TOL = 1e-2
+#: Halvings of the step before a run with friction that the step does not resolve gives
+#: up (:func:`_resolved_run`; as simulate_to_rest's restarts).
+_RETRIES = 3
+#: Largest friction ratio (full statics) of a resting state that counts as held: beyond
+#: it, friction could not hold the balls where the run stopped, a blow-up of an unresolved
+#: step that came to a stop (a resting whirl of 1e100 m was seen).
+_HELD_RATIO = 1.01
 #: Bounds of the default maximum time, revolutions; decay times in it (as rest_scales).
 _REVOLUTIONS, _DECAYS = (100.0, 2e4), 300.0
 
@@ -584,6 +592,45 @@ def _summary(setup: _Setup, end: dict, without: float | None = None) -> ShaftSti
     )
 
 
+def _resolved_run(
+    setup: _Setup, q0: NDArray, v0: NDArray, record: bool = False, without: float | None = None
+) -> ShaftStickSlip:
+    """One run (:func:`_run`, :func:`_summary`); with friction, run again from the start
+    with the step halved, up to :data:`_RETRIES` times, while the step does not resolve
+    it: Newton's method or the impulse problem failed, a matrix was singular, or the
+    balls stopped where friction cannot hold them by the full statics (``friction_ratio``
+    above :data:`_HELD_RATIO`), which is then reported as ``failed``. (An unbalance 1.7 cm
+    from a balancer of the preset, a short stiff beam element, needs h/2.) Without
+    friction the one run, ``simulate_to_rest``'s to the last bit."""
+    for attempt in range(_RETRIES + 1):
+        last = attempt == _RETRIES or not setup.fric.active or 2 * setup.steps > MAX_STEPS
+        try:
+            result = _summary(setup, _run(setup, q0, v0, record=record), without)
+        except ConvergenceError:
+            if last:
+                raise
+        else:
+            active = setup.fric.active and result.settled
+            held = not active or result.friction_ratio <= _HELD_RATIO
+            if held and (result.state != "failed" or last):
+                return result
+            if last:
+                return dataclasses.replace(
+                    result,
+                    settled=False,
+                    state="failed",
+                    reason=(
+                        f"the balls stopped where friction cannot hold them (holding torque "
+                        f"{result.friction_ratio:.3g} times its bound in the full statics) "
+                        f"with steps down to h = {setup.h:.3g} s: the step does not resolve "
+                        "this run"
+                    ),
+                    settle_time=math.nan,
+                )
+        setup = dataclasses.replace(setup, h=setup.h / 2, steps=2 * setup.steps)
+    raise AssertionError("unreachable")  # the last attempt returns or raises
+
+
 def simulate_stick_slip(
     params: ShaftParams,
     mu: float | Sequence[float],
@@ -612,7 +659,7 @@ def simulate_stick_slip(
         rho_inf=rho_inf,
     )  # fmt: skip
     q0, v0 = _start(setup, initial)
-    return _summary(setup, _run(setup, q0, v0, record=bool(record)))
+    return _resolved_run(setup, q0, v0, record=bool(record))
 
 
 def _series_table(setup: _Setup, t: NDArray, q: NDArray, v: NDArray, stuck: NDArray) -> Table:
@@ -772,7 +819,7 @@ def _piece(setup: _Setup, without: float, piece: tuple[NDArray, NDArray]) -> lis
     state, settle time, in set)."""
     out = []
     for q0, v0 in zip(*piece, strict=True):
-        r = _summary(setup, _run(setup, q0, v0), without)
+        r = _resolved_run(setup, q0, v0, without=without)
         angles = np.asarray(r.ball_angles, dtype=float).ravel()
         J, ratio = r.target_function_mm2, r.friction_ratio
         out.append((angles, J, r.settled, r.state, r.settle_time, r.in_set, ratio))
