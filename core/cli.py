@@ -186,8 +186,10 @@ def cmd_design_placement(args: argparse.Namespace) -> Result:
         cases=args.cases,
         seed=args.seed,
     )
-    if args.rest_runs is not None and args.mu is None:
-        raise ParameterError("--rest-runs needs --mu (the friction of the stick-slip runs)")
+    friction_options = {"--rest-runs": args.rest_runs, "--rest-candidates": args.rest_candidates}
+    for option, value in friction_options.items():
+        if value is not None and args.mu is None:
+            raise ParameterError(f"{option} needs --mu (the friction of the stick-slip runs)")
     params = _shaft_params(args)
     design = design_placement(
         params,
@@ -199,18 +201,19 @@ def cmd_design_placement(args: argparse.Namespace) -> Result:
     )
     if args.mu is None or not np.isfinite(design.best_z).all():  # no feasible placement
         return design
-    from autobalancer.shaft.placement_friction import resting_targets
+    from autobalancer.shaft.placement_friction import rank_with_friction
 
-    friction = resting_targets(
+    ranking = rank_with_friction(
         params,
-        design.best_z,
+        design,
         unknown,
         args.mu,
+        candidates=3 if args.rest_candidates is None else args.rest_candidates,
         runs=8 if args.rest_runs is None else args.rest_runs,
         seed=args.seed,
         **_where(args),
     )
-    return dataclasses.replace(design, with_friction=friction)
+    return dataclasses.replace(design, with_friction=ranking)
 
 
 def cmd_shaft_friction_set(args: argparse.Namespace) -> Result:
@@ -728,8 +731,8 @@ def build_parser() -> argparse.ArgumentParser:
         type=_finite_float,
         default=None,
         help=(
-            "with Coulomb friction of every ball: also where the balls of the best placement "
-            "rest from random starts, per case (with_friction)"
+            "with Coulomb friction of every ball: the best placements ranked again by "
+            "where their balls rest from random starts, per case (with_friction)"
         ),
     )
     placement.add_argument(
@@ -737,6 +740,13 @@ def build_parser() -> argparse.ArgumentParser:
         type=_positive_int,
         default=None,
         help="stick-slip runs per case with --mu (8)",
+    )
+    placement.add_argument(
+        "--rest-candidates",
+        type=_positive_int,
+        default=None,
+        metavar="K",
+        help="with --mu: the K best placements of the design ranked with friction (3)",
     )
     # sweeps (autobalancer.parallel), with their default number of local processes
     sweeps = {"friction-sim": "up to 2", "friction-startup": "up to 2"}

@@ -48,6 +48,14 @@ def _all_results() -> dict[str, Result]:
         "resting_targets": ab.shaft.resting_targets(
             shaft, (1.0, 1.0), ab.shaft.UnbalanceRange(z=0.9, mass=0.3, cases=1), 0.01, runs=2
         ),
+        "friction_ranking": ab.shaft.rank_with_friction(
+            shaft,
+            ab.shaft.design_placement(shaft, z_grid=np.linspace(0.4, 1.6, 4)),
+            ab.shaft.UnbalanceRange(cases=2),
+            0.03,
+            candidates=2,
+            runs=2,
+        ),
         "simulate": ab.shaft.simulate(shaft, 0.01),
         "compare_responses": ab.shaft.compare_responses(shaft, 0.01),
         "simulate_to_rest": ab.shaft.simulate_to_rest(

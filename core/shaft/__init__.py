@@ -17,6 +17,7 @@ The analyses (each returns a :class:`~autobalancer.results.Result`):
 :func:`from_ross`           the parameters of a ROSS rotor (the optional extra ``[ross]``)
 :func:`design_placement`    where to put two balancers for an unknown unbalance
 :func:`resting_targets`     with friction: where the balls of a placement rest, per case
+:func:`rank_with_friction`  a design's best placements ranked again by their resting targets
 :func:`friction_set_map`    where Coulomb friction holds a balancer's balls (β1, β2)
 :func:`friction_set_fractions` the same fractions of all balls' angles, by sampling
 :func:`simulate_stick_slip` a stick-slip time response with Coulomb friction, to rest
@@ -55,6 +56,7 @@ __all__ = [
     "friction_set_map",
     "from_ross",
     "mode_shapes",
+    "rank_with_friction",
     "resting_targets",
     "simulate",
     "simulate_stick_slip",
@@ -81,6 +83,7 @@ _API = {
     "compare_responses": ("response", "compare_responses"),
     "design_placement": ("placement", "design_placement"),
     "resting_targets": ("placement_friction", "resting_targets"),
+    "rank_with_friction": ("placement_friction", "rank_with_friction"),
     "UnbalanceRange": ("placement", "UnbalanceRange"),
     "friction_set_map": ("friction_set", "friction_set_map"),
     "friction_set_fractions": ("friction_set", "friction_set_fractions"),

@@ -507,9 +507,10 @@ class PlacementDesign(Result):
         ),
         "evaluations": "the (placement, case) points computed",
         "with_friction": (
-            "with Coulomb friction (--mu): where the balls of the best placement rest from "
-            "random starts, per case, and the expected resting target function "
-            "(autobalancer.shaft.placement_friction; null without friction)"
+            "with Coulomb friction (--mu): the best placements ranked again by their "
+            "expected resting target function, where stick-slip runs from random starts "
+            "leave their balls, per case (autobalancer.shaft.placement_friction."
+            "rank_with_friction; null without friction)"
         ),
     }
     MISSING: ClassVar[frozenset[str]] = frozenset(
@@ -550,8 +551,8 @@ class PlacementDesign(Result):
     verified: bool
     linear_difference: float
     evaluations: int
-    #: With friction: the resting target functions at the best placement
-    #: (:func:`~autobalancer.shaft.placement_friction.resting_targets`), or None.
+    #: With friction: the best placements ranked by their resting target functions
+    #: (:func:`~autobalancer.shaft.placement_friction.rank_with_friction`), or None.
     with_friction: Result | None = None
 
     @property

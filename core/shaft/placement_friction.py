@@ -49,6 +49,7 @@ from autobalancer.parameters import check_integer
 from autobalancer.results import Result, Table
 from autobalancer.shaft.params import ShaftParams
 from autobalancer.shaft.placement import (
+    PlacementDesign,
     UnbalanceRange,
     _case_params,
     _check,
@@ -56,7 +57,15 @@ from autobalancer.shaft.placement import (
     evaluate_placement,
 )
 
-__all__ = ["MAX_RUNS", "RestingTargets", "resting_targets"]
+__all__ = [
+    "MAX_CANDIDATES",
+    "MAX_RUNS",
+    "FrictionRanking",
+    "RestingTargets",
+    "best_placements",
+    "rank_with_friction",
+    "resting_targets",
+]
 
 #: Most runs per case (and of all cases together).
 MAX_RUNS, MAX_TOTAL = 10_000, 100_000
@@ -242,3 +251,170 @@ def resting_targets(
         balanced_target=np.array(balanced),
         states=states,
     )
+
+
+#: Most placements that :func:`rank_with_friction` runs stick-slip responses for.
+MAX_CANDIDATES = 20
+
+
+@dataclass(frozen=True)
+class FrictionRanking(Result):
+    """The best placements of a design (:func:`rank_with_friction`), ranked again by their
+    expected resting target function with friction: ``candidates`` (K, 2) the placements
+    (z_b1, z_b2, m) in the design's order, ``design_target`` the design's objective at
+    each (mm², ``objective``: worst or expected over the cases of the balanced state),
+    ``resting`` the :class:`RestingTargets` of each, ``best`` the index of the least
+    expected resting target function (None if no candidate has one for every case)."""
+
+    objective: str
+    candidates: NDArray
+    design_target: NDArray
+    resting: tuple[RestingTargets, ...]
+    best: int | None
+
+    FIELDS: ClassVar[dict[str, str]] = {
+        "objective": "the design's objective: 'worst' or 'expected' balanced target function",
+        "candidates": (
+            "per placement, best by the design first: z (z_b1, z_b2, m), design_target (the "
+            "design's objective, mm²), expected_resting_target and its error, "
+            "worst_resting_target (mm²), fraction_settled, fraction_worse_than_without"
+        ),
+        "best_z": "the placement of least expected resting target function, m",
+        "best_expected_resting_target": "its expected resting target function, mm²",
+        "best_expected_resting_target_error": "its standard error, mm²",
+        "same_as_design": "whether friction leaves the design's best placement the best",
+        "significant": (
+            "whether the best differs from the design's best by more than twice their "
+            "combined standard error (false where they are the same placement)"
+        ),
+        "with_friction": "the resting target functions of the best placement, per case",
+    }
+    MISSING: ClassVar[frozenset[str]] = frozenset(
+        {
+            "best_z",
+            "best_expected_resting_target",
+            "best_expected_resting_target_error",
+            "with_friction",
+        }
+    )
+
+    def _dict(self) -> dict:
+        rows = []
+        for z, design, resting in zip(
+            self.candidates, self.design_target, self.resting, strict=True
+        ):
+            out = resting._dict()
+            rows.append(
+                {
+                    "z": [float(v) for v in z],
+                    "design_target": float(design),
+                    **{k: out[k] for k in _RANKED},
+                }
+            )
+        best = None if self.best is None else rows[self.best]
+        first = rows[0]
+        significant = False
+        if best is not None and self.best != 0 and first["expected_resting_target"] is not None:
+            gap = first["expected_resting_target"] - best["expected_resting_target"]
+            spread = math.hypot(
+                first["expected_resting_target_error"], best["expected_resting_target_error"]
+            )
+            significant = bool(gap > 2 * spread)
+        return {
+            "objective": self.objective,
+            "candidates": rows,
+            "best_z": None if best is None else best["z"],
+            "best_expected_resting_target": (
+                None if best is None else best["expected_resting_target"]
+            ),
+            "best_expected_resting_target_error": (
+                None if best is None else best["expected_resting_target_error"]
+            ),
+            "same_as_design": self.best == 0,
+            "significant": significant,
+            "with_friction": None if self.best is None else self.resting[self.best]._dict(),
+        }
+
+    def columns(self) -> Table:
+        """One row per candidate: z_b1, z_b2 (m), the design's objective and the expected
+        and worst resting target functions with the error (mm²), the fractions settled and
+        worse."""
+        rows = self._dict()["candidates"]
+
+        def column(key: str) -> NDArray:
+            return np.array([math.nan if r[key] is None else r[key] for r in rows], dtype=float)
+
+        return {
+            "z_b1": self.candidates[:, 0],
+            "z_b2": self.candidates[:, 1],
+            "design_target": self.design_target,
+            **{key: column(key) for key in _RANKED},
+        }
+
+
+#: The columns of a candidate in :class:`FrictionRanking` (of :meth:`RestingTargets._dict`).
+_RANKED = (
+    "expected_resting_target",
+    "expected_resting_target_error",
+    "worst_resting_target",
+    "fraction_settled",
+    "fraction_worse_than_without",
+)
+
+
+def best_placements(design: PlacementDesign, count: int) -> tuple[NDArray, NDArray]:
+    """The ``count`` feasible placements of least objective of ``design`` (fewer if fewer
+    are feasible): its best placement first, then by the objective, ties by the other
+    statistic (as the design breaks them); (K, 2) positions (z_b1, z_b2, m; z_b1 <= z_b2
+    where the design is symmetric, its map mirrored) and their objective (K, mm²)."""
+    values = design.objective_map.copy()
+    other = design.expected if design.objective == "worst" else design.worst
+    values[design.status != 0] = np.nan
+    if design.symmetric:
+        values[np.tril_indices_from(values, -1)] = np.nan
+    i, j = np.nonzero(np.isfinite(values))
+    best = (design.z_grid[i] == design.best_z[0]) & (design.z_grid[j] == design.best_z[1])
+    order = np.lexsort((j, i, other[i, j], values[i, j], ~best))[:count]
+    i, j = i[order], j[order]
+    return np.column_stack([design.z_grid[i], design.z_grid[j]]), values[i, j]
+
+
+def rank_with_friction(
+    params: ShaftParams,
+    design: PlacementDesign,
+    unbalances: UnbalanceRange,
+    mu: float | Sequence[float],
+    *,
+    candidates: int = 3,
+    runs: int = 8,
+    seed: int = 0,
+    workers: int = 1,
+    scheduler: str | None = None,
+) -> FrictionRanking:
+    """The ``candidates`` best placements of ``design`` (by its objective, over the cases
+    of ``unbalances``; :func:`best_placements`), each with its resting target functions
+    with friction ``mu`` (:func:`resting_targets`: ``runs`` stick-slip runs per case from
+    the random starts of ``seed``, the same starts at every placement), and the one of
+    least expected resting target function. A Monte Carlo at every grid point would cost
+    hours; the balanced state's objective is the screen, friction the final say among the
+    placements it ranks best."""
+    if not isinstance(design, PlacementDesign):
+        raise ParameterError("design must be a PlacementDesign (design_placement's result)")
+    count = check_integer("candidates", candidates, 1, MAX_CANDIDATES)
+    cases = unbalances.sample(params).shape[0] if isinstance(unbalances, UnbalanceRange) else 1
+    total = count * check_integer("runs", runs, 1, MAX_RUNS) * cases
+    if total > MAX_TOTAL:
+        raise ParameterError(
+            f"{count} placements x {runs} runs x {cases} cases = {total} stick-slip runs: "
+            f"at most {MAX_TOTAL} (fewer placements, runs or cases)"
+        )
+    z, values = best_placements(design, count)
+    if z.shape[0] == 0:
+        raise ParameterError("the design has no feasible placement to rank with friction")
+    where = {"workers": workers, "scheduler": scheduler}
+    resting = tuple(
+        resting_targets(params, pair, unbalances, mu, runs=runs, seed=seed, **where) for pair in z
+    )
+    expected = np.array([r.expected_resting_target for r in resting])
+    best = int(np.nanargmin(expected)) if np.isfinite(expected).any() else None
+    return FrictionRanking(design.objective, z, values, resting, best)
