@@ -190,6 +190,15 @@ def cmd_design_placement(args: argparse.Namespace) -> Result:
     for option, value in friction_options.items():
         if value is not None and args.mu is None:
             raise ParameterError(f"{option} needs --mu (the friction of the stick-slip runs)")
+    from autobalancer.parameters import check_integer
+    from autobalancer.shaft.placement_friction import MAX_CANDIDATES, MAX_RUNS
+
+    for option, value, most in (
+        ("--rest-runs", args.rest_runs, MAX_RUNS),
+        ("--rest-candidates", args.rest_candidates, MAX_CANDIDATES),
+    ):
+        if value is not None:  # before the design's work, not after it
+            check_integer(option, value, 1, most)
     params = _shaft_params(args)
     design = design_placement(
         params,

@@ -130,6 +130,10 @@ def test_the_command_line(capsys):
     assert np.isfinite(friction["best_expected_resting_target"])
     assert main(["design-placement", "--grid", "0.5:1.5:3", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["with_friction"] is None
+    assert main(["design-placement", "--mu", "0.01", "--rest-candidates", "50"]) == 2  # at once
+    assert capsys.readouterr().err.strip() == (
+        "autobalancer: error: --rest-candidates must be from 1 to 20, an integer (got 50)"
+    )
     for option in ("--rest-runs", "--rest-candidates"):
         assert main(["design-placement", option, "2"]) == 2
         err = capsys.readouterr().err.strip().splitlines()
