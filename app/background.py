@@ -16,26 +16,50 @@ browser tab cancels too. Outside a server session (unit tests, notebooks) the ca
 run directly on the worker thread; the :attr:`Job.future` of the latest computation
 completes once they have run.
 
-The job's :attr:`Job.progress` bar shows the fraction of the work done (or an indefinite
-bar when ``work`` gives no fraction) while it runs and is hidden otherwise.
+While a job runs, its :attr:`Job.view` shows a bar and a line of text (issue 14): where
+``work`` reports the fraction done, a determinate bar and e.g. "Time responses: 42 % · about
+3 s left" (the estimate from the elapsed time and the fraction, :func:`progress_text`;
+"estimating…" below :data:`ESTIMATE_FROM` done or :data:`ESTIMATE_AFTER` s); where it does
+not, an indefinite bar and the elapsed time. In a server session the line is renewed every
+:data:`TICK` ms between reports. The view keeps its height while the job is idle (the bar
+drawn in the idle colour, which its style sheet does not draw, and an empty line): showing
+or hiding a component moved what is below it and made BokehJS lay out the page again.
 """
 
 from __future__ import annotations
 
 import logging
+import math
 import os
 import threading
+import time
 import weakref
 from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
+from html import escape
 from typing import Any
 
 import panel as pn
+from panel.io.callbacks import PeriodicCallback
 from panel.io.state import set_curdoc
 
 from autobalancer.errors import AutobalancerError
 
-__all__ = ["EXECUTOR", "Emit", "Job", "Work", "cancel_all", "live_jobs"]
+from .widgets import HTMLText
+
+__all__ = [
+    "ESTIMATE_AFTER",
+    "ESTIMATE_FROM",
+    "EXECUTOR",
+    "IDLE",
+    "TICK",
+    "Emit",
+    "Job",
+    "Work",
+    "cancel_all",
+    "live_jobs",
+    "progress_text",
+]
 
 _log = logging.getLogger(__name__)
 
@@ -50,6 +74,50 @@ EXECUTOR = ThreadPoolExecutor(
 Emit = Callable[[Any, "float | None"], None]
 #: ``work(emit, cancelled) -> result``, run on a worker thread.
 Work = Callable[[Emit, Callable[[], bool]], Any]
+
+
+#: The estimate of the time left needs this fraction done and this many seconds elapsed
+#: (before, the first reports of a job say little about its pace).
+ESTIMATE_FROM, ESTIMATE_AFTER = 0.1, 1.0
+
+#: Milliseconds between two renewals of a running job's line of text in a server session.
+TICK = 500
+
+#: The bar's colour while its job is idle: its style sheet does not draw it (its space kept).
+IDLE = "light"
+_IDLE_STYLE = f"progress.{IDLE} {{ visibility: hidden; }}"
+
+#: The line of text: one line, small, cut with an ellipsis where the column is narrow.
+_LINE_STYLE = """
+:host { font-size: 0.9em; line-height: 18px; }
+:host div { white-space: nowrap; overflow: hidden; text-overflow: ellipsis; }
+"""
+
+
+def _duration(seconds: float) -> str:
+    """``seconds`` in words: "3 s", or "2 min 05 s" from a minute."""
+    whole = max(0, round(seconds))
+    if whole < 60:
+        return f"{whole} s"
+    return f"{whole // 60} min {whole % 60:02d} s"
+
+
+def progress_text(title: str, fraction: float | None, elapsed: float) -> str:
+    """The line beside a running job's bar: ``title``, then the percentage done of
+    ``fraction`` (in [0, 1]) and the time left, estimated as ``elapsed`` (s) times
+    (1 - fraction) / fraction once the fraction is :data:`ESTIMATE_FROM` and the elapsed
+    time :data:`ESTIMATE_AFTER` s ("estimating…" before); without a fraction (None) the
+    elapsed time only. E.g. "Time responses: 42 % · about 3 s left"."""
+    if fraction is None:
+        return f"{title}: {_duration(elapsed)} elapsed"
+    fraction = min(max(fraction, 0.0), 1.0)
+    done = f"{title}: {math.floor(100 * fraction)} %"
+    if fraction >= 1.0:
+        return f"{done} · finishing…"
+    if fraction < ESTIMATE_FROM or elapsed < ESTIMATE_AFTER:
+        return f"{done} · estimating…"
+    left = elapsed * (1.0 - fraction) / fraction
+    return f"{done} · about {_duration(max(left, 1.0))} left"
 
 
 #: Every live job of the process, for :func:`cancel_all`.
@@ -74,7 +142,19 @@ class Job:
     ``on_partial(value)``, ``on_done(result)`` and ``on_error(exc)`` (for an
     :class:`AutobalancerError` raised by ``work``) run on the session's event loop.
     ``on_partial`` may be None when the work emits nothing. Other exceptions are bugs: they
-    are logged and the progress bar is hidden.
+    are logged and the progress is cleared. ``title`` names the job in its line of text
+    ("Time responses"); ``measured``: whether ``work`` emits the fraction done (the bar then
+    starts at 0 % instead of indefinite).
+
+    Attributes
+    ----------
+    progress : pn.indicators.Progress
+        The percentage done (-1: unknown, an indefinite bar); never hidden, drawn in the
+        colour :data:`IDLE` (not drawn) while the job is idle.
+    status : HTMLText
+        The line of text of :func:`progress_text`; empty while the job is idle.
+    view : pn.Column
+        The bar above the line, of the same height whether the job runs or not.
     """
 
     def __init__(
@@ -82,12 +162,30 @@ class Job:
         on_done: Callable[[Any], None],
         on_error: Callable[[AutobalancerError], None],
         on_partial: Callable[[Any], None] | None = None,
+        title: str = "Computing",
+        measured: bool = False,
     ) -> None:
         self.on_done, self.on_error, self.on_partial = on_done, on_error, on_partial
+        self.title, self.measured = title, measured
         self.progress = pn.indicators.Progress(
-            value=-1, max=100, visible=False, sizing_mode="stretch_width", height=12
+            value=-1,
+            max=100,
+            bar_color=IDLE,
+            sizing_mode="stretch_width",
+            height=12,
+            margin=(5, 10, 0, 10),
+            stylesheets=[_IDLE_STYLE],
         )
+        self._colour = pn.indicators.Progress.param.bar_color.default
+        self.status = HTMLText(
+            sizing_mode="stretch_width", height=18, margin=(2, 10, 4, 10), stylesheets=[_LINE_STYLE]
+        )
+        self.view = pn.Column(self.progress, self.status, sizing_mode="stretch_width", margin=0)
         self.generation = 0
+        self._running = False
+        self._started = 0.0  # time.monotonic() of the latest start
+        self._fraction: float | None = None
+        self._ticker: PeriodicCallback | None = None
         # Held while the generation changes and, outside a server session, while a result
         # is delivered: a superseded computation can then not deliver after cancel() or
         # start() has returned.
@@ -104,7 +202,14 @@ class Job:
     @property
     def running(self) -> bool:
         """True while the latest computation has not delivered its result or error."""
-        return self.progress.visible
+        return self._running
+
+    @property
+    def text(self) -> str:
+        """The line of text shown: :func:`progress_text` while running, else empty."""
+        if not self._running:
+            return ""
+        return progress_text(self.title, self._fraction, time.monotonic() - self._started)
 
     def cancel(self) -> None:
         """Supersede the running computation without starting another."""
@@ -122,10 +227,15 @@ class Job:
             if prepare is not None:
                 prepare()
         doc = pn.state.curdoc
-        if doc is not None and doc.session_context and doc is not self._watched_doc:
+        in_session = doc is not None and bool(doc.session_context)
+        if in_session and doc is not self._watched_doc:
             self._watched_doc = doc
             doc.on_session_destroyed(lambda _context: self.cancel())
-        self.progress.param.update(value=-1, visible=True)
+        self._running, self._started = True, time.monotonic()
+        self._fraction = 0.0 if self.measured else None
+        self._show_progress()
+        if in_session and self._ticker is None:
+            self._ticker = pn.state.add_periodic_callback(self._tick, period=TICK)
 
         def cancelled() -> bool:
             return generation != self.generation
@@ -172,10 +282,29 @@ class Job:
             pn.state.execute(current, schedule=True)
 
     def _set_progress(self, fraction: float) -> None:
-        self.progress.value = round(100 * min(max(fraction, 0.0), 1.0))
+        self._fraction = min(max(fraction, 0.0), 1.0)
+        self._show_progress()
+
+    def _show_progress(self) -> None:
+        """The bar and the line of the running job (its fraction, or indefinite)."""
+        value = -1 if self._fraction is None else math.floor(100 * self._fraction)
+        self.progress.param.update(value=value, bar_color=self._colour)
+        self.status.html = escape(self.text)
+
+    def _tick(self) -> None:
+        """Renew the line of text (the elapsed time, the estimate) between reports."""
+        if self._running:
+            self.status.html = escape(self.text)
 
     def _hide(self, _value: Any) -> None:
-        self.progress.param.update(visible=False, value=-1)
+        self._running = False
+        if self._ticker is not None:
+            self._ticker.stop()
+            self._ticker = None
+        if self.progress.value != -1 or self.progress.bar_color != IDLE:  # (else no message)
+            self.progress.param.update(value=-1, bar_color=IDLE)
+        if self.status.html:
+            self.status.html = ""
 
     def _finish(self, pair: tuple[Callable[[Any], None], Any]) -> None:
         callback, value = pair

@@ -4,8 +4,12 @@ set, a stick-slip run, where random starts come to rest and the start-up strateg
 The map of a new input takes a few milliseconds (1.5 ms + 3 ms for the viscous equilibria
 on the 256² grid, cached): it is computed in the input's callback and drawn by
 :class:`~autobalancer.app.live_plot.LiveMap`, patched in place. The simulations run on
-worker threads (:class:`~autobalancer.app.background.Job`), the basin map (where the balls
-rest from a grid of starts) with its progress.
+worker threads (:class:`~autobalancer.app.background.Job`), each with its bar and line of
+progress, which keep their space while no job runs (nothing below them moves): the basin
+map (where the balls rest from a grid of starts) with the fraction of its starts done and
+the time left; the stick-slip run, the resting positions and the start-up comparison with
+the elapsed time only (their simulations report no fraction done; they take well under a
+second, the figure of a stick-slip run about a second more).
 """
 
 from __future__ import annotations
@@ -161,7 +165,7 @@ class FrictionSection(Section):
         self.keep_range = keep_range_switch(self.plot.keep_color_range)
         self.summary = LiveMarkdown()
         self.help = pn.pane.Markdown(help_text("friction-map"), sizing_mode="stretch_width")
-        self.job = Job(self._show, self._invalid)
+        self.job = Job(self._show, self._invalid, title="Equilibrium-set map")
 
         self.seed = pn.widgets.IntInput(
             **label("initial state (seed of the random draw)"),
@@ -178,7 +182,7 @@ class FrictionSection(Section):
         self.simulate.on_click(lambda _event: self.run_stick_slip())
         self.sim_plot = _stretching_pane()
         self.sim_help = pn.pane.Markdown(help_text("stick-slip"), sizing_mode="stretch_width")
-        self.sim_job = Job(self._show_stick_slip, self._invalid)
+        self.sim_job = Job(self._show_stick_slip, self._invalid, title="Stick-slip run")
         self.sim_result: StickSlipResult | None = None
         self.sim_params: FrictionParams | None = None
         self.pinned_run: tuple[StickSlipResult, str] | None = None
@@ -214,7 +218,7 @@ class FrictionSection(Section):
         )
         self.scatter = pn.widgets.Button(**label("Where do they come to rest?"))
         self.scatter.on_click(lambda _event: self.run_rests())
-        self.rest_job = Job(self._show_rests, self._invalid)
+        self.rest_job = Job(self._show_rests, self._invalid, title="Resting positions")
         self.rests: tuple[FrictionParams, StickSlipResult] | None = None
         self.download_rests = csv_download(
             lambda: self.rests[1].columns(),
@@ -232,7 +236,7 @@ class FrictionSection(Section):
         self.startup_plot = _stretching_pane()
         self.startup_summary = pn.pane.Markdown("", sizing_mode="stretch_width")
         self.startup_help = pn.pane.Markdown(help_text("startup"), sizing_mode="stretch_width")
-        self.startup_job = Job(self._show_startup, self._invalid)
+        self.startup_job = Job(self._show_startup, self._invalid, title="Start-ups")
         self.startup: StartupComparison | None = None
         self.startup_params: FrictionParams | None = None
         self.download_startup = csv_download(
@@ -251,7 +255,7 @@ class FrictionSection(Section):
         self.basin_plot = _stretching_pane(max_width=1000)
         self.basin_summary = pn.pane.Markdown("", sizing_mode="stretch_width")
         self.basin_help = pn.pane.Markdown(help_text("basins"), sizing_mode="stretch_width")
-        self.basin_job = Job(self._show_basins, self._invalid)
+        self.basin_job = Job(self._show_basins, self._invalid, title="Basin map", measured=True)
         self.basins: BasinMap | None = None
         self.basin_params: FrictionParams | None = None
         self.download_basins = csv_download(
@@ -480,7 +484,7 @@ class FrictionSection(Section):
     def _basin_part(self) -> list[pn.viewable.Viewable]:
         return [
             pn.pane.Markdown("### Basins of attraction: where the balls rest from each start"),
-            self.basin_job.progress,
+            self.basin_job.view,
             # Below the map, at the page's width: its two panels do not fit beside it.
             _row(
                 pn.Column(self.basin_grid, width=260),
@@ -497,7 +501,7 @@ class FrictionSection(Section):
     def _stick_slip_part(self) -> list[pn.viewable.Viewable]:
         return [
             pn.pane.Markdown("### Stick-slip time response"),
-            self.sim_job.progress,
+            self.sim_job.view,
             _row(
                 pn.Column(
                     self.seed,
@@ -508,7 +512,7 @@ class FrictionSection(Section):
                     pn.pane.Markdown("**Resting positions on the map**"),
                     self.rest_runs,
                     self.scatter,
-                    self.rest_job.progress,
+                    self.rest_job.view,
                     self.download_rests,
                     width=260,
                 ),
@@ -520,7 +524,7 @@ class FrictionSection(Section):
     def _startup_part(self) -> list[pn.viewable.Viewable]:
         return [
             pn.pane.Markdown("### Start-up: direct or staged (paper 001, Sec. 7)"),
-            self.startup_job.progress,
+            self.startup_job.view,
             _row(
                 pn.Column(self.runs, self.compare, self.download_startup, width=260),
                 self.startup_plot,

@@ -9,15 +9,18 @@ parameters in a collapsed card, the (β1, β2) map of the equilibrium set, a sti
 and the start-up strategies) and the shaft's
 (:class:`~autobalancer.app.shaft_section.ShaftSection`: sliders for ω, D and the balancer
 positions, the stability diagram and (ω, D) map, the time responses with and without
-balls); both extend :class:`~autobalancer.app.section.Section`. Above the tabs, the
-guided start (:class:`~autobalancer.app.lessons.LessonGuide`): five lessons, each opening
-its tab with a preset that shows one effect and a paragraph for students; in the header,
+balls), built on the tab's first opening behind a loading message
+(:class:`~autobalancer.app.widgets.LoadingMessage`); both extend
+:class:`~autobalancer.app.section.Section`. Above the tabs, the guided start
+(:class:`~autobalancer.app.lessons.LessonGuide`): five lessons, each opening its tab
+with a preset that shows one effect and a paragraph for students; in the header,
 the switch to the dark or the light theme (:func:`theme_switch`). Results follow a released
 slider or a typed value (``value_throttled``). The quick results are computed in the
 input's callback and drawn in the views' figures rendered once and patched in place
 (:mod:`autobalancer.app.live_plot`); the longer
-computations run on worker threads (:mod:`autobalancer.app.background`: a progress bar
-shows while they run, a newer input supersedes them). Results are cached on the
+computations run on worker threads (:mod:`autobalancer.app.background`: a bar and a line
+with the percentage done and the time left show while they run, a newer input supersedes
+them). Results are cached on the
 (hashable) parameter sets (:mod:`autobalancer.app.cache`). An invalid value shows an alert
 and keeps the last valid results. docs/dashboard.md describes the page and its
 performance.
@@ -25,7 +28,9 @@ performance.
 
 from __future__ import annotations
 
+import functools
 import gc
+import threading
 import weakref
 from collections import Counter
 from typing import ClassVar
@@ -41,9 +46,12 @@ from .friction_section import DEFAULT_GRID, DEFAULT_PRESET, FrictionSection
 from .lessons import LessonGuide
 from .section import Section, help_text
 from .shaft_section import ShaftSection
+from .widgets import LoadingMessage
 
 __all__ = [
     "FRICTION_TAB",
+    "LOADING_TEXT",
+    "LOADING_WAIT_MS",
     "SHAFT_TAB",
     "PageDesign",
     "create_app",
@@ -121,21 +129,48 @@ def create_app(preset: str = DEFAULT_PRESET, grid: int = DEFAULT_GRID) -> BaseTe
         sizing_mode="stretch_width",
     )
     built: list[ShaftSection] = []  # the shaft's section, once built
+    # Callbacks may run on Panel's threads: one builds the section, the others wait for it
+    # (or, for the loading message's, skip it).
+    building = threading.Lock()
+
+    def build_shaft(wait: bool = True) -> ShaftSection | None:
+        """The shaft's section, built into its tab if not yet (about 3 s); None without
+        ``wait`` if another callback is building it."""
+        if not building.acquire(blocking=wait):
+            return None
+        try:
+            if not built:
+                with pn.config.set(design=None):  # the page's design, not one of its own
+                    section = ShaftSection()
+                    shaft.objects = [section.panel()]
+                built.append(section)
+                _SESSION_OBJECTS.add(section)
+                guide.follow(section, SHAFT_TAB)
+        finally:
+            building.release()
+        return built[0]
+
+    def build_later() -> None:
+        pn.state.execute(functools.partial(build_shaft, wait=False), schedule=True)
 
     def open_shaft(event: param.parameterized.Event) -> None:
-        if event.new == SHAFT_TAB and not built:
-            with pn.config.set(design=None):  # the page's design, not one of its own
-                section = ShaftSection()
-                shaft.objects = [section.panel()]
-            built.append(section)
-            _SESSION_OBJECTS.add(section)
-            guide.follow(section, SHAFT_TAB)
+        if event.new != SHAFT_TAB or built or shaft.objects:
+            return
+        doc = pn.state.curdoc
+        if doc is None or not doc.session_context:  # no browser to show a message to
+            build_shaft()
+            return
+        # The build holds the event loop for seconds: the loading message first, the build
+        # once the browser shows it (or after LOADING_WAIT_MS, whatever the browser does).
+        message = LoadingMessage(build_later, text=LOADING_TEXT, sizing_mode="stretch_width")
+        shaft.objects = [message]
+        pn.state.add_periodic_callback(build_later, period=LOADING_WAIT_MS, count=1)
 
     def open_section(model: str) -> Section:
         """Open the tab of ``model``'s section and return the section (the shaft's built
         by opening its tab)."""
         tabs.active = SHAFT_TAB if model == ShaftSection.model.model else FRICTION_TAB
-        return built[0] if tabs.active == SHAFT_TAB else friction
+        return build_shaft() if tabs.active == SHAFT_TAB else friction
 
     guide = LessonGuide(tabs, open_section)
     guide.follow(friction, FRICTION_TAB)
@@ -166,6 +201,11 @@ def create_app(preset: str = DEFAULT_PRESET, grid: int = DEFAULT_GRID) -> BaseTe
     )
     _SESSION_OBJECTS.add(template)
     return template
+
+
+#: What the shaft's tab shows while its section is built on first opening, and the most
+#: milliseconds the build waits for the browser to show it.
+LOADING_TEXT, LOADING_WAIT_MS = "Loading the flexible-shaft section…", 3000
 
 
 def theme_switch(theme: str) -> pn.pane.HTML:

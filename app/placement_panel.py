@@ -26,7 +26,6 @@ from .widgets import (
     flex_item,
     label,
     page_title,
-    quiet_progress,
     stretched_figure,
 )
 
@@ -82,7 +81,7 @@ class PlacementPanel:
         self.download = csv_download(
             lambda: self.result.columns(), "shaft-placement.csv", "placement map"
         )
-        self.job = Job(self._show, self._invalid)
+        self.job = Job(self._show, self._invalid, title="Placement design", measured=True)
 
     def reset(self, params: ShaftParams) -> None:
         """The ranges of a new rotor: over its length and up to twice its first unbalance's
@@ -160,7 +159,7 @@ class PlacementPanel:
         return pn.Column(
             pn.pane.Markdown("### Where to put the balancers"),
             pn.FlexBox(inputs, pn.Column(self.help, **TEXT_BESIDE), sizing_mode="stretch_width"),
-            quiet_progress(self.job.progress),
+            self.job.view,
             pn.FlexBox(
                 self.plot,
                 pn.Column(self.summary, self.download, **TEXT_BESIDE),

@@ -58,7 +58,7 @@ class Section(ABC):
     collapsed card, reset, the alert for invalid inputs and the parameters' download.
 
     A subclass sets the class attributes, builds its plots after ``super().__init__`` and
-    implements :meth:`recompute`; it has a :attr:`job` (its progress bar goes below the
+    implements :meth:`recompute`; it has a :attr:`job` (its progress goes below the
     sliders) and a :attr:`download_data`. Results follow a released slider or an entered
     value (the inputs' ``value_throttled``) and an entered model parameter.
 
@@ -181,14 +181,14 @@ class Section(ABC):
         """Show the results of the valid parameters ``params`` (and hide the alert)."""
 
     def controls(self, *extra: pn.viewable.Viewable) -> list[pn.viewable.Viewable]:
-        """The section's inputs: preset, sliders, ``extra``, the progress bar of
+        """The section's inputs: preset, sliders, ``extra``, the progress (bar and line) of
         :attr:`job`, the parameter card, reset and the downloads of the parameters and of
         :attr:`download_data`."""
         return [
             self.preset,
             *self.sliders.values(),
             *extra,
-            self.job.progress,
+            self.job.view,
             self.parameters.card,
             self.reset,
             self.download_parameters,

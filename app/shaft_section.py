@@ -93,7 +93,6 @@ from .widgets import (
     label,
     on_the_loop,
     page_title,
-    quiet_progress,
     stretched_figure,
 )
 
@@ -357,7 +356,9 @@ class ShaftSection(Section):
         self.requested: ShaftParams = self.base  # the latest valid inputs
         self._shown_branch: LinearisedBranch | None = None  # the diagram's, last computed
         self.t_end.param.watch(lambda _event: self._restart_responses(), "value")
-        self.job = Job(self._show_summary, self._invalid, self._show_diagrams)
+        self.job = Job(
+            self._show_summary, self._invalid, self._show_diagrams, title="Stability diagrams"
+        )
         self.campbell: CampbellDiagram | None = None
         self._campbell_key: ShaftParams | None = None
         self.campbell_plot = pn.pane.HoloViews(
@@ -373,7 +374,7 @@ class ShaftSection(Section):
             lambda: self.filename("shaft-campbell", "csv", keep="z"),
             "Campbell diagram data",
         )
-        self.campbell_job = Job(self._show_campbell, self._invalid)
+        self.campbell_job = Job(self._show_campbell, self._invalid, title="Campbell diagram")
         self.deflected_plot = _stretched(
             _PageTitles(
                 _legend_below(deflected_shape_overlay, 3), width=720, height=440, y_follows=True
@@ -384,8 +385,14 @@ class ShaftSection(Section):
             _PageTitles(_legend_below(mode_shapes_overlay), width=720, height=500), 500
         )
         self.shapes_help = pn.pane.Markdown(help_text("shaft-shapes"), **text)
-        self.shapes_job = Job(self._show_shapes, self._invalid)
-        self.response_job = Job(self._response_done, self._invalid, self._response_partial)
+        self.shapes_job = Job(self._show_shapes, self._invalid, title="Shapes")
+        self.response_job = Job(
+            self._response_done,
+            self._invalid,
+            self._response_partial,
+            title="Time responses",
+            measured=True,
+        )
         self.placement = PlacementPanel(lambda: self.params)
         # Known results at once (with the section), else from a worker thread.
         self.refresh()
@@ -668,10 +675,7 @@ class ShaftSection(Section):
         by side where there is room for both, else one below the other; each explanation
         beside its plot, else below it. The plots stretch over the room they have (300 to
         720 px wide): the tab fits a window 800 px wide (issue 14)."""
-        inputs = [
-            quiet_progress(item) if item is self.job.progress else item
-            for item in self.controls(self.mu, self.t_end, self.run, pn.Row(self.pin, self.unpin))
-        ]
+        inputs = self.controls(self.mu, self.t_end, self.run, pn.Row(self.pin, self.unpin))
         controls = pn.Column(*inputs, width=320, styles={"flex": "0 0 auto"})
         stability = pn.Column(
             self.plot.pane,
@@ -705,13 +709,13 @@ class ShaftSection(Section):
                 pn.Column(self.keep_map_range, self.map_help, self.download_map, **TEXT_BESIDE),
                 **row,
             ),
-            quiet_progress(self.campbell_job.progress),
+            self.campbell_job.view,
             pn.FlexBox(
                 self.campbell_plot,
                 pn.Column(self.campbell_help, self.download_campbell, **TEXT_BESIDE),
                 **row,
             ),
-            quiet_progress(self.shapes_job.progress),
+            self.shapes_job.view,
             pn.FlexBox(
                 pn.Column(
                     self.deflected_plot.pane,
@@ -725,7 +729,7 @@ class ShaftSection(Section):
             ),
             self.placement.view(),
             pn.pane.Markdown("### Time responses"),
-            quiet_progress(self.response_job.progress),
+            self.response_job.view,
             pn.FlexBox(
                 self.response_plots_shown,
                 pn.Column(

@@ -28,6 +28,7 @@ __all__ = [
     "WRAPPED_LABEL",
     "HTMLText",
     "LiveMarkdown",
+    "LoadingMessage",
     "ParameterPanel",
     "PromptFloatSlider",
     "case_download",
@@ -39,7 +40,6 @@ __all__ = [
     "on_the_loop",
     "page_title",
     "preset_names",
-    "quiet_progress",
     "stretched_figure",
 ]
 
@@ -153,29 +153,6 @@ def page_title(title: str) -> str:
     for one, two in TITLE_BREAKS:
         title = title.replace(one, two, 1)
     return title
-
-
-#: A progress bar of :func:`quiet_progress` while no job runs ("light"): there, not drawn.
-_IDLE = "progress.light { visibility: hidden; }"
-
-
-def quiet_progress(progress: pn.indicators.Progress) -> pn.indicators.Progress:
-    """A progress bar that shows what ``progress`` (a job's, which the job shows and hides)
-    shows, but is never hidden: while the job is idle its colour is "light", which its
-    style sheet does not draw (its space is kept). Showing or hiding a component, or a new
-    CSS class, makes BokehJS lay out the whole page again (0.1 to 0.5 s on the shaft tab,
-    where the plots stretch over the page's width); a new value or colour does not."""
-    bar = pn.indicators.Progress(
-        max=progress.max, sizing_mode="stretch_width", height=12, stylesheets=[_IDLE]
-    )
-
-    def follow(*_events) -> None:
-        colour = progress.bar_color if progress.visible else "light"
-        bar.param.update(value=progress.value, bar_color=colour)
-
-    progress.param.watch(follow, ["value", "visible"])
-    follow()
-    return bar
 
 
 def stretched_figure(figure, **sizes: int):
@@ -421,6 +398,59 @@ class HTMLText(JSComponent):
       return box;
     }
     """
+
+
+#: The spinner of :class:`LoadingMessage` (inline: no style sheet to fetch from a server
+#: that is busy building what the message stands for).
+_SPINNER_CSS = """
+:host .loading { display: flex; align-items: center; gap: 12px; padding: 20px 10px; }
+:host .spinner {
+  width: 28px; height: 28px; flex: 0 0 auto; border-radius: 50%;
+  border: 4px solid rgba(128, 128, 128, 0.3); border-top-color: #0072b5;
+  animation: loading-spin 1s linear infinite;
+}
+@keyframes loading-spin { to { transform: rotate(360deg); } }
+"""
+
+
+class LoadingMessage(JSComponent):
+    """A spinner and a bold ``text``, reporting when the browser shows them: then
+    ``on_shown()`` runs (on the session's event loop), e.g. to build what the message stands
+    for. A callback that builds for seconds holds the event loop, and the browser shows a
+    new component only once it has fetched its style sheets from the server: building at
+    once, or on the next tick, kept the message hidden until the build was done."""
+
+    text = param.String(default="", doc="The message (plain text).")
+
+    _esm = """
+    export function render({ model }) {
+      const box = document.createElement("div");
+      box.className = "loading";
+      const spinner = document.createElement("span");
+      spinner.className = "spinner";
+      const text = document.createElement("strong");
+      text.textContent = model.text;
+      box.append(spinner, text);
+      const wait = () => {
+        if (box.isConnected && box.offsetHeight > 0
+            && box.checkVisibility({ visibilityProperty: true })) {
+          requestAnimationFrame(() => model.send_msg("shown"));  // once painted
+        } else {
+          requestAnimationFrame(wait);
+        }
+      };
+      requestAnimationFrame(wait);
+      return box;
+    }
+    """
+
+    def __init__(self, on_shown: Callable[[], None], **params) -> None:
+        super().__init__(stylesheets=[_SPINNER_CSS], **params)
+        self._on_shown = on_shown
+
+    def _handle_msg(self, data: object) -> None:
+        if data == "shown":
+            self._on_shown()
 
 
 class LiveMarkdown:

@@ -935,7 +935,7 @@ def test_a_new_start_supersedes_the_running_job_and_drops_its_results():
 
 
 def test_a_job_reports_progress_and_errors():
-    from autobalancer.app.background import Job
+    from autobalancer.app.background import IDLE, Job
     from autobalancer.errors import ParameterError
 
     done, errors = [], []
@@ -951,7 +951,70 @@ def test_a_job_reports_progress_and_errors():
     wait_for(job)
     assert seen == [(True, 40)]
     assert done == [] and [str(e) for e in errors] == ["bad value"]
-    assert not job.running and not job.progress.visible
+    # idle: the bar in the colour its style sheet does not draw, the line empty; both keep
+    # their space (never hidden: what is below them does not move)
+    assert not job.running and job.progress.bar_color == IDLE and job.status.html == ""
+    assert job.view.visible and job.progress.visible and job.status.visible
+
+
+def test_the_progress_text_gives_the_percentage_and_the_time_left():
+    from autobalancer.app.background import progress_text
+
+    assert progress_text("Time responses", 0.42, 2.0) == "Time responses: 42 % · about 3 s left"
+    assert progress_text("Basin map", 0.25, 90.0) == "Basin map: 25 % · about 4 min 30 s left"
+    # too early to tell: under 10 % done or under 1 s elapsed
+    assert progress_text("Basin map", 0.05, 30.0) == "Basin map: 5 % · estimating…"
+    assert progress_text("Basin map", 0.5, 0.5) == "Basin map: 50 % · estimating…"
+    assert progress_text("Basin map", 0.99, 50.0) == "Basin map: 99 % · about 1 s left"
+    assert progress_text("Basin map", 1.0, 50.0) == "Basin map: 100 % · finishing…"
+
+
+def test_a_job_of_unknown_fraction_shows_the_elapsed_time_only():
+    from autobalancer.app.background import progress_text
+
+    text = progress_text("Campbell diagram", None, 64.4)
+    assert text == "Campbell diagram: 1 min 04 s elapsed"
+    assert "%" not in text and "left" not in text
+
+
+def test_a_running_job_shows_its_percentage_and_estimate_beside_the_bar():
+    """A measured job starts at 0 % (estimating), shows the fraction it reports and, after
+    a second, the time left; a job without fractions has an indefinite bar and the elapsed
+    time only; the line is empty again once the job is done."""
+    import threading
+
+    from autobalancer.app.background import Job
+
+    done = []
+    measured = Job(done.append, pytest.fail, title="Time responses", measured=True)
+    seen = []
+    at_start = threading.Event()
+
+    def work(emit, _cancelled):
+        at_start.wait(10)
+        emit(None, 0.5)
+        seen.append((measured.progress.value, measured.text))
+        time.sleep(1.05)  # elapsed 1.05 s at 50 %: about 1 s left
+        emit(None, 0.5)
+        seen.append((measured.progress.value, measured.status.html))
+        return "result"
+
+    measured.start(work)
+    seen.append((measured.progress.value, measured.text))
+    at_start.set()
+    wait_for(measured)
+    assert seen == [
+        (0, "Time responses: 0 % · estimating…"),
+        (50, "Time responses: 50 % · estimating…"),
+        (50, "Time responses: 50 % · about 1 s left"),
+    ]
+    assert done == ["result"] and measured.text == "" and measured.status.html == ""
+
+    unknown = Job(done.append, pytest.fail, title="Campbell diagram")
+    lines = []
+    unknown.start(lambda _emit, _cancelled: lines.append((unknown.progress.value, unknown.text)))
+    wait_for(unknown)
+    assert lines == [(-1, "Campbell diagram: 0 s elapsed")]
 
 
 def test_the_map_is_computed_in_the_callback_and_a_finer_grid_off_the_calling_thread(

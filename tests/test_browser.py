@@ -616,3 +616,93 @@ def test_a_download_is_named_after_the_inputs_when_it_is_clicked(server, browser
     )
     assert errors == []
     page.close()
+
+
+# -- progress and loading (issue 14) ---------------------------------------------------------
+
+
+def test_the_shaft_tab_shows_a_loading_message_until_its_section_is_built(server, browser):
+    """On first opening, the shaft's tab shows a spinner and "Loading the flexible-shaft
+    section…" while its section is built (seconds), before any of its plots; the section
+    then takes its place."""
+    page, errors = _open(browser, server)
+    _wait_for_title(page, "Equilibrium set at Ω = 216.4 rad/s")
+    page.get_by_text("Flexible shaft (paper 000)").first.click()
+    message = page.get_by_text("Loading the flexible-shaft section…")
+    message.wait_for(state="visible", timeout=10000)
+    assert not any("Stability of the balanced state" in t for t in page.evaluate(TITLES))
+    assert page.locator(".loading .spinner").first.is_visible()
+    _wait_for_title(page, "Stability of the balanced state", timeout=120)
+    message.wait_for(state="detached", timeout=30000)
+    assert errors == []
+    page.close()
+
+
+#: The text of the progress lines in view (in their components' shadow roots).
+PROGRESS_LINES = """
+() => {
+  const lines = [];
+  const walk = (root) => {
+    for (const el of root.querySelectorAll('*')) {
+      if (el.shadowRoot) { walk(el.shadowRoot); }
+    }
+    for (const el of root.querySelectorAll('div')) {
+      const text = el.textContent;
+      if (el.children.length == 0 && / elapsed$| left$|estimating…$/.test(text)) {
+        lines.push(text);
+      }
+    }
+  };
+  walk(document);
+  return lines;
+}
+"""
+
+
+#: Where the main area's content starts in the window (px): its box less its scroll.
+MAIN_ORIGIN = """
+() => {
+  const main = document.getElementById('main'), r = main.getBoundingClientRect();
+  return [r.left - main.scrollLeft, r.top - main.scrollTop];
+}
+"""
+
+
+def test_a_friction_run_does_not_move_what_is_below_its_progress(server, browser):
+    """While the basin map runs, its bar and a line with the percentage done and the time
+    left show above its inputs; the inputs and the map above stay where they were before
+    it started and after it ends (the bar and the line keep their space)."""
+    page, errors = _open(browser, server)
+    _wait_for_title(page, "Equilibrium set at Ω = 216.4 rad/s")
+    page.wait_for_selector("text=Start-up: direct or staged", timeout=30000)
+    page.wait_for_timeout(1000)  # the last layout pass
+    grid = page.get_by_label("initial angles per ball", exact=False)
+    button = page.get_by_text("Map where the balls rest").first
+
+    def boxes() -> list[tuple[float, ...]]:
+        """The map's, the grid input's and the button's boxes in the main area's content
+        (clicking scrolls the page)."""
+        left, top = page.evaluate(MAIN_ORIGIN)
+        found = [page.evaluate(PLOT_BOX, "Equilibrium set at Ω")]
+        for box in (grid.bounding_box(), button.bounding_box()):
+            found.append([box["x"], box["y"], box["width"], box["height"]])
+        return [(x - left, y - top, w, h) for x, y, w, h in found]
+
+    before = boxes()
+    grid.fill("64")
+    grid.press("Enter")
+    button.click()
+    deadline = time.monotonic() + 60
+    while not any(line.startswith("Basin map: ") for line in page.evaluate(PROGRESS_LINES)):
+        assert time.monotonic() < deadline, "no progress line of the basin map"
+        page.wait_for_timeout(20)
+    during = boxes()
+    (line,) = [x for x in page.evaluate(PROGRESS_LINES) if x.startswith("Basin map: ")]
+    assert " % · " in line, line
+    page.wait_for_selector("text=still moving at", timeout=120000)
+    page.wait_for_timeout(500)
+    after = boxes()
+    assert during == before and after == before
+    assert not any(x.startswith("Basin map: ") for x in page.evaluate(PROGRESS_LINES))
+    assert errors == []
+    page.close()
