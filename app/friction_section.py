@@ -53,7 +53,7 @@ from .widgets import (
     flex_item,
     keep_range_switch,
     label,
-    on_the_loop,
+    pin_buttons,
     stretched_figure,
 )
 
@@ -186,23 +186,13 @@ class FrictionSection(Section):
         self.sim_result: StickSlipResult | None = None
         self.sim_params: FrictionParams | None = None
         self.pinned_run: tuple[StickSlipResult, str] | None = None
-        self.pin_run = pn.widgets.Button(
-            **label("Pin this run"),
-            description=(
-                "Keep this run's whirl amplitude: later runs draw it faint beside their "
-                "own, named by its values in the legend."
-            ),
-            disabled=True,
-            sizing_mode="stretch_width",
+        self.pin_run, self.unpin_run = pin_buttons(
+            "Pin this run",
+            "this run's whirl amplitude",
+            self.pin_stick_slip,
+            self.unpin_stick_slip,
+            enabled=False,
         )
-        self.pin_run.on_click(lambda _event: on_the_loop(self.pin_stick_slip))
-        self.unpin_run = pn.widgets.Button(
-            **label("Unpin"),
-            description="Remove the pinned run from the plot.",
-            disabled=True,
-            sizing_mode="stretch_width",
-        )
-        self.unpin_run.on_click(lambda _event: on_the_loop(self.unpin_stick_slip))
         self.download_run = csv_download(
             lambda: self.sim_result.trajectory.columns(),
             lambda: self.filename(

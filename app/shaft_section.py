@@ -91,8 +91,8 @@ from .widgets import (
     flex_item,
     keep_range_switch,
     label,
-    on_the_loop,
     page_title,
+    pin_buttons,
     stretched_figure,
 )
 
@@ -334,23 +334,13 @@ class ShaftSection(Section):
         )
         self.run = pn.widgets.Button(**label("Run the time responses"))
         self.run.on_click(lambda _event: self.run_responses())
-        self.pin = pn.widgets.Button(
-            **label("Pin this case"),
-            description=(
-                "Keep the stability diagram's curve and the time responses shown (once "
-                "run): later inputs draw them faint beside their own, named by their "
-                "values in the legend."
-            ),
-            sizing_mode="stretch_width",
+        self.pin, self.unpin = pin_buttons(
+            "Pin this case",
+            "the stability diagram's curve and the time responses shown (once run)",
+            self.pin_case,
+            self.unpin_case,
+            enabled=True,
         )
-        self.pin.on_click(lambda _event: on_the_loop(self.pin_case))
-        self.unpin = pn.widgets.Button(
-            **label("Unpin"),
-            description="Remove the pinned case from the plots.",
-            disabled=True,
-            sizing_mode="stretch_width",
-        )
-        self.unpin.on_click(lambda _event: on_the_loop(self.unpin_case))
         self.pinned: ShaftParams | None = None
         self.responses_on = False  # after the first run, new inputs restart the responses
         self.requested: ShaftParams = self.base  # the latest valid inputs

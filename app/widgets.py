@@ -39,6 +39,7 @@ __all__ = [
     "label",
     "on_the_loop",
     "page_title",
+    "pin_buttons",
     "preset_names",
     "stretched_figure",
 ]
@@ -236,6 +237,32 @@ def on_the_loop(action: Callable[[], None]) -> None:
         pn.state.execute(action, schedule=True)
     else:
         action()
+
+
+def pin_buttons(
+    caption: str, what: str, pin: Callable[[], None], unpin: Callable[[], None], *, enabled: bool
+) -> tuple[pn.widgets.Button, pn.widgets.Button]:
+    """The buttons "``caption``" and "Unpin" of a pinned case: ``pin()`` and ``unpin()`` on
+    the session's event loop (:func:`on_the_loop`); ``what`` says in the tooltip what is
+    kept; the pin button ``enabled`` at first, unpin not (nothing pinned yet)."""
+    keep = pn.widgets.Button(
+        **label(caption),
+        description=(
+            f"Keep {what}: later inputs draw it faint beside their own, named by its values "
+            "in the legend."
+        ),
+        disabled=not enabled,
+        sizing_mode="stretch_width",
+    )
+    keep.on_click(lambda _event: on_the_loop(pin))
+    drop = pn.widgets.Button(
+        **label("Unpin"),
+        description="Remove the pinned case from the plots.",
+        disabled=True,
+        sizing_mode="stretch_width",
+    )
+    drop.on_click(lambda _event: on_the_loop(unpin))
+    return keep, drop
 
 
 #: The tooltip of :func:`keep_range_switch`.

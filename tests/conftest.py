@@ -1,6 +1,8 @@
-"""Shared fixtures."""
+"""Shared fixtures (the browser tests' ``server`` and ``browser``: tests/browser_session.py,
+module-scoped; a module's own fixture of the same name overrides them)."""
 
 import pytest
+from browser_session import browser, server  # noqa: F401 (fixtures)
 
 from autobalancer.friction.params import FrictionParams
 from autobalancer.presets import load

@@ -4,93 +4,19 @@
 is on the PATH.
 """
 
-import os
-import shutil
-import socket
-import subprocess
-import sys
 import time
-import urllib.request
-from pathlib import Path
 
 import pytest
-
-playwright = pytest.importorskip("playwright.sync_api")
-
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed")
-
-TITLES = (
-    "() => Array.from(Bokeh.documents[0].all_models)"
-    ".filter(m => m.constructor.__name__ == 'Title').map(m => m.text)"
+from browser_session import (
+    OUTSIDE,
+    TITLES,
+    browser_only,
+    wait_for_title,
 )
 
+pytest.importorskip("playwright.sync_api")
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-#: The server's log (its stderr), quoted by a failing wait: an exception in a callback
-#: shows there, not in the browser.
-SERVER_LOG: list[Path] = []
-
-
-def _server_log_tail(lines: int = 15) -> str:
-    if not SERVER_LOG or not SERVER_LOG[0].exists():
-        return ""
-    tail = SERVER_LOG[0].read_text(errors="replace").splitlines()[-lines:]
-    return "\nserver log:\n" + "\n".join(tail)
-
-
-@pytest.fixture(scope="module")
-def server(tmp_path_factory):
-    port = _free_port()
-    env = dict(os.environ, AUTOBALANCER_NUM_THREADS="2")
-    log = tmp_path_factory.mktemp("server") / "stderr.txt"
-    SERVER_LOG[:] = [log]
-    err = log.open("w")
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "autobalancer.cli", "serve", "--port", str(port)],
-        stdout=subprocess.DEVNULL,
-        stderr=err,
-        env=env,
-    )
-    url = f"http://127.0.0.1:{port}/"
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
-        try:
-            with urllib.request.urlopen(url + "liveness", timeout=2):
-                break
-        except OSError:
-            time.sleep(0.3)
-    else:
-        proc.kill()
-        pytest.fail("the dashboard server did not start")
-    yield url
-    proc.terminate()
-    proc.wait(timeout=20)
-    err.close()
-
-
-@pytest.fixture(scope="module")
-def browser():
-    with playwright.sync_playwright() as p:
-        b = p.chromium.launch(
-            executable_path=CHROMIUM,
-            args=[
-                "--no-sandbox",
-                "--disable-gpu",
-                "--disable-quic",
-                "--no-first-run",
-                "--disable-background-networking",
-                "--disable-component-update",
-                "--disable-sync",
-            ],
-        )
-        yield b
-        b.close()
+pytestmark = browser_only
 
 
 def _open(browser, url):
@@ -105,20 +31,9 @@ def _open(browser, url):
     return page, errors
 
 
-def _wait_for_title(page, fragment: str, timeout: float = 30.0) -> list[str]:
-    deadline = time.monotonic() + timeout
-    titles: list[str] = []
-    while time.monotonic() < deadline:
-        titles = page.evaluate(TITLES)
-        if any(fragment in t for t in titles):
-            return titles
-        time.sleep(0.1)
-    pytest.fail(f"no plot title with {fragment!r}; titles: {titles}{_server_log_tail()}")
-
-
 def _shaft_tab(page) -> None:
     page.get_by_text("Flexible shaft (paper 000)").first.click()
-    _wait_for_title(page, "Stability of the balanced state")
+    wait_for_title(page, "Stability of the balanced state")
 
 
 #: How many elements of the page (shadow roots included) link the stylesheet named.
@@ -140,9 +55,9 @@ LINKS_TO = """
 def test_page_loads_without_console_errors(server, browser):
     page, errors = _open(browser, server)
     assert page.title() == "autobalancer"
-    _wait_for_title(page, "Equilibrium set at Ω = 216.4 rad/s")
+    wait_for_title(page, "Equilibrium set at Ω = 216.4 rad/s")
     _shaft_tab(page)
-    _wait_for_title(page, "Stability of the balanced state over speed ω and ball drag D\n(star")
+    wait_for_title(page, "Stability of the balanced state over speed ω and ball drag D\n(star")
     assert errors == []
     # The shaft's tab, built when opened, shares the page's design: Bootstrap's stylesheet is
     # linked once, not in every component (that made each redraw 0.1 s slower).
@@ -156,7 +71,7 @@ def test_typing_a_speed_redraws_the_map(server, browser):
     assert field.input_value() == "216.4"
     field.fill("250")
     field.press("Enter")
-    _wait_for_title(page, "Equilibrium set at Ω = 250 rad/s")
+    wait_for_title(page, "Equilibrium set at Ω = 250 rad/s")
     assert errors == []
     page.close()
 
@@ -193,7 +108,7 @@ SUMMARY_TEXT = """
 
 def test_a_new_map_and_summary_do_not_lay_out_the_page_again(server, browser):
     page, errors = _open(browser, server)
-    _wait_for_title(page, "Equilibrium set at Ω = 216.4 rad/s")
+    wait_for_title(page, "Equilibrium set at Ω = 216.4 rad/s")
     # the parts below the map join after the page has loaded (one per tick): their layout
     # passes are the page's build, not the update's
     page.wait_for_selector("text=Start-up: direct or staged", timeout=30000)
@@ -203,7 +118,7 @@ def test_a_new_map_and_summary_do_not_lay_out_the_page_again(server, browser):
     field = page.locator("input").first
     field.fill("260")
     field.press("Enter")
-    _wait_for_title(page, "Equilibrium set at Ω = 260 rad/s")
+    wait_for_title(page, "Equilibrium set at Ω = 260 rad/s")
     deadline = time.monotonic() + 10
     while page.evaluate(SUMMARY_TEXT) == before and time.monotonic() < deadline:
         time.sleep(0.1)
@@ -243,7 +158,7 @@ def test_a_bad_value_shows_a_message_and_the_page_keeps_working(server, browser)
     page.wait_for_selector("text=Invalid input", timeout=30000)
     field.fill("230")
     field.press("Enter")
-    _wait_for_title(page, "Equilibrium set at Ω = 230 rad/s")
+    wait_for_title(page, "Equilibrium set at Ω = 230 rad/s")
     assert errors == []
     page.close()
 
@@ -252,7 +167,7 @@ def test_downloads_give_the_parameters_and_the_map_data_and_load_back(server, br
     import tomllib
 
     page, errors = _open(browser, server)
-    _wait_for_title(page, "Equilibrium set at Ω = 216.4 rad/s")
+    wait_for_title(page, "Equilibrium set at Ω = 216.4 rad/s")
     with page.expect_download(timeout=30000) as info:
         page.get_by_text("Download parameters (TOML)").first.click()
     toml_path = tmp_path / "parameters.toml"
@@ -268,7 +183,7 @@ def test_downloads_give_the_parameters_and_the_map_data_and_load_back(server, br
     # The downloaded file, edited, loads back: the map of its speed; a broken one says why.
     toml_path.write_text(toml_path.read_text().replace("omega = 216.4", "omega = 251.5"))
     page.locator("input[type=file]").first.set_input_files(toml_path)
-    _wait_for_title(page, "Equilibrium set at Ω = 251.5 rad/s")
+    wait_for_title(page, "Equilibrium set at Ω = 251.5 rad/s")
     assert page.locator("input").first.input_value() == "251.5"
     broken = tmp_path / "broken.toml"  # (the same file chosen again is no change)
     broken.write_text(toml_path.read_text().replace("omega = 251.5", "omega = -1.0"))
@@ -299,7 +214,7 @@ def _run_responses(page) -> None:
 def test_a_time_response_appears_and_grows(server, browser):
     page, errors = _open(browser, server)
     _shaft_tab(page)
-    _wait_for_title(page, "Campbell diagram (balls locked at rest)", timeout=60)
+    wait_for_title(page, "Campbell diagram (balls locked at rest)", timeout=60)
     # A run no other test computes (no cache). 4 s of it stream in a dozen blocks or more
     # here (8 s, once, took half a minute in the server); the rows are 2001 either way.
     _set_t_end(page, 4)
@@ -317,7 +232,7 @@ def test_a_time_response_appears_and_grows(server, browser):
     else:
         pytest.fail(f"the response did not reach t_end = 4 s; rows seen: {sizes}")
     assert len(sizes) >= 3 and sizes == sorted(sizes)  # it grew in steps
-    _wait_for_title(page, "Whirl radii over time: at t = 4 s")
+    wait_for_title(page, "Whirl radii over time: at t = 4 s")
     page.wait_for_selector("text=target function with balls", timeout=30000)
     assert errors == []
     page.close()
@@ -328,8 +243,8 @@ def test_a_long_run_in_one_session_does_not_block_another(server, browser):
     page, errors = _open(browser, server)  # open before the run starts: the run is brief
     _shaft_tab(busy)
     # the tab's own first computations done: only the long run competes with the other page
-    _wait_for_title(busy, "Stability of the balanced state over speed", timeout=60)
-    _wait_for_title(busy, "Campbell diagram", timeout=60)
+    wait_for_title(busy, "Stability of the balanced state over speed", timeout=60)
+    wait_for_title(busy, "Campbell diagram", timeout=60)
     _set_t_end(busy, 20)  # seconds of computation on a worker thread
     _run_responses(busy)
     try:
@@ -340,7 +255,7 @@ def test_a_long_run_in_one_session_does_not_block_another(server, browser):
             start = time.monotonic()
             field.fill(speed)
             field.press("Enter")
-            _wait_for_title(page, f"Equilibrium set at Ω = {speed} rad/s", timeout=10)
+            wait_for_title(page, f"Equilibrium set at Ω = {speed} rad/s", timeout=10)
             assert time.monotonic() - start < 10
         assert busy.evaluate(WHIRL_ROWS)[0] < 2 * 2001  # the long run was still going
     finally:
@@ -363,7 +278,7 @@ def test_a_stick_slip_run_appears_and_a_bad_model_parameter_shows_a_message(
     page.get_by_text("Simulate stick-slip").first.click()
     # A few seconds alone; once over 60 s in CI beside the suite's other process (no cause
     # found: a failing wait quotes the server's log).
-    titles = _wait_for_title(page, "Stick-slip run 1 at Ω = 216.4 rad/s", timeout=120)
+    titles = wait_for_title(page, "Stick-slip run 1 at Ω = 216.4 rad/s", timeout=120)
     assert any("still slipping at t = 0.5 s" in t for t in titles), titles
     with page.expect_download(timeout=30000) as info:  # enabled once the run is there
         page.get_by_text("Download the run (CSV)").first.click()
@@ -392,27 +307,7 @@ FRICTION_TAB_FITS_800 = True
 
 #: What sticks out of the window: the page's and its main area's scroll widths, and every
 #: plot, canvas, text, table and input (shadow roots included) not inside [0, innerWidth].
-OUTSIDE = """
-() => {
-  const vw = window.innerWidth, out = [];
-  const main = document.getElementById('main');
-  const walk = (root) => {
-    for (const el of root.querySelectorAll(
-        'canvas, .bk-Figure, .markdown, p, h2, h3, table, input, select, button')) {
-      const r = el.getBoundingClientRect();
-      if (r.width > 0 && (r.right > vw + 0.5 || r.left < -0.5)) {
-        out.push(`${el.tagName}.${String(el.className).slice(0, 40)} [${r.left}, ${r.right}]`);
-      }
-    }
-    for (const el of root.querySelectorAll('*')) { if (el.shadowRoot) { walk(el.shadowRoot); } }
-  };
-  walk(document);
-  return {
-    page: document.documentElement.scrollWidth, main: main.scrollWidth,
-    main_width: main.clientWidth, width: vw, outside: out,
-  };
-}
-"""
+
 
 #: The box (left, top, width, height; px in the window) of the plot whose title has the text.
 PLOT_BOX = """
@@ -432,11 +327,11 @@ def _open_at(browser, url, width: int, tab: str):
     page.on("pageerror", lambda e: errors.append(str(e)))
     page.goto(url, timeout=120000)
     page.wait_for_selector("canvas", timeout=120000)
-    _wait_for_title(page, "Equilibrium set at Ω", timeout=120)
+    wait_for_title(page, "Equilibrium set at Ω", timeout=120)
     if tab == "shaft":
         _shaft_tab(page)
         for title in ("over speed ω", "held by friction", "Campbell diagram", "Mode shapes"):
-            _wait_for_title(page, title, timeout=60)
+            wait_for_title(page, title, timeout=60)
     page.wait_for_timeout(500)  # the last layout pass
     return page, errors
 
@@ -494,11 +389,11 @@ def test_the_friction_coefficient_redraws_the_shaft_friction_map(server, browser
     (β1, β2) map at that μ; μ = 0 says that only the balanced state holds the balls."""
     page, errors = _open(browser, server)
     _shaft_tab(page)
-    _wait_for_title(page, "held by friction: ω = 300 rad/s, μ = 0.01", timeout=60)
+    wait_for_title(page, "held by friction: ω = 300 rad/s, μ = 0.01", timeout=60)
     field = page.locator(".shaft-mu input").first
     field.fill("0.03")
     field.press("Enter")
-    _wait_for_title(page, "held by friction: ω = 300 rad/s, μ = 0.03")
+    wait_for_title(page, "held by friction: ω = 300 rad/s, μ = 0.03")
     page.wait_for_selector("text=of the (β1, β2) plane", timeout=30000)
     field.fill("0")
     field.press("Enter")
@@ -521,7 +416,7 @@ def test_a_new_speed_on_the_shaft_tab_does_not_lay_out_the_page_again(server, br
     field.fill("290")
     field.press("Enter")
     for title in ("ω = 290 rad/s (dashed)", "ω = 290 rad/s, μ", "Mode shapes at ω = 290 rad/s"):
-        _wait_for_title(page, title)
+        wait_for_title(page, title)
     page.wait_for_timeout(500)
     assert page.evaluate("() => window.__layouts") == 0
     assert errors == []
@@ -574,7 +469,7 @@ def test_a_pinned_case_stays_beside_the_responses_of_a_new_speed(server, browser
     field = page.locator(".shaft-speed input").first
     field.fill("285")
     field.press("Enter")
-    _wait_for_title(page, "ω = 285 rad/s (dashed)")
+    wait_for_title(page, "ω = 285 rad/s (dashed)")
     page.wait_for_selector("text=target function with balls", timeout=90000)
     # six curves of the new run (with and without balls), three of the pinned run (with),
     # all over the whole 0.3 s
@@ -596,7 +491,7 @@ def test_a_download_is_named_after_the_inputs_when_it_is_clicked(server, browser
     """The suggested file name of a download carries the inputs of its data (in safe
     characters), those at the time of the click."""
     page, errors = _open(browser, server)
-    _wait_for_title(page, "Equilibrium set at Ω = 216.4 rad/s")
+    wait_for_title(page, "Equilibrium set at Ω = 216.4 rad/s")
     for speed, name in (
         ("216.4", "equilibrium-set_Omega-216.4_mu-0.00275.csv"),
         ("247.5", "equilibrium-set_Omega-247.5_mu-0.00275.csv"),
@@ -605,7 +500,7 @@ def test_a_download_is_named_after_the_inputs_when_it_is_clicked(server, browser
             field = page.locator("input").first
             field.fill(speed)
             field.press("Enter")
-            _wait_for_title(page, f"Equilibrium set at Ω = {speed} rad/s")
+            wait_for_title(page, f"Equilibrium set at Ω = {speed} rad/s")
         with page.expect_download(timeout=30000) as info:
             page.get_by_text("Download map data (CSV)").first.click()
         assert info.value.suggested_filename == name
@@ -626,13 +521,13 @@ def test_the_shaft_tab_shows_a_loading_message_until_its_section_is_built(server
     section…" while its section is built (seconds), before any of its plots; the section
     then takes its place."""
     page, errors = _open(browser, server)
-    _wait_for_title(page, "Equilibrium set at Ω = 216.4 rad/s")
+    wait_for_title(page, "Equilibrium set at Ω = 216.4 rad/s")
     page.get_by_text("Flexible shaft (paper 000)").first.click()
     message = page.get_by_text("Loading the flexible-shaft section…")
     message.wait_for(state="visible", timeout=10000)
     assert not any("Stability of the balanced state" in t for t in page.evaluate(TITLES))
     assert page.locator(".loading .spinner").first.is_visible()
-    _wait_for_title(page, "Stability of the balanced state", timeout=120)
+    wait_for_title(page, "Stability of the balanced state", timeout=120)
     message.wait_for(state="detached", timeout=30000)
     assert errors == []
     page.close()
@@ -673,7 +568,7 @@ def test_a_friction_run_does_not_move_what_is_below_its_progress(server, browser
     left show above its inputs; the inputs and the map above stay where they were before
     it started and after it ends (the bar and the line keep their space)."""
     page, errors = _open(browser, server)
-    _wait_for_title(page, "Equilibrium set at Ω = 216.4 rad/s")
+    wait_for_title(page, "Equilibrium set at Ω = 216.4 rad/s")
     page.wait_for_selector("text=Start-up: direct or staged", timeout=30000)
     page.wait_for_timeout(1000)  # the last layout pass
     grid = page.get_by_label("initial angles per ball", exact=False)

@@ -8,17 +8,10 @@ parameters and paragraph (they skip without chromium, as tests/test_browser.py d
 
 from __future__ import annotations
 
-import os
-import shutil
-import socket
-import subprocess
-import sys
-import time
-import urllib.request
-
 import numpy as np
 import panel as pn
 import pytest
+from browser_session import OUTSIDE, browser_only, wait_for_title
 
 from autobalancer.app.background import cancel_all
 from autobalancer.app.cache import REST_T_MAX
@@ -204,44 +197,11 @@ def test_the_guide_opens_lessons_and_its_paragraph_follows_the_open_tab():
 
 # -- the guided start in a real browser (Debian's chromium driven by Playwright) -----------
 
-CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
-browser_only = pytest.mark.skipif(CHROMIUM is None, reason="Debian's chromium is not installed")
-
-#: The texts of the plots' titles in the browser's document.
-TITLES = (
-    "() => Array.from(Bokeh.documents[0].all_models)"
-    ".filter(m => m.constructor.__name__ == 'Title').map(m => m.text)"
-)
-
 #: The open tab's caption.
 ACTIVE_TAB = (
     "() => { const t = Array.from(Bokeh.documents[0].all_models)"
     ".find(m => m.constructor.__name__ == 'Tabs'); return t.tabs[t.active].title; }"
 )
-
-#: The page's and its main area's scroll widths, and every plot, canvas, text, input and
-#: button (shadow roots included) not inside [0, innerWidth] (tests/test_browser.py's).
-OUTSIDE = """
-() => {
-  const vw = window.innerWidth, out = [];
-  const main = document.getElementById('main');
-  const walk = (root) => {
-    for (const el of root.querySelectorAll(
-        'canvas, .bk-Figure, .markdown, p, h2, h3, h4, table, input, select, button, a')) {
-      const r = el.getBoundingClientRect();
-      if (r.width > 0 && (r.right > vw + 0.5 || r.left < -0.5)) {
-        out.push(`${el.tagName}.${String(el.className).slice(0, 40)} [${r.left}, ${r.right}]`);
-      }
-    }
-    for (const el of root.querySelectorAll('*')) { if (el.shadowRoot) { walk(el.shadowRoot); } }
-  };
-  walk(document);
-  return {
-    page: document.documentElement.scrollWidth, main: main.scrollWidth,
-    main_width: main.clientWidth, outside: out,
-  };
-}
-"""
 
 #: The background and title colours of the plot whose title has the text.
 PLOTBUTTON_COLOURS = """
@@ -257,53 +217,6 @@ PLOTBUTTON_COLOURS = """
 PAGEBUTTON_COLOUR = "() => getComputedStyle(document.body).backgroundColor"
 
 
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-@pytest.fixture(scope="module")
-def server(tmp_path_factory):
-    """The dashboard served on a free port (its log in a temporary file)."""
-    port = _free_port()
-    log = (tmp_path_factory.mktemp("server") / "stderr.txt").open("w")
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "autobalancer.cli", "serve", "--port", str(port)],
-        stdout=subprocess.DEVNULL,
-        stderr=log,
-        env=dict(os.environ, AUTOBALANCER_NUM_THREADS="2"),
-    )
-    url = f"http://127.0.0.1:{port}/"
-    deadline = time.monotonic() + 60
-    while time.monotonic() < deadline:
-        try:
-            with urllib.request.urlopen(url + "liveness", timeout=2):
-                break
-        except OSError:
-            time.sleep(0.3)
-    else:
-        proc.kill()
-        pytest.fail("the dashboard server did not start")
-    yield url
-    proc.terminate()
-    proc.wait(timeout=20)
-    log.close()
-
-
-@pytest.fixture(scope="module")
-def browser():
-    """A headless chromium."""
-    playwright = pytest.importorskip("playwright.sync_api")
-    with playwright.sync_playwright() as p:
-        b = p.chromium.launch(
-            executable_path=CHROMIUM,
-            args=["--no-sandbox", "--disable-gpu", "--no-first-run"],
-        )
-        yield b
-        b.close()
-
-
 def _open(browser, url: str, width: int = 1400):
     """A new page at ``url``, ``width`` px wide, once its map is drawn; and its errors."""
     page = browser.new_page(viewport={"width": width, "height": 1000})
@@ -312,19 +225,8 @@ def _open(browser, url: str, width: int = 1400):
     page.on("pageerror", lambda e: errors.append(str(e)))
     page.goto(url, timeout=120000)
     page.wait_for_selector("canvas", timeout=120000)
-    _wait_for_title(page, "Equilibrium set at Ω", timeout=120)
+    wait_for_title(page, "Equilibrium set at Ω", timeout=120)
     return page, errors
-
-
-def _wait_for_title(page, fragment: str, timeout: float = 60.0) -> None:
-    deadline = time.monotonic() + timeout
-    titles: list[str] = []
-    while time.monotonic() < deadline:
-        titles = page.evaluate(TITLES)
-        if any(fragment in t for t in titles):
-            return
-        time.sleep(0.1)
-    pytest.fail(f"no plot title with {fragment!r}; titles: {titles}")
 
 
 def _choose(page, lesson_number: int) -> None:
@@ -340,13 +242,13 @@ def test_a_lesson_opens_its_tab_with_its_parameters_and_paragraph(server, browse
     page, errors = _open(browser, server)
     assert not page.get_by_text("What it shows:").first.is_visible()  # none chosen yet
     _choose(page, 1)
-    _wait_for_title(page, "held by friction: ω = 150 rad/s")
+    wait_for_title(page, "held by friction: ω = 150 rad/s")
     assert page.evaluate(ACTIVE_TAB) == "Flexible shaft (paper 000)"
     first = page.get_by_text("Lesson: balancing above the critical speeds (ω = 150 rad/s)")
     first.wait_for(state="visible", timeout=10000)
     assert page.locator(".shaft-speed input").first.input_value() == "150"
     _choose(page, 5)
-    _wait_for_title(page, "Equilibrium set at Ω = 216.4 rad/s, μ = 0.01")
+    wait_for_title(page, "Equilibrium set at Ω = 216.4 rad/s, μ = 0.01")
     assert page.evaluate(ACTIVE_TAB) == "Dry friction (paper 001)"
     page.get_by_text("Lesson: friction holds the balls where").wait_for(state="visible")
     assert not first.is_visible()
@@ -366,7 +268,7 @@ def test_a_lesson_fits_the_window_in_either_theme(server, browser, width, theme)
     switch leads to the other theme."""
     page, errors = _open(browser, f"{server}?theme={theme}", width)
     _choose(page, 4)
-    _wait_for_title(page, "held by friction: ω = 300 rad/s")
+    wait_for_title(page, "held by friction: ω = 300 rad/s")
     page.get_by_text("Lesson: a balancer in the plane").wait_for(state="visible")
     page.wait_for_timeout(500)  # the last layout pass
     fit = page.evaluate(OUTSIDE)
