@@ -243,17 +243,28 @@ class Run:
         return self.cpu / len(self.times)
 
 
-def server_cpu(pid: int) -> float:
-    """User and system processor time (s) of process ``pid`` and its child processes."""
-    pids, ticks = [pid], 0
+def process_tree(pid: int) -> list[int]:
+    """Process ``pid`` and its child processes, theirs and so on (those still running)."""
+    pids, tree = [pid], []
     while pids:
         current = pids.pop()
+        tree.append(current)
+        try:
+            with open(f"/proc/{current}/task/{current}/children", encoding="ascii") as kids:
+                pids.extend(int(p) for p in kids.read().split())
+        except (OSError, ValueError):
+            continue
+    return tree
+
+
+def server_cpu(pid: int) -> float:
+    """User and system processor time (s) of process ``pid`` and its child processes."""
+    ticks = 0
+    for current in process_tree(pid):
         try:
             with open(f"/proc/{current}/stat", encoding="ascii") as stat:
                 fields = stat.read().rsplit(")", 1)[1].split()
             ticks += int(fields[11]) + int(fields[12])  # utime, stime
-            with open(f"/proc/{current}/task/{current}/children", encoding="ascii") as kids:
-                pids.extend(int(p) for p in kids.read().split())
         except (OSError, IndexError, ValueError):
             continue
     return ticks / os.sysconf("SC_CLK_TCK")

@@ -35,7 +35,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).parent))
 
 from browser import free_port, start_server
-from load import Client, enter_speed, percentile, speed_input, visit
+from load import Client, enter_speed, percentile, process_tree, speed_input, visit
 
 #: Seconds between reports, and the steady sessions' pause between entries.
 REPORT_EVERY = 30.0
@@ -46,14 +46,11 @@ SPEEDS = [round(200.0 + 0.7 * k, 1) for k in range(64)]
 
 def rss_mib(pid: int) -> float:
     """VmRSS of process ``pid`` and of its child processes (MiB)."""
-    pids, total = [pid], 0
-    while pids:
-        current = pids.pop()
+    total = 0
+    for current in process_tree(pid):
         try:
             with open(f"/proc/{current}/status", encoding="ascii") as status:
                 total += next(int(line.split()[1]) for line in status if line.startswith("VmRSS"))
-            with open(f"/proc/{current}/task/{current}/children", encoding="ascii") as kids:
-                pids.extend(int(p) for p in kids.read().split())
         except (OSError, StopIteration):
             continue
     return total / 1024

@@ -129,3 +129,16 @@ OUTSIDE = """
   };
 }
 """
+
+
+def open_page(browser, url: str, width: int = 1400):
+    """A new page at ``url``, ``width`` px wide, once its friction map is drawn; and the
+    list its console and page errors go to."""
+    page = browser.new_page(viewport={"width": width, "height": 1000})
+    errors: list[str] = []
+    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.goto(url, timeout=120000)
+    page.wait_for_selector("canvas", timeout=120000)
+    wait_for_title(page, "Equilibrium set at Ω", timeout=120)
+    return page, errors

@@ -11,6 +11,7 @@ from browser_session import (
     OUTSIDE,
     TITLES,
     browser_only,
+    open_page,
     wait_for_title,
 )
 
@@ -321,13 +322,7 @@ PLOT_BOX = """
 
 
 def _open_at(browser, url, width: int, tab: str):
-    page = browser.new_page(viewport={"width": width, "height": 1000})
-    errors: list[str] = []
-    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
-    page.on("pageerror", lambda e: errors.append(str(e)))
-    page.goto(url, timeout=120000)
-    page.wait_for_selector("canvas", timeout=120000)
-    wait_for_title(page, "Equilibrium set at Ω", timeout=120)
+    page, errors = open_page(browser, url, width)
     if tab == "shaft":
         _shaft_tab(page)
         for title in ("over speed ω", "held by friction", "Campbell diagram", "Mode shapes"):

@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import panel as pn
 import pytest
-from browser_session import OUTSIDE, browser_only, wait_for_title
+from browser_session import OUTSIDE, browser_only, open_page, wait_for_title
 
 from autobalancer.app.background import cancel_all
 from autobalancer.app.cache import REST_T_MAX
@@ -217,18 +217,6 @@ PLOTBUTTON_COLOURS = """
 PAGEBUTTON_COLOUR = "() => getComputedStyle(document.body).backgroundColor"
 
 
-def _open(browser, url: str, width: int = 1400):
-    """A new page at ``url``, ``width`` px wide, once its map is drawn; and its errors."""
-    page = browser.new_page(viewport={"width": width, "height": 1000})
-    errors: list[str] = []
-    page.on("console", lambda m: errors.append(m.text) if m.type == "error" else None)
-    page.on("pageerror", lambda e: errors.append(str(e)))
-    page.goto(url, timeout=120000)
-    page.wait_for_selector("canvas", timeout=120000)
-    wait_for_title(page, "Equilibrium set at Ω", timeout=120)
-    return page, errors
-
-
 def _choose(page, lesson_number: int) -> None:
     """Press the guide's button of lesson ``lesson_number`` (1 to 5)."""
     page.get_by_role("button", name=f"{lesson_number} · ").click()
@@ -239,7 +227,7 @@ def test_a_lesson_opens_its_tab_with_its_parameters_and_paragraph(server, browse
     """Lesson 1 opens the shaft tab (built then) at ω = 150 rad/s with its paragraph; lesson
     5 goes back to the dry-friction tab at μ = 0.01, its paragraph replacing the first;
     back on the shaft tab, lesson 1's paragraph shows again."""
-    page, errors = _open(browser, server)
+    page, errors = open_page(browser, server)
     assert not page.get_by_text("What it shows:").first.is_visible()  # none chosen yet
     _choose(page, 1)
     wait_for_title(page, "held by friction: ω = 150 rad/s")
@@ -266,7 +254,7 @@ def test_a_lesson_fits_the_window_in_either_theme(server, browser, width, theme)
     2000 px, in the light and the dark theme; the page's ground follows the theme, the
     plots keep their white ground and dark titles (readable in both), and the header's
     switch leads to the other theme."""
-    page, errors = _open(browser, f"{server}?theme={theme}", width)
+    page, errors = open_page(browser, f"{server}?theme={theme}", width)
     _choose(page, 4)
     wait_for_title(page, "held by friction: ω = 300 rad/s")
     page.get_by_text("Lesson: a balancer in the plane").wait_for(state="visible")
