@@ -169,8 +169,12 @@ def create_app(preset: str = DEFAULT_PRESET, grid: int = DEFAULT_GRID) -> BaseTe
     def open_section(model: str) -> Section:
         """Open the tab of ``model``'s section and return the section (the shaft's built
         by opening its tab)."""
-        tabs.active = SHAFT_TAB if model == ShaftSection.model.model else FRICTION_TAB
-        return build_shaft() if tabs.active == SHAFT_TAB else friction
+        if model != ShaftSection.model.model:
+            tabs.active = FRICTION_TAB
+            return friction
+        section = build_shaft()  # before the tab opens: no loading message to race with
+        tabs.active = SHAFT_TAB
+        return section
 
     guide = LessonGuide(tabs, open_section)
     guide.follow(friction, FRICTION_TAB)
